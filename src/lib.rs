@@ -1,0 +1,4 @@
+//! mahdrl: simulator and two-tier DRL trainer for multi-UAV wireless powered
+//! communication networks (MAHDRL, IEEE TMC 2024). `MODEL.md` is the contract.
+
+pub mod config;
