@@ -1,9 +1,13 @@
 //! Configuration (MODEL.md §13): every key has a default, unknown keys are an error.
 //!
-//! Field names are exactly the TOML keys. [`Config::validate`] checks ranges and
-//! relations and names the offending key in its error.
+//! Field names are exactly the TOML keys. [`Config::load`] reads a file (or the embedded
+//! `configs/paper.toml`), applies `--set section.key=value` overrides and validates;
+//! [`Config::validate`] checks ranges and relations and names the offending key in its error.
+
+use std::path::Path;
 
 use serde::{Deserialize, Serialize};
+use toml::{Table, Value};
 
 /// The whole resolved configuration.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
@@ -382,5 +386,649 @@ impl Default for SchemesConfig {
         Self {
             phase_split_grid: vec![50, 100, 150, 200, 250],
         }
+    }
+}
+
+/// The embedded default configuration, `configs/paper.toml` (equal to `Config::default()`).
+pub const DEFAULT_TOML: &str = include_str!("../configs/paper.toml");
+
+/// The origin named in errors about the embedded default.
+pub const DEFAULT_ORIGIN: &str = "configs/paper.toml (embedded default)";
+
+/// The origin named in errors caused by a `--set` override.
+pub const SET_ORIGIN: &str = "--set";
+
+/// A configuration error. Its `Display` is one line naming the file (or `--set`) and the key.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ConfigError {
+    /// The file could not be read.
+    #[error("{origin}: cannot read the file: {message}")]
+    Read { origin: String, message: String },
+    /// The text is not valid TOML.
+    #[error("{origin}: TOML syntax error at line {line}, column {column}: {message}")]
+    Syntax {
+        origin: String,
+        line: usize,
+        column: usize,
+        message: String,
+    },
+    /// A malformed `--set` argument, or one naming an unknown section or key.
+    #[error("--set `{arg}`: {message}")]
+    Override { arg: String, message: String },
+    /// An unknown key or a value of the wrong type (`key` is the path, e.g. `scenario.uavs`).
+    #[error("{origin}{}: {key}: {message}", fmt_location(.location))]
+    Key {
+        origin: String,
+        /// 1-based (line, column) in the file, when known.
+        location: Option<(usize, usize)>,
+        key: String,
+        message: String,
+    },
+    /// A value out of range or inconsistent with another; `keys` are the keys involved.
+    #[error("{origin}: {message}")]
+    Invalid {
+        origin: String,
+        keys: Vec<String>,
+        message: String,
+    },
+}
+
+fn fmt_location(location: &Option<(usize, usize)>) -> String {
+    match location {
+        Some((line, column)) => format!(", line {line}, column {column}"),
+        None => String::new(),
+    }
+}
+
+/// Collapses a possibly multi-line message into one line.
+fn one_line(message: &str) -> String {
+    message
+        .lines()
+        .map(str::trim)
+        .filter(|l| !l.is_empty())
+        .collect::<Vec<_>>()
+        .join("; ")
+}
+
+/// 1-based (line, column) of a byte offset; the column counts characters.
+fn line_col(text: &str, offset: usize) -> (usize, usize) {
+    let mut offset = offset.min(text.len());
+    while !text.is_char_boundary(offset) {
+        offset -= 1;
+    }
+    let before = &text[..offset];
+    let line = before.matches('\n').count() + 1;
+    let column = before.rsplit('\n').next().map_or(0, |l| l.chars().count()) + 1;
+    (line, column)
+}
+
+impl Config {
+    /// Parses and validates a whole TOML document; `origin` names it in errors.
+    pub fn from_toml_str(text: &str, origin: &str) -> Result<Config, ConfigError> {
+        Self::resolve(text, origin, &[])
+    }
+
+    /// Reads `path` (or the embedded [`DEFAULT_TOML`] when `None`), applies the
+    /// `--set section.key=value` `overrides` in order, deserializes and validates (MODEL.md §13).
+    pub fn load(path: Option<&Path>, overrides: &[String]) -> Result<Config, ConfigError> {
+        match path {
+            Some(p) => {
+                let origin = p.display().to_string();
+                let text = std::fs::read_to_string(p).map_err(|e| ConfigError::Read {
+                    origin: origin.clone(),
+                    message: one_line(&e.to_string()),
+                })?;
+                Self::resolve(&text, &origin, overrides)
+            }
+            None => Self::resolve(DEFAULT_TOML, DEFAULT_ORIGIN, overrides),
+        }
+    }
+
+    /// The resolved configuration as a TOML document that parses back to an equal `Config`.
+    pub fn to_toml_string(&self) -> String {
+        let body = toml::to_string(self).expect("a validated Config serializes to TOML");
+        format!("# Resolved mahdrl configuration (MODEL.md §13).\n\n{body}")
+    }
+
+    /// Energy time of one transmitted sub-slot, τ_tx (MODEL.md §4): θ for `"slot"`, ρ for `"subslot"`.
+    pub fn tau_tx_s(&self) -> f64 {
+        match self.power.tx_energy {
+            TxEnergy::Slot => self.scenario.slot_s,
+            TxEnergy::Subslot => self.subslot_s(),
+        }
+    }
+
+    /// Sub-slot length ρ = θ / K (MODEL.md §1).
+    pub fn subslot_s(&self) -> f64 {
+        self.scenario.slot_s / self.scenario.subslots as f64
+    }
+
+    fn resolve(text: &str, origin: &str, overrides: &[String]) -> Result<Config, ConfigError> {
+        let mut table: Table = toml::from_str(text).map_err(|e| {
+            let (line, column) = e.span().map_or((1, 1), |s| line_col(text, s.start));
+            ConfigError::Syntax {
+                origin: origin.to_string(),
+                line,
+                column,
+                message: one_line(e.message()),
+            }
+        })?;
+        let catalog = key_catalog();
+        let mut overridden = Vec::with_capacity(overrides.len());
+        for arg in overrides {
+            overridden.push(apply_override(&mut table, &catalog, arg, origin)?);
+        }
+        let config: Config =
+            serde_path_to_error::deserialize(Value::Table(table)).map_err(|e| {
+                let segments: Vec<serde_path_to_error::Segment> =
+                    e.path().iter().cloned().collect();
+                let key = match e.path().to_string() {
+                    p if p == "." => "(top level)".to_string(),
+                    p => p,
+                };
+                let message = one_line(e.inner().message());
+                let head = section_key(&segments);
+                if overridden.iter().any(|o| Some(o) == head.as_ref()) {
+                    ConfigError::Key {
+                        origin: SET_ORIGIN.to_string(),
+                        location: None,
+                        key,
+                        message,
+                    }
+                } else {
+                    let at_key = message.starts_with("unknown field");
+                    ConfigError::Key {
+                        origin: origin.to_string(),
+                        location: locate(text, &segments, at_key),
+                        key,
+                        message,
+                    }
+                }
+            })?;
+        config.validate().map_err(|e| match e {
+            ConfigError::Invalid { keys, message, .. } => {
+                let by_set = keys.iter().any(|k| overridden.contains(k));
+                let origin = if by_set { SET_ORIGIN } else { origin };
+                ConfigError::Invalid {
+                    origin: origin.to_string(),
+                    keys,
+                    message,
+                }
+            }
+            other => other,
+        })?;
+        Ok(config)
+    }
+}
+
+/// `section.key` of a deserialization error path, if it has both.
+fn section_key(segments: &[serde_path_to_error::Segment]) -> Option<String> {
+    use serde_path_to_error::Segment;
+    match segments {
+        [Segment::Map { key: s }, Segment::Map { key: k }, ..] => Some(format!("{s}.{k}")),
+        _ => None,
+    }
+}
+
+/// Best-effort 1-based (line, column) of a key path in the source text.
+fn locate(
+    text: &str,
+    segments: &[serde_path_to_error::Segment],
+    at_key: bool,
+) -> Option<(usize, usize)> {
+    use serde_path_to_error::Segment;
+    use toml::de::{DeTable, DeValue};
+    let root = DeTable::parse(text).ok()?;
+    let mut span = None;
+    let root_value = DeValue::Table(root.into_inner());
+    let mut node = &root_value;
+    for (i, segment) in segments.iter().enumerate() {
+        let last = i + 1 == segments.len();
+        let next = match segment {
+            Segment::Map { key } => {
+                let Some((k, v)) = node
+                    .as_table()
+                    .and_then(|t| t.iter().find(|(k, _)| k.get_ref() == key))
+                else {
+                    break;
+                };
+                span = Some(if last && at_key { k.span() } else { v.span() });
+                v
+            }
+            Segment::Seq { index } => {
+                let Some(v) = node.get(*index) else { break };
+                span = Some(v.span());
+                v
+            }
+            _ => break,
+        };
+        node = next.get_ref();
+    }
+    span.map(|s| line_col(text, s.start))
+}
+
+/// Every section and key with its default value (optional arrays get a one-element
+/// template), used to check and type `--set` overrides.
+fn key_catalog() -> Table {
+    let mut c = Config::default();
+    c.scenario.wn_positions = Some(vec![[0.0, 0.0]]);
+    c.scenario.uav_start = Some(vec![[0.0, 0.0]]);
+    c.scenario.wn_battery0_j = Some(vec![0.0]);
+    Table::try_from(&c).expect("the default Config serializes to a TOML table")
+}
+
+fn key_list(t: &Table) -> String {
+    t.keys().map(String::as_str).collect::<Vec<_>>().join(", ")
+}
+
+/// Applies one `section.key=value` override to `table`; returns `section.key`.
+fn apply_override(
+    table: &mut Table,
+    catalog: &Table,
+    arg: &str,
+    origin: &str,
+) -> Result<String, ConfigError> {
+    let err = |message: String| ConfigError::Override {
+        arg: arg.to_string(),
+        message,
+    };
+    let (path, raw) = arg
+        .split_once('=')
+        .ok_or_else(|| err("expected section.key=value (no `=`)".to_string()))?;
+    let (path, raw) = (path.trim(), raw.trim());
+    let (section, key) = path.split_once('.').ok_or_else(|| {
+        err(format!(
+            "expected section.key=value, `{path}` has no section"
+        ))
+    })?;
+    let section_catalog = catalog
+        .get(section)
+        .and_then(Value::as_table)
+        .ok_or_else(|| {
+            err(format!(
+                "unknown section [{section}]; valid sections: {}",
+                key_list(catalog)
+            ))
+        })?;
+    let default = section_catalog.get(key).ok_or_else(|| {
+        err(format!(
+            "unknown key {section}.{key}; valid keys of [{section}]: {}",
+            key_list(section_catalog)
+        ))
+    })?;
+    let value = override_value(raw, default);
+    match table
+        .entry(section.to_string())
+        .or_insert_with(|| Value::Table(Table::new()))
+    {
+        Value::Table(t) => {
+            t.insert(key.to_string(), value);
+        }
+        other => {
+            return Err(ConfigError::Key {
+                origin: origin.to_string(),
+                location: None,
+                key: section.to_string(),
+                message: format!("expected a table, found {}", other.type_str()),
+            })
+        }
+    }
+    Ok(format!("{section}.{key}"))
+}
+
+/// The override value typed by the target key: parsed as a TOML value, else taken as a
+/// string (so enum keys take bare words and a wrong type is reported against the key);
+/// integers become floats where the default is a float.
+fn override_value(raw: &str, default: &Value) -> Value {
+    match toml::from_str::<Table>(&format!("v = {raw}")) {
+        Ok(mut t) if t.len() == 1 => match t.remove("v") {
+            Some(v) => coerce(v, default),
+            None => Value::String(raw.to_string()),
+        },
+        _ => Value::String(raw.to_string()),
+    }
+}
+
+fn coerce(value: Value, template: &Value) -> Value {
+    match (value, template) {
+        (Value::Integer(i), Value::Float(_)) => Value::Float(i as f64),
+        (Value::Array(a), Value::Array(t)) if !t.is_empty() => {
+            Value::Array(a.into_iter().map(|x| coerce(x, &t[0])).collect())
+        }
+        (v, _) => v,
+    }
+}
+
+/// A validation error naming `keys` (the first is the main one).
+fn invalid(keys: &[&str], message: String) -> ConfigError {
+    ConfigError::Invalid {
+        origin: "config".to_string(),
+        keys: keys.iter().map(|k| k.to_string()).collect(),
+        message,
+    }
+}
+
+fn ensure(ok: bool, keys: &[&str], message: impl FnOnce() -> String) -> Result<(), ConfigError> {
+    if ok {
+        Ok(())
+    } else {
+        Err(invalid(keys, message()))
+    }
+}
+
+fn positive(key: &str, v: f64) -> Result<(), ConfigError> {
+    ensure(v > 0.0, &[key], || format!("{key} = {v} must be > 0"))
+}
+
+fn non_negative(key: &str, v: f64) -> Result<(), ConfigError> {
+    ensure(v >= 0.0, &[key], || format!("{key} = {v} must be >= 0"))
+}
+
+fn unit_interval(key: &str, v: f64) -> Result<(), ConfigError> {
+    ensure((0.0..=1.0).contains(&v), &[key], || {
+        format!("{key} = {v} must be in [0, 1]")
+    })
+}
+
+fn at_least_one(key: &str, v: usize) -> Result<(), ConfigError> {
+    ensure(v >= 1, &[key], || format!("{key} = {v} must be >= 1"))
+}
+
+/// Rejects NaN and ±inf anywhere in the configuration, naming the key path.
+fn check_finite(value: &Value, path: &str) -> Result<(), ConfigError> {
+    match value {
+        Value::Float(f) if !f.is_finite() => {
+            let key = path.split('[').next().unwrap_or(path);
+            Err(invalid(&[key], format!("{path} = {f} must be finite")))
+        }
+        Value::Array(a) => a
+            .iter()
+            .enumerate()
+            .try_for_each(|(i, v)| check_finite(v, &format!("{path}[{i}]"))),
+        Value::Table(t) => t.iter().try_for_each(|(k, v)| {
+            let p = if path.is_empty() {
+                k.clone()
+            } else {
+                format!("{path}.{k}")
+            };
+            check_finite(v, &p)
+        }),
+        _ => Ok(()),
+    }
+}
+
+fn check_network(key: &str, hidden: &[usize]) -> Result<(), ConfigError> {
+    ensure(!hidden.is_empty(), &[key], || {
+        format!("{key} must not be empty")
+    })?;
+    ensure(hidden.iter().all(|&h| h >= 1), &[key], || {
+        format!("{key} = {hidden:?}: every layer size must be >= 1")
+    })
+}
+
+fn check_replay(section: &str, buffer: usize, batch: usize) -> Result<(), ConfigError> {
+    let (kb, kt) = (format!("{section}.buffer"), format!("{section}.batch"));
+    at_least_one(&kt, batch)?;
+    ensure(buffer >= batch, &[&kb, &kt], || {
+        format!("{kb} = {buffer} must be >= {kt} = {batch}")
+    })
+}
+
+fn check_points(
+    key: &str,
+    points: &[[f64; 2]],
+    count: usize,
+    count_key: &str,
+    area: [f64; 2],
+) -> Result<(), ConfigError> {
+    ensure(points.len() == count, &[key, count_key], || {
+        format!(
+            "{key} has {} points but {count_key} = {count}",
+            points.len()
+        )
+    })?;
+    for (i, p) in points.iter().enumerate() {
+        let inside = (0.0..=area[0]).contains(&p[0]) && (0.0..=area[1]).contains(&p[1]);
+        ensure(inside, &[key, "scenario.area_m"], || {
+            format!(
+                "{key}[{i}] = [{}, {}] is outside the area [0, {}] × [0, {}] (scenario.area_m)",
+                p[0], p[1], area[0], area[1]
+            )
+        })?;
+    }
+    Ok(())
+}
+
+impl Config {
+    /// Checks every range and relation of MODEL.md §1–§13; the error names the key(s).
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        for (key, seed) in [
+            ("scenario.seed", self.scenario.seed),
+            ("train.seed", self.train.seed),
+        ] {
+            ensure(seed <= i64::MAX as u64, &[key], || {
+                format!(
+                    "{key} = {seed} must be <= {} (TOML integers are signed 64-bit)",
+                    i64::MAX
+                )
+            })?;
+        }
+        let as_value = Value::try_from(self).map_err(|e| {
+            invalid(
+                &[],
+                format!("cannot be written as TOML: {}", one_line(&e.to_string())),
+            )
+        })?;
+        check_finite(&as_value, "")?;
+
+        let s = &self.scenario;
+        at_least_one("scenario.uavs", s.uavs)?;
+        at_least_one("scenario.wns", s.wns)?;
+        at_least_one("scenario.slots", s.slots)?;
+        at_least_one("scenario.subslots", s.subslots)?;
+        ensure(
+            s.area_m.iter().all(|&a| a > 0.0),
+            &["scenario.area_m"],
+            || format!("scenario.area_m = {:?}: both sides must be > 0", s.area_m),
+        )?;
+        positive("scenario.slot_s", s.slot_s)?;
+        if let Some(p) = &s.wn_positions {
+            check_points("scenario.wn_positions", p, s.wns, "scenario.wns", s.area_m)?;
+        }
+        if let Some(p) = &s.uav_start {
+            check_points("scenario.uav_start", p, s.uavs, "scenario.uavs", s.area_m)?;
+        }
+
+        let c = &self.channel;
+        positive("channel.altitude_m", c.altitude_m)?;
+        positive("channel.alpha_los", c.alpha_los)?;
+        positive("channel.alpha_nlos", c.alpha_nlos)?;
+
+        let p = &self.power;
+        non_negative("power.uav_wet_w", p.uav_wet_w)?;
+        positive("power.wn_tx_w", p.wn_tx_w)?;
+        non_negative("power.uav_rx_w", p.uav_rx_w)?;
+
+        let h = &self.harvester;
+        ensure(
+            h.sensitivity_dbm < h.saturation_dbm,
+            &["harvester.sensitivity_dbm", "harvester.saturation_dbm"],
+            || {
+                format!(
+                    "harvester.sensitivity_dbm = {} must be < harvester.saturation_dbm = {}",
+                    h.sensitivity_dbm, h.saturation_dbm
+                )
+            },
+        )?;
+        let curve = "harvester.efficiency_curve";
+        ensure(!h.efficiency_curve.is_empty(), &[curve], || {
+            format!("{curve} must not be empty")
+        })?;
+        for (i, [dbm, eta]) in h.efficiency_curve.iter().copied().enumerate() {
+            ensure((0.0..=1.0).contains(&eta), &[curve], || {
+                format!("{curve}[{i}] = [{dbm}, {eta}]: the efficiency must be in [0, 1]")
+            })?;
+            if i > 0 {
+                let prev = h.efficiency_curve[i - 1][0];
+                ensure(dbm > prev, &[curve], || {
+                    format!(
+                        "{curve}[{i}] = [{dbm}, {eta}]: input dBm must be strictly increasing \
+                         (previous point is at {prev} dBm)"
+                    )
+                })?;
+            }
+        }
+        positive("harvester.logistic_m_w", h.logistic_m_w)?;
+        positive("harvester.logistic_a", h.logistic_a)?;
+        positive("harvester.logistic_b_w", h.logistic_b_w)?;
+
+        let w = &self.wn;
+        positive("wn.battery_max_j", w.battery_max_j)?;
+        ensure(w.b_e_j < w.b_i_j, &["wn.b_e_j", "wn.b_i_j"], || {
+            format!(
+                "wn.b_e_j = {} must be < wn.b_i_j = {} (MODEL.md §4)",
+                w.b_e_j, w.b_i_j
+            )
+        })?;
+        ensure(
+            w.b_i_j <= w.battery_max_j,
+            &["wn.b_i_j", "wn.battery_max_j"],
+            || {
+                format!(
+                    "wn.b_i_j = {} must be <= wn.battery_max_j = {} (MODEL.md §4)",
+                    w.b_i_j, w.battery_max_j
+                )
+            },
+        )?;
+        let tau = self.tau_tx_s();
+        let tx = p.wn_tx_w * tau;
+        ensure(
+            tx < w.b_e_j,
+            &[
+                "power.wn_tx_w",
+                "wn.b_e_j",
+                "power.tx_energy",
+                "scenario.slot_s",
+                "scenario.subslots",
+            ],
+            || {
+                format!(
+                    "power.wn_tx_w · τ_tx = {} W × {tau} s = {tx} J must be < wn.b_e_j = {} J \
+                     (τ_tx from power.tx_energy = \"{}\", MODEL.md §4)",
+                    p.wn_tx_w,
+                    w.b_e_j,
+                    match p.tx_energy {
+                        TxEnergy::Slot => "slot",
+                        TxEnergy::Subslot => "subslot",
+                    }
+                )
+            },
+        )?;
+        let [lo, hi] = w.battery0_range_j;
+        ensure(
+            0.0 <= lo && lo <= hi && hi <= w.battery_max_j,
+            &["wn.battery0_range_j", "wn.battery_max_j"],
+            || {
+                format!(
+                    "wn.battery0_range_j = [{lo}, {hi}] must satisfy 0 <= lo <= hi <= \
+                     wn.battery_max_j = {}",
+                    w.battery_max_j
+                )
+            },
+        )?;
+        if let Some(b) = &s.wn_battery0_j {
+            let key = "scenario.wn_battery0_j";
+            ensure(b.len() == s.wns, &[key, "scenario.wns"], || {
+                format!("{key} has {} values but scenario.wns = {}", b.len(), s.wns)
+            })?;
+            for (i, &v) in b.iter().enumerate() {
+                ensure(
+                    (0.0..=w.battery_max_j).contains(&v),
+                    &[key, "wn.battery_max_j"],
+                    || {
+                        format!(
+                            "{key}[{i}] = {v} must be in [0, wn.battery_max_j = {}]",
+                            w.battery_max_j
+                        )
+                    },
+                )?;
+            }
+        }
+        non_negative("wn.report_range_m", w.report_range_m)?;
+        positive("wn.c_min", w.c_min)?;
+
+        let u = &self.uav;
+        non_negative("uav.battery_min_j", u.battery_min_j)?;
+        ensure(
+            u.battery_min_j < u.battery_max_j,
+            &["uav.battery_min_j", "uav.battery_max_j"],
+            || {
+                format!(
+                    "uav.battery_min_j = {} must be < uav.battery_max_j = {}",
+                    u.battery_min_j, u.battery_max_j
+                )
+            },
+        )?;
+        positive("uav.v_max", u.v_max)?;
+        non_negative("uav.safe_distance_m", u.safe_distance_m)?;
+        for (key, v) in [
+            ("uav.p0_w", u.p0_w),
+            ("uav.pi_w", u.pi_w),
+            ("uav.u_tip", u.u_tip),
+            ("uav.v0", u.v0),
+            ("uav.d0", u.d0),
+            ("uav.rho_air", u.rho_air),
+            ("uav.solidity", u.solidity),
+            ("uav.rotor_area_m2", u.rotor_area_m2),
+        ] {
+            positive(key, v)?;
+        }
+
+        for (i, &x) in self.reward.xi.iter().enumerate() {
+            ensure(x >= 0.0, &["reward.xi"], || {
+                format!("reward.xi[{i}] = {x} must be >= 0")
+            })?;
+        }
+
+        let q = &self.sac;
+        check_network("sac.hidden", &q.hidden)?;
+        positive("sac.lr", q.lr)?;
+        positive("sac.alpha_lr", q.alpha_lr)?;
+        positive("sac.alpha0", q.alpha0)?;
+        unit_interval("sac.gamma", q.gamma)?;
+        ensure((0.0..1.0).contains(&q.tau), &["sac.tau"], || {
+            format!("sac.tau = {} must be in [0, 1) (keep-fraction)", q.tau)
+        })?;
+        check_replay("sac", q.buffer, q.batch)?;
+
+        let d = &self.dqn;
+        check_network("dqn.hidden", &d.hidden)?;
+        positive("dqn.lr_start", d.lr_start)?;
+        positive("dqn.lr_end", d.lr_end)?;
+        unit_interval("dqn.eps_start", d.eps_start)?;
+        unit_interval("dqn.eps_end", d.eps_end)?;
+        unit_interval("dqn.gamma", d.gamma)?;
+        at_least_one("dqn.target_sync", d.target_sync)?;
+        check_replay("dqn", d.buffer, d.batch)?;
+
+        let t = &self.train;
+        at_least_one("train.episodes", t.episodes)?;
+        at_least_one("train.updates_per_slot", t.updates_per_slot)?;
+        at_least_one("train.checkpoint_every", t.checkpoint_every)?;
+
+        let grid = &self.schemes.phase_split_grid;
+        let key = "schemes.phase_split_grid";
+        ensure(!grid.is_empty(), &[key], || {
+            format!("{key} must not be empty")
+        })?;
+        for (i, &g) in grid.iter().enumerate() {
+            ensure((1..=s.slots).contains(&g), &[key, "scenario.slots"], || {
+                format!(
+                    "{key}[{i}] = {g} must be in 1..=scenario.slots = {}",
+                    s.slots
+                )
+            })?;
+        }
+        Ok(())
     }
 }
