@@ -1022,10 +1022,22 @@ impl Config {
             format!("{key} must not be empty")
         })?;
         for (i, &g) in grid.iter().enumerate() {
-            ensure((1..=s.slots).contains(&g), &[key, "scenario.slots"], || {
+            ensure(g >= 1, &[key], || {
+                format!("{key}[{i}] = {g} must be at least 1")
+            })?;
+        }
+        Ok(())
+    }
+
+    /// The T̄ grid against the episode length, checked only where `phase-division` runs
+    /// (so `--set scenario.slots=30` stays usable for every other scheme).
+    pub fn check_phase_split_grid(&self) -> Result<(), ConfigError> {
+        let key = "schemes.phase_split_grid";
+        let slots = self.scenario.slots;
+        for (i, &g) in self.schemes.phase_split_grid.iter().enumerate() {
+            ensure((1..=slots).contains(&g), &[key, "scenario.slots"], || {
                 format!(
-                    "{key}[{i}] = {g} must be in 1..=scenario.slots = {}",
-                    s.slots
+                    "{key}[{i}] = {g} must be in 1..=scenario.slots = {slots} for phase-division"
                 )
             })?;
         }

@@ -385,10 +385,6 @@ fn range_checks_name_the_key() {
             "schemes.phase_split_grid=[0]",
             "schemes.phase_split_grid[0]",
         ),
-        (
-            "schemes.phase_split_grid=[50, 301]",
-            "schemes.phase_split_grid[1]",
-        ),
     ] {
         let msg = err_msg(set(&[arg]));
         assert_contains(&msg, &[SET_ORIGIN, key]);
@@ -401,6 +397,7 @@ fn range_checks_name_the_key() {
         "wn.report_range_m=0",
         "uav.safe_distance_m=0",
         "schemes.phase_split_grid=[1, 300]",
+        "schemes.phase_split_grid=[50, 301]",
         "sac.buffer=128",
     ] {
         set(&[arg]).unwrap_or_else(|e| panic!("{arg}: {e}"));
@@ -433,4 +430,18 @@ fn seed_beyond_toml_range_rejected() {
     c.train.seed = u64::MAX;
     let msg = c.validate().unwrap_err().to_string();
     assert_contains(&msg, &["train.seed"]);
+}
+
+#[test]
+fn phase_split_grid_beyond_the_episode_is_refused_for_phase_division_only() {
+    let cfg = set(&["schemes.phase_split_grid=[50, 301]"]).unwrap();
+    let msg = cfg.check_phase_split_grid().unwrap_err().to_string();
+    assert_contains(
+        &msg,
+        &["schemes.phase_split_grid[1] = 301", "scenario.slots = 300"],
+    );
+    assert!(set(&["schemes.phase_split_grid=[1, 300]"])
+        .unwrap()
+        .check_phase_split_grid()
+        .is_ok());
 }

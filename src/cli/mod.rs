@@ -1,7 +1,9 @@
 //! Command line (MODEL.md §14).
 
+pub mod eval;
 pub mod progress;
 pub mod simulate;
+pub mod train;
 
 use clap::{Parser, Subcommand, ValueEnum};
 use std::path::PathBuf;
@@ -69,6 +71,46 @@ pub enum Command {
         #[arg(long, value_name = "DIR")]
         out: PathBuf,
     },
+    /// Train a learned scheme (or `all`) with the paper's Algorithm 1.
+    Train {
+        #[command(flatten)]
+        config: ConfigArgs,
+        /// mahdrl, no-hoe, phase-division, team, random-wdc, ddpg-dqn, or all.
+        #[arg(long, default_value = "mahdrl")]
+        scheme: String,
+        /// Training episodes (default: train.episodes).
+        #[arg(long)]
+        episodes: Option<usize>,
+        /// Seed of the run (default: train.seed); episode e uses seed + e − 1.
+        #[arg(long)]
+        seed: Option<u64>,
+        /// Output folder (train.csv, config.toml, checkpoints/).
+        #[arg(long, value_name = "DIR")]
+        out: PathBuf,
+        /// Continue the run in --out from its last checkpoint.
+        #[arg(long)]
+        resume: bool,
+    },
+    /// Test stage of trained schemes, plus greedy and random, on the same seeds.
+    Eval {
+        #[command(flatten)]
+        config: ConfigArgs,
+        /// A training output folder (one scheme, or `train --scheme all`'s).
+        #[arg(long, value_name = "DIR")]
+        checkpoint: PathBuf,
+        /// Comma-separated schemes (default: every trained one, greedy and random).
+        #[arg(long)]
+        schemes: Option<String>,
+        /// Evaluation episodes per scheme.
+        #[arg(long, default_value_t = 10)]
+        episodes: usize,
+        /// Seed of the first evaluation episode (distinct from training seeds by default).
+        #[arg(long, default_value_t = 1_000_001)]
+        seed: u64,
+        /// Output folder.
+        #[arg(long, value_name = "DIR")]
+        out: PathBuf,
+    },
 }
 
 /// Runs a parsed command line.
@@ -82,5 +124,35 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
             seed,
             out,
         } => simulate::run(&config, policy, trace.as_deref(), episodes, seed, &out),
+        Command::Train {
+            config,
+            scheme,
+            episodes,
+            seed,
+            out,
+            resume,
+        } => train::run(
+            &simulate::load_config(&config)?,
+            &scheme,
+            episodes,
+            seed,
+            &out,
+            resume,
+        ),
+        Command::Eval {
+            config,
+            checkpoint,
+            schemes,
+            episodes,
+            seed,
+            out,
+        } => eval::run(
+            &simulate::load_config(&config)?,
+            &checkpoint,
+            schemes.as_deref(),
+            episodes,
+            seed,
+            &out,
+        ),
     }
 }

@@ -43,6 +43,10 @@ impl Progress {
         self.bar.set_message(msg);
     }
 
+    pub fn set_prefix(&mut self, prefix: String) {
+        self.bar.set_prefix(prefix);
+    }
+
     pub fn finish(&self) {
         self.bar.finish_and_clear();
     }

@@ -95,6 +95,9 @@ impl Scheme {
                 cfg.scenario.uavs
             );
         }
+        if self == Scheme::PhaseDivision {
+            cfg.check_phase_split_grid()?;
+        }
         Ok(())
     }
 
@@ -113,10 +116,14 @@ impl fmt::Display for Scheme {
 impl FromStr for Scheme {
     type Err = anyhow::Error;
     fn from_str(s: &str) -> Result<Self> {
-        Scheme::ALL.iter().copied().find(|k| k.name() == s).ok_or_else(|| {
-            let names: Vec<_> = Scheme::ALL.iter().map(|k| k.name()).collect();
-            anyhow::anyhow!("unknown scheme `{}` (known: {})", s, names.join(", "))
-        })
+        Scheme::ALL
+            .iter()
+            .copied()
+            .find(|k| k.name() == s)
+            .ok_or_else(|| {
+                let names: Vec<_> = Scheme::ALL.iter().map(|k| k.name()).collect();
+                anyhow::anyhow!("unknown scheme `{}` (known: {})", s, names.join(", "))
+            })
     }
 }
 
@@ -130,7 +137,10 @@ pub struct Mask {
 
 impl Mask {
     pub fn new(scheme: Scheme, phase_split: Option<usize>) -> Self {
-        Self { scheme, phase_split }
+        Self {
+            scheme,
+            phase_split,
+        }
     }
 
     /// Forces the WET bit where the scheme fixes it.
@@ -156,7 +166,9 @@ impl Mask {
     /// Whether UAV u may collect data in the current slot.
     pub fn may_collect(&self, env: &Env, u: usize) -> bool {
         match self.scheme {
-            Scheme::PhaseDivision => env.slot() >= self.phase_split.expect("phase-division needs T̄"),
+            Scheme::PhaseDivision => {
+                env.slot() >= self.phase_split.expect("phase-division needs T̄")
+            }
             Scheme::Team => u >= Scheme::team_wet_uavs(env.p.uavs),
             _ => true,
         }

@@ -7,6 +7,7 @@
 pub mod greedy;
 pub mod heuristics;
 pub mod kind;
+pub mod learned;
 pub mod trace;
 
 use crate::env::{Env, EpisodeSummary, PreferenceOrders, SlotRecord, Tier1Action};

@@ -1,0 +1,257 @@
+//! A small safetensors container: named `f32`/`u32` arrays plus string metadata
+//! (counters, RNG states as JSON, hyper-parameters). Every checkpoint of this module
+//! tree (networks, optimiser moments, replay buffers) is one such file.
+//!
+//! Writes go to `<path>.tmp` first and are renamed into place, so a crash mid-write never
+//! leaves a truncated checkpoint behind.
+
+use std::collections::{BTreeMap, HashMap};
+use std::path::Path;
+
+use anyhow::{anyhow, bail, Context};
+use safetensors::tensor::{Dtype, SafeTensors, TensorView};
+
+use super::Result;
+
+/// One stored array.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Array {
+    F32 { shape: Vec<usize>, data: Vec<f32> },
+    U32 { shape: Vec<usize>, data: Vec<u32> },
+}
+
+impl Array {
+    pub fn shape(&self) -> &[usize] {
+        match self {
+            Array::F32 { shape, .. } | Array::U32 { shape, .. } => shape,
+        }
+    }
+}
+
+/// Named arrays plus string metadata, saved as one safetensors file.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct TensorFile {
+    pub arrays: BTreeMap<String, Array>,
+    pub metadata: BTreeMap<String, String>,
+}
+
+fn check_len(name: &str, shape: &[usize], len: usize) -> Result<()> {
+    let n: usize = shape.iter().product();
+    if n != len {
+        bail!("array {name}: shape {shape:?} holds {n} values, got {len}");
+    }
+    Ok(())
+}
+
+impl TensorFile {
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Stores an `f32` array (`data.len()` must equal the product of `shape`).
+    pub fn put_f32(
+        &mut self,
+        name: impl Into<String>,
+        shape: &[usize],
+        data: Vec<f32>,
+    ) -> Result<()> {
+        let name = name.into();
+        check_len(&name, shape, data.len())?;
+        self.arrays.insert(
+            name,
+            Array::F32 {
+                shape: shape.to_vec(),
+                data,
+            },
+        );
+        Ok(())
+    }
+
+    /// Stores a `u32` array.
+    pub fn put_u32(
+        &mut self,
+        name: impl Into<String>,
+        shape: &[usize],
+        data: Vec<u32>,
+    ) -> Result<()> {
+        let name = name.into();
+        check_len(&name, shape, data.len())?;
+        self.arrays.insert(
+            name,
+            Array::U32 {
+                shape: shape.to_vec(),
+                data,
+            },
+        );
+        Ok(())
+    }
+
+    /// Stores a metadata string.
+    pub fn set_meta(&mut self, key: impl Into<String>, value: impl Into<String>) {
+        self.metadata.insert(key.into(), value.into());
+    }
+
+    /// A metadata string (error if missing).
+    pub fn meta(&self, key: &str) -> Result<&str> {
+        self.metadata
+            .get(key)
+            .map(String::as_str)
+            .ok_or_else(|| anyhow!("checkpoint metadata key `{key}` missing"))
+    }
+
+    /// A metadata value parsed with `FromStr`.
+    pub fn meta_parse<T: std::str::FromStr>(&self, key: &str) -> Result<T>
+    where
+        T::Err: std::fmt::Display,
+    {
+        let s = self.meta(key)?;
+        s.parse::<T>()
+            .map_err(|e| anyhow!("checkpoint metadata `{key}` = `{s}`: {e}"))
+    }
+
+    /// An `f32` array: `(shape, data)`.
+    pub fn f32(&self, name: &str) -> Result<(&[usize], &[f32])> {
+        match self.arrays.get(name) {
+            Some(Array::F32 { shape, data }) => Ok((shape, data)),
+            Some(_) => bail!("checkpoint array `{name}` is not f32"),
+            None => bail!("checkpoint array `{name}` missing"),
+        }
+    }
+
+    /// An `f32` array whose shape must equal `shape`.
+    pub fn f32_shaped(&self, name: &str, shape: &[usize]) -> Result<&[f32]> {
+        let (s, d) = self.f32(name)?;
+        if s != shape {
+            bail!("checkpoint array `{name}` has shape {s:?}, expected {shape:?}");
+        }
+        Ok(d)
+    }
+
+    /// A `u32` array: `(shape, data)`.
+    pub fn u32(&self, name: &str) -> Result<(&[usize], &[u32])> {
+        match self.arrays.get(name) {
+            Some(Array::U32 { shape, data }) => Ok((shape, data)),
+            Some(_) => bail!("checkpoint array `{name}` is not u32"),
+            None => bail!("checkpoint array `{name}` missing"),
+        }
+    }
+
+    /// Serialises to safetensors bytes.
+    pub fn to_bytes(&self) -> Result<Vec<u8>> {
+        let bytes: Vec<(String, Dtype, Vec<usize>, Vec<u8>)> = self
+            .arrays
+            .iter()
+            .map(|(name, a)| match a {
+                Array::F32 { shape, data } => (
+                    name.clone(),
+                    Dtype::F32,
+                    shape.clone(),
+                    data.iter().flat_map(|x| x.to_le_bytes()).collect(),
+                ),
+                Array::U32 { shape, data } => (
+                    name.clone(),
+                    Dtype::U32,
+                    shape.clone(),
+                    data.iter().flat_map(|x| x.to_le_bytes()).collect(),
+                ),
+            })
+            .collect();
+        let mut views = Vec::with_capacity(bytes.len());
+        for (name, dtype, shape, data) in &bytes {
+            views.push((name.as_str(), TensorView::new(*dtype, shape.clone(), data)?));
+        }
+        let meta: HashMap<String, String> = self.metadata.clone().into_iter().collect();
+        Ok(safetensors::serialize(views, Some(meta))?)
+    }
+
+    /// Parses safetensors bytes (only `F32` and `U32` arrays are accepted).
+    pub fn from_bytes(buf: &[u8]) -> Result<Self> {
+        let (_, header) = SafeTensors::read_metadata(buf)?;
+        let st = SafeTensors::deserialize(buf)?;
+        let mut out = TensorFile::new();
+        if let Some(m) = header.metadata() {
+            out.metadata = m.clone().into_iter().collect();
+        }
+        for (name, view) in st.iter() {
+            let shape = view.shape().to_vec();
+            let raw = view.data();
+            let arr = match view.dtype() {
+                Dtype::F32 => Array::F32 {
+                    shape,
+                    data: raw
+                        .chunks_exact(4)
+                        .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
+                        .collect(),
+                },
+                Dtype::U32 => Array::U32 {
+                    shape,
+                    data: raw
+                        .chunks_exact(4)
+                        .map(|c| u32::from_le_bytes([c[0], c[1], c[2], c[3]]))
+                        .collect(),
+                },
+                other => bail!("checkpoint array `{name}` has unsupported dtype {other:?}"),
+            };
+            out.arrays.insert(name.to_string(), arr);
+        }
+        Ok(out)
+    }
+
+    /// Writes the file atomically (`path.tmp` then rename).
+    pub fn save(&self, path: &Path) -> Result<()> {
+        let bytes = self.to_bytes()?;
+        let mut tmp = path.as_os_str().to_owned();
+        tmp.push(".tmp");
+        let tmp = std::path::PathBuf::from(tmp);
+        std::fs::write(&tmp, &bytes).with_context(|| format!("writing {}", tmp.display()))?;
+        std::fs::rename(&tmp, path).with_context(|| format!("renaming to {}", path.display()))?;
+        Ok(())
+    }
+
+    /// Reads a file written by [`TensorFile::save`] (or any F32/U32 safetensors file).
+    pub fn load(path: &Path) -> Result<Self> {
+        let buf = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
+        Self::from_bytes(&buf).with_context(|| format!("parsing {}", path.display()))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn round_trip_with_metadata_and_empty_arrays() {
+        let mut f = TensorFile::new();
+        f.put_f32(
+            "a",
+            &[2, 3],
+            vec![1.0, -2.5, 3.0, f32::MIN_POSITIVE, 0.0, 1e30],
+        )
+        .unwrap();
+        f.put_u32("idx", &[3], vec![0, 7, u32::MAX]).unwrap();
+        f.put_f32("empty", &[0, 5], vec![]).unwrap();
+        f.set_meta("step", "42");
+        f.set_meta("rng", "{\"x\":1}");
+        assert!(f.put_f32("bad", &[2, 2], vec![1.0]).is_err());
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("t.safetensors");
+        f.save(&p).unwrap();
+        let g = TensorFile::load(&p).unwrap();
+        assert_eq!(f, g);
+        assert_eq!(g.meta_parse::<u64>("step").unwrap(), 42);
+        assert!(g.f32_shaped("a", &[3, 2]).is_err());
+        assert!(g.u32("a").is_err());
+        assert!(g.f32("nope").is_err());
+    }
+}
+
+/// Stores a ChaCha8 RNG state as JSON metadata under `key`.
+pub fn put_rng(file: &mut TensorFile, key: &str, rng: &rand_chacha::ChaCha8Rng) -> Result<()> {
+    file.set_meta(key, serde_json::to_string(rng)?);
+    Ok(())
+}
+
+/// Restores a ChaCha8 RNG state stored by [`put_rng`].
+pub fn get_rng(file: &TensorFile, key: &str) -> Result<rand_chacha::ChaCha8Rng> {
+    serde_json::from_str(file.meta(key)?).with_context(|| format!("parsing RNG state `{key}`"))
+}

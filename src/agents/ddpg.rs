@@ -1,0 +1,267 @@
+//! DDPG tier-1 benchmark (MODEL.md §9): deterministic actor `μ(o) = tanh(mlp(o))`, critic
+//! `Q(s, a)` on `concat(state, action)`, target actor and target critic soft-updated with
+//! the keep-fraction τ, Gaussian exploration noise (σ = 0.1) clipped to [−1, 1].
+//!
+//! One update ([`DdpgAgent::update`]): critic loss
+//! `½·mean((Q(s,a) − sg[r + γ(1−done)·Q̄(s', μ̄(o'))])²)` and actor loss
+//! `−mean(Q(s, μ(o)))` with the critic frozen (detached parameters) are both evaluated at
+//! the pre-step parameters; then Adam steps the critic and the actor, and finally both
+//! targets are soft-updated.
+
+use std::path::Path;
+
+use anyhow::{bail, Context};
+use candle_core::Tensor;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+use super::adam::Adam;
+use super::ckpt::{get_rng, put_rng, TensorFile};
+use super::mlp::Mlp;
+use super::replay::ContinuousBatch;
+use super::{half_mse, normals, scalar, Result};
+
+/// DDPG hyper-parameters.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct DdpgParams {
+    pub obs_dim: usize,
+    pub state_dim: usize,
+    pub act_dim: usize,
+    pub hidden: Vec<usize>,
+    /// Adam learning rate of actor and critic.
+    pub lr: f64,
+    pub gamma: f64,
+    /// Keep-fraction of the target soft updates.
+    pub tau: f64,
+    pub batch: usize,
+    /// Std of the Gaussian exploration noise.
+    pub noise_std: f64,
+}
+
+impl DdpgParams {
+    /// SAC's sizes and rates: act_dim 3, hidden [256, 256, 256], lr 3e−4, γ 0.99,
+    /// τ 0.999, batch 128, σ 0.1.
+    pub fn paper(obs_dim: usize, state_dim: usize) -> Self {
+        Self {
+            obs_dim,
+            state_dim,
+            act_dim: 3,
+            hidden: vec![256, 256, 256],
+            lr: 3e-4,
+            gamma: 0.99,
+            tau: 0.999,
+            batch: 128,
+            noise_std: 0.1,
+        }
+    }
+}
+
+/// Losses of one update (before the step).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DdpgLosses {
+    pub loss_q: f64,
+    pub loss_actor: f64,
+}
+
+#[derive(Debug)]
+pub struct DdpgAgent {
+    params: DdpgParams,
+    actor: Mlp,
+    critic: Mlp,
+    actor_target: Mlp,
+    critic_target: Mlp,
+    opt_actor: Adam,
+    opt_critic: Adam,
+    rng: ChaCha8Rng,
+    updates: u64,
+}
+
+impl DdpgAgent {
+    /// Networks drawn in the order actor, critic (targets start as copies) from a ChaCha8
+    /// stream seeded with `seed`; the same stream drives the exploration noise.
+    pub fn new(params: DdpgParams, seed: u64) -> Result<Self> {
+        if params.act_dim == 0 || params.obs_dim == 0 || params.state_dim == 0 {
+            bail!("ddpg: zero dimension in {params:?}");
+        }
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let (o, s, a, h) = (
+            params.obs_dim,
+            params.state_dim,
+            params.act_dim,
+            &params.hidden,
+        );
+        let actor = Mlp::new("actor", o, h, a, &mut rng)?;
+        let critic = Mlp::new("critic", s + a, h, 1, &mut rng)?;
+        let actor_target = Mlp::new("actor_target", o, h, a, &mut rng)?;
+        let critic_target = Mlp::new("critic_target", s + a, h, 1, &mut rng)?;
+        actor_target.copy_from(&actor)?;
+        critic_target.copy_from(&critic)?;
+        let opt_actor = Adam::new(actor.named_vars(), params.lr);
+        let opt_critic = Adam::new(critic.named_vars(), params.lr);
+        Ok(Self {
+            params,
+            actor,
+            critic,
+            actor_target,
+            critic_target,
+            opt_actor,
+            opt_critic,
+            rng,
+            updates: 0,
+        })
+    }
+
+    pub fn params(&self) -> &DdpgParams {
+        &self.params
+    }
+    pub fn actor(&self) -> &Mlp {
+        &self.actor
+    }
+    pub fn critic(&self) -> &Mlp {
+        &self.critic
+    }
+    pub fn actor_target(&self) -> &Mlp {
+        &self.actor_target
+    }
+    pub fn critic_target(&self) -> &Mlp {
+        &self.critic_target
+    }
+    pub fn updates(&self) -> u64 {
+        self.updates
+    }
+    pub fn rng_mut(&mut self) -> &mut ChaCha8Rng {
+        &mut self.rng
+    }
+
+    /// `μ(o)`, plus (when `explore`) N(0, σ²) noise from the agent's RNG, clipped to [−1, 1].
+    pub fn act(&mut self, obs: &[f32], explore: bool) -> Result<Vec<f32>> {
+        let mut a: Vec<f32> = self
+            .actor
+            .forward_vec(obs)?
+            .iter()
+            .map(|x| x.tanh())
+            .collect();
+        if explore {
+            let sigma = self.params.noise_std as f32;
+            let n = normals(&mut self.rng, a.len());
+            for (x, e) in a.iter_mut().zip(n) {
+                *x = (*x + sigma * e).clamp(-1.0, 1.0);
+            }
+        }
+        Ok(a)
+    }
+
+    fn critic_loss(&self, b: &ContinuousBatch) -> Result<Tensor> {
+        let a_next = self.actor_target.forward_frozen(&b.next_obs)?.tanh()?;
+        let q_next = self
+            .critic_target
+            .forward_frozen(&Tensor::cat(&[&b.next_state, &a_next], 1)?)?;
+        let not_done = (b.done.neg()? + 1.0)?;
+        let y = (&b.reward + (not_done.mul(&q_next)? * self.params.gamma)?)?.detach();
+        let q = self
+            .critic
+            .forward(&Tensor::cat(&[&b.state, &b.action], 1)?)?;
+        half_mse(&q, &y)
+    }
+
+    fn actor_loss(&self, b: &ContinuousBatch) -> Result<Tensor> {
+        let a = self.actor.forward(&b.obs)?.tanh()?;
+        let q = self
+            .critic
+            .forward_frozen(&Tensor::cat(&[&b.state, &a], 1)?)?;
+        Ok(q.mean_all()?.neg()?)
+    }
+
+    /// One DDPG step (see the module docs for the order).
+    pub fn update(&mut self, batch: &ContinuousBatch) -> Result<DdpgLosses> {
+        let lq = self.critic_loss(batch)?;
+        let lpi = self.actor_loss(batch)?;
+        let gq = lq.backward()?;
+        let gpi = lpi.backward()?;
+        self.opt_critic.step(&gq)?;
+        self.opt_actor.step(&gpi)?;
+        self.actor_target
+            .soft_update_from(&self.actor, self.params.tau)?;
+        self.critic_target
+            .soft_update_from(&self.critic, self.params.tau)?;
+        self.updates += 1;
+        Ok(DdpgLosses {
+            loss_q: scalar(&lq)?,
+            loss_actor: scalar(&lpi)?,
+        })
+    }
+
+    /// Only the critic step (nothing else changes); returns the critic loss.
+    pub fn critic_step(&mut self, batch: &ContinuousBatch) -> Result<f64> {
+        let l = self.critic_loss(batch)?;
+        self.opt_critic.backward_step(&l)?;
+        scalar(&l)
+    }
+
+    /// Only the actor step (critic and targets unchanged); returns the actor loss.
+    pub fn actor_step(&mut self, batch: &ContinuousBatch) -> Result<f64> {
+        let l = self.actor_loss(batch)?;
+        self.opt_actor.backward_step(&l)?;
+        scalar(&l)
+    }
+
+    pub fn export(&self, file: &mut TensorFile) -> Result<()> {
+        file.set_meta("kind", "ddpg");
+        file.set_meta("params", serde_json::to_string(&self.params)?);
+        for net in [
+            &self.actor,
+            &self.critic,
+            &self.actor_target,
+            &self.critic_target,
+        ] {
+            net.export(file)?;
+        }
+        self.opt_actor.export("opt.actor", file)?;
+        self.opt_critic.export("opt.critic", file)?;
+        put_rng(file, "rng", &self.rng)?;
+        file.set_meta("updates", self.updates.to_string());
+        Ok(())
+    }
+
+    pub fn import(&mut self, file: &TensorFile) -> Result<()> {
+        if file.meta("kind")? != "ddpg" {
+            bail!("not a DDPG checkpoint (kind {})", file.meta("kind")?);
+        }
+        let theirs: DdpgParams =
+            serde_json::from_str(file.meta("params")?).context("ddpg params")?;
+        let p = &self.params;
+        if (
+            theirs.obs_dim,
+            theirs.state_dim,
+            theirs.act_dim,
+            &theirs.hidden,
+        ) != (p.obs_dim, p.state_dim, p.act_dim, &p.hidden)
+        {
+            bail!("DDPG checkpoint shapes {theirs:?} differ from {p:?}");
+        }
+        for net in [
+            &self.actor,
+            &self.critic,
+            &self.actor_target,
+            &self.critic_target,
+        ] {
+            net.import(file)?;
+        }
+        self.opt_actor.import("opt.actor", file)?;
+        self.opt_critic.import("opt.critic", file)?;
+        self.rng = get_rng(file, "rng")?;
+        self.updates = file.meta_parse("updates")?;
+        Ok(())
+    }
+
+    pub fn save(&self, path: &Path) -> Result<()> {
+        let mut f = TensorFile::new();
+        self.export(&mut f)?;
+        f.save(path)
+    }
+
+    pub fn load(&mut self, path: &Path) -> Result<()> {
+        self.import(&TensorFile::load(path)?)
+    }
+}

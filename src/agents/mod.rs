@@ -1,0 +1,83 @@
+//! Learners of the two-tier trainer (MODEL.md §9): tier-1 SAC (and the DDPG benchmark),
+//! tier-2 DQN, and their building blocks. Nothing here knows about radio physics; every
+//! learner sees plain `f32` vectors.
+//!
+//! * [`mlp`]: Linear+ReLU stacks with seeded PyTorch-style init, soft/hard target updates.
+//! * [`adam`]: fused in-place Adam (no weight decay).
+//! * [`replay`]: contiguous ring-buffer replay memories.
+//! * [`sac`], [`dqn`], [`ddpg`]: the agents.
+//! * [`ckpt`]: the safetensors container used by every checkpoint.
+//!
+//! Everything runs in `f32` on candle's CPU device. All randomness (initialisation,
+//! exploration, policy noise) comes from `rand_chacha::ChaCha8Rng` streams owned by the
+//! agents, so runs are reproducible and checkpoints resume exactly.
+
+pub mod adam;
+pub mod ckpt;
+pub mod ddpg;
+pub mod dqn;
+pub mod mlp;
+pub mod replay;
+pub mod sac;
+
+/// Result type of the learners (errors carry context via `anyhow`).
+pub type Result<T> = anyhow::Result<T>;
+
+/// The device every learner runs on (candle CPU).
+pub const DEVICE: candle_core::Device = candle_core::Device::Cpu;
+
+/// Exponential per-episode schedule: `start·(end/start)^(episode/(total−1))`.
+///
+/// `episode` is 0-based, so episode 0 gives `start` and episode `total−1` gives `end`;
+/// with `total ≤ 1` the value is `start`. Episodes past the end keep following the curve
+/// (callers should not go there). Used for the DQN learning rate and ε (MODEL.md §9).
+pub fn exp_decay(start: f64, end: f64, episode: usize, total_episodes: usize) -> f64 {
+    if total_episodes <= 1 {
+        return start;
+    }
+    let frac = episode as f64 / (total_episodes - 1) as f64;
+    start * (end / start).powf(frac)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::exp_decay;
+
+    #[test]
+    fn exp_decay_endpoints_and_midpoint() {
+        assert_eq!(exp_decay(0.9, 0.02, 0, 2000), 0.9);
+        assert!((exp_decay(0.9, 0.02, 1999, 2000) - 0.02).abs() < 1e-15);
+        // geometric mean at the midpoint of a 3-episode run
+        assert!((exp_decay(0.01, 1e-6, 1, 3) - (0.01f64 * 1e-6).sqrt()).abs() < 1e-15);
+        assert_eq!(exp_decay(0.5, 0.1, 0, 1), 0.5);
+        assert_eq!(exp_decay(0.5, 0.1, 7, 0), 0.5);
+        // monotone decreasing
+        let mut prev = f64::INFINITY;
+        for e in 0..10 {
+            let v = exp_decay(0.9, 0.02, e, 10);
+            assert!(v < prev);
+            prev = v;
+        }
+    }
+}
+
+/// `½·mean((pred − target)²)` over all elements (the paper's MSE losses).
+pub(crate) fn half_mse(
+    pred: &candle_core::Tensor,
+    target: &candle_core::Tensor,
+) -> Result<candle_core::Tensor> {
+    Ok((pred.sub(target)?.sqr()?.mean_all()? * 0.5)?)
+}
+
+/// The value of a one-element tensor as `f64`.
+pub(crate) fn scalar(t: &candle_core::Tensor) -> Result<f64> {
+    Ok(t.flatten_all()?.to_vec1::<f32>()?[0] as f64)
+}
+
+/// `n` standard-normal `f32` draws from `rng`.
+pub(crate) fn normals(rng: &mut rand_chacha::ChaCha8Rng, n: usize) -> Vec<f32> {
+    use rand::Rng;
+    (0..n)
+        .map(|_| rng.sample::<f32, _>(rand_distr::StandardNormal))
+        .collect()
+}

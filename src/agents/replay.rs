@@ -1,0 +1,611 @@
+//! Replay memories: fixed-capacity ring buffers over contiguous `Vec<f32>` columns (one
+//! row per transition, never a tensor per transition). Storage grows with the pushes up to
+//! the capacity and is then overwritten oldest-first. `sample` draws indices uniformly
+//! with replacement, gathers the rows into scratch vectors that are reused from call to
+//! call, and builds exactly one tensor per field.
+//!
+//! [`ContinuousReplay`] (alias [`SacReplay`]) serves SAC and DDPG:
+//! state `[S]`, obs `[O]`, action `[A]`, reward, next_state `[S]`, next_obs `[O]`, done.
+//! [`DqnReplay`]: obs `[O]`, action index, reward, next_obs `[O]`, done.
+//! Both save/load their full contents (and ring position) to one safetensors file.
+
+use std::path::Path;
+
+use anyhow::bail;
+use candle_core::Tensor;
+use rand::Rng;
+
+use super::ckpt::TensorFile;
+use super::{Result, DEVICE};
+
+/// Ring-buffer bookkeeping shared by the buffers.
+#[derive(Debug, Clone, PartialEq)]
+struct Ring {
+    capacity: usize,
+    len: usize,
+    pos: usize,
+}
+
+impl Ring {
+    fn new(capacity: usize) -> Result<Self> {
+        if capacity == 0 {
+            bail!("replay capacity must be positive");
+        }
+        Ok(Self {
+            capacity,
+            len: 0,
+            pos: 0,
+        })
+    }
+
+    /// Slot for the next push, and whether it is a fresh (appended) row.
+    fn next_slot(&self) -> (usize, bool) {
+        (self.pos, self.len < self.capacity)
+    }
+
+    fn advance(&mut self) {
+        self.pos = (self.pos + 1) % self.capacity;
+        self.len = (self.len + 1).min(self.capacity);
+    }
+
+    fn export(&self, file: &mut TensorFile) {
+        file.set_meta("replay.capacity", self.capacity.to_string());
+        file.set_meta("replay.len", self.len.to_string());
+        file.set_meta("replay.pos", self.pos.to_string());
+    }
+
+    fn import(&mut self, file: &TensorFile) -> Result<()> {
+        let cap: usize = file.meta_parse("replay.capacity")?;
+        let len: usize = file.meta_parse("replay.len")?;
+        let pos: usize = file.meta_parse("replay.pos")?;
+        if cap != self.capacity {
+            bail!(
+                "replay file has capacity {cap}, buffer has {}",
+                self.capacity
+            );
+        }
+        if len > cap || pos >= cap || (len < cap && pos != len) {
+            bail!("replay file has inconsistent len {len} / pos {pos} (capacity {cap})");
+        }
+        self.len = len;
+        self.pos = pos;
+        Ok(())
+    }
+}
+
+fn write_row(col: &mut Vec<f32>, dim: usize, slot: usize, append: bool, row: &[f32]) {
+    if append {
+        col.extend_from_slice(row);
+    } else {
+        col[slot * dim..(slot + 1) * dim].copy_from_slice(row);
+    }
+}
+
+fn gather_col(col: &[f32], dim: usize, idx: &[usize], scratch: &mut Vec<f32>) -> Result<Tensor> {
+    scratch.clear();
+    for &i in idx {
+        scratch.extend_from_slice(&col[i * dim..(i + 1) * dim]);
+    }
+    Ok(Tensor::from_slice(
+        scratch.as_slice(),
+        (idx.len(), dim),
+        &DEVICE,
+    )?)
+}
+
+fn check_dim(what: &str, got: usize, want: usize) -> Result<()> {
+    if got != want {
+        bail!("replay push: {what} has length {got}, expected {want}");
+    }
+    Ok(())
+}
+
+fn check_indices(idx: &[usize], len: usize) -> Result<()> {
+    if idx.is_empty() {
+        bail!("replay: empty batch");
+    }
+    if let Some(&i) = idx.iter().find(|&&i| i >= len) {
+        bail!("replay: index {i} out of range (len {len})");
+    }
+    Ok(())
+}
+
+fn draw_indices<R: Rng + ?Sized>(
+    len: usize,
+    batch: usize,
+    rng: &mut R,
+    out: &mut Vec<usize>,
+) -> Result<()> {
+    if len == 0 {
+        bail!("replay: cannot sample from an empty buffer");
+    }
+    out.clear();
+    out.extend((0..batch).map(|_| rng.random_range(0..len)));
+    Ok(())
+}
+
+// ---------------------------------------------------------------------------------------
+// Continuous (SAC / DDPG)
+// ---------------------------------------------------------------------------------------
+
+/// One continuous-action transition (borrowed).
+#[derive(Debug, Clone, Copy)]
+pub struct ContinuousTransition<'a> {
+    pub state: &'a [f32],
+    pub obs: &'a [f32],
+    pub action: &'a [f32],
+    pub reward: f32,
+    pub next_state: &'a [f32],
+    pub next_obs: &'a [f32],
+    pub done: bool,
+}
+
+/// A sampled batch: `state [B,S]`, `obs [B,O]`, `action [B,A]`, `reward [B,1]`,
+/// `next_state [B,S]`, `next_obs [B,O]`, `done [B,1]` (1.0 = terminal), all f32.
+#[derive(Debug, Clone)]
+pub struct ContinuousBatch {
+    pub state: Tensor,
+    pub obs: Tensor,
+    pub action: Tensor,
+    pub reward: Tensor,
+    pub next_state: Tensor,
+    pub next_obs: Tensor,
+    pub done: Tensor,
+}
+
+pub type SacBatch = ContinuousBatch;
+pub type SacReplay = ContinuousReplay;
+
+impl ContinuousBatch {
+    /// Builds a batch from row-major slices (`b` rows each); handy for tests and callers
+    /// that assemble batches themselves.
+    #[allow(clippy::too_many_arguments)]
+    pub fn from_slices(
+        b: usize,
+        state: &[f32],
+        obs: &[f32],
+        action: &[f32],
+        reward: &[f32],
+        next_state: &[f32],
+        next_obs: &[f32],
+        done: &[f32],
+    ) -> Result<Self> {
+        let t = |v: &[f32]| -> Result<Tensor> {
+            if b == 0 || v.len() % b != 0 {
+                bail!(
+                    "batch field of length {} does not split into {b} rows",
+                    v.len()
+                );
+            }
+            Ok(Tensor::from_slice(v, (b, v.len() / b), &DEVICE)?)
+        };
+        Ok(Self {
+            state: t(state)?,
+            obs: t(obs)?,
+            action: t(action)?,
+            reward: t(reward)?,
+            next_state: t(next_state)?,
+            next_obs: t(next_obs)?,
+            done: t(done)?,
+        })
+    }
+
+    pub fn len(&self) -> usize {
+        self.reward.dims()[0]
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+}
+
+/// Ring buffer of continuous-action transitions.
+#[derive(Debug, Clone)]
+pub struct ContinuousReplay {
+    ring: Ring,
+    state_dim: usize,
+    obs_dim: usize,
+    act_dim: usize,
+    state: Vec<f32>,
+    obs: Vec<f32>,
+    action: Vec<f32>,
+    reward: Vec<f32>,
+    next_state: Vec<f32>,
+    next_obs: Vec<f32>,
+    done: Vec<f32>,
+    scratch: Vec<Vec<f32>>,
+    idx: Vec<usize>,
+}
+
+impl ContinuousReplay {
+    pub fn new(capacity: usize, state_dim: usize, obs_dim: usize, act_dim: usize) -> Result<Self> {
+        Ok(Self {
+            ring: Ring::new(capacity)?,
+            state_dim,
+            obs_dim,
+            act_dim,
+            state: Vec::new(),
+            obs: Vec::new(),
+            action: Vec::new(),
+            reward: Vec::new(),
+            next_state: Vec::new(),
+            next_obs: Vec::new(),
+            done: Vec::new(),
+            scratch: vec![Vec::new(); 7],
+            idx: Vec::new(),
+        })
+    }
+
+    pub fn capacity(&self) -> usize {
+        self.ring.capacity
+    }
+
+    pub fn len(&self) -> usize {
+        self.ring.len
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.ring.len == 0
+    }
+
+    /// Slot that the next push writes.
+    pub fn position(&self) -> usize {
+        self.ring.pos
+    }
+
+    pub fn dims(&self) -> (usize, usize, usize) {
+        (self.state_dim, self.obs_dim, self.act_dim)
+    }
+
+    /// Appends a transition, overwriting the oldest one when full.
+    pub fn push(&mut self, t: ContinuousTransition<'_>) -> Result<()> {
+        check_dim("state", t.state.len(), self.state_dim)?;
+        check_dim("obs", t.obs.len(), self.obs_dim)?;
+        check_dim("action", t.action.len(), self.act_dim)?;
+        check_dim("next_state", t.next_state.len(), self.state_dim)?;
+        check_dim("next_obs", t.next_obs.len(), self.obs_dim)?;
+        let (slot, app) = self.ring.next_slot();
+        write_row(&mut self.state, self.state_dim, slot, app, t.state);
+        write_row(&mut self.obs, self.obs_dim, slot, app, t.obs);
+        write_row(&mut self.action, self.act_dim, slot, app, t.action);
+        write_row(&mut self.reward, 1, slot, app, &[t.reward]);
+        write_row(
+            &mut self.next_state,
+            self.state_dim,
+            slot,
+            app,
+            t.next_state,
+        );
+        write_row(&mut self.next_obs, self.obs_dim, slot, app, t.next_obs);
+        write_row(
+            &mut self.done,
+            1,
+            slot,
+            app,
+            &[if t.done { 1.0 } else { 0.0 }],
+        );
+        self.ring.advance();
+        Ok(())
+    }
+
+    /// `batch` rows drawn uniformly with replacement.
+    pub fn sample<R: Rng + ?Sized>(
+        &mut self,
+        batch: usize,
+        rng: &mut R,
+    ) -> Result<ContinuousBatch> {
+        let mut idx = std::mem::take(&mut self.idx);
+        draw_indices(self.ring.len, batch, rng, &mut idx)?;
+        let out = self.gather(&idx);
+        self.idx = idx;
+        out
+    }
+
+    /// The rows at storage slots `idx` (slot `i` holds the `i`-th push modulo capacity).
+    pub fn gather(&mut self, idx: &[usize]) -> Result<ContinuousBatch> {
+        check_indices(idx, self.ring.len)?;
+        let s = &mut self.scratch;
+        let (sd, od, ad) = (self.state_dim, self.obs_dim, self.act_dim);
+        Ok(ContinuousBatch {
+            state: gather_col(&self.state, sd, idx, &mut s[0])?,
+            obs: gather_col(&self.obs, od, idx, &mut s[1])?,
+            action: gather_col(&self.action, ad, idx, &mut s[2])?,
+            reward: gather_col(&self.reward, 1, idx, &mut s[3])?,
+            next_state: gather_col(&self.next_state, sd, idx, &mut s[4])?,
+            next_obs: gather_col(&self.next_obs, od, idx, &mut s[5])?,
+            done: gather_col(&self.done, 1, idx, &mut s[6])?,
+        })
+    }
+
+    pub fn clear(&mut self) {
+        self.ring.len = 0;
+        self.ring.pos = 0;
+        for c in [
+            &mut self.state,
+            &mut self.obs,
+            &mut self.action,
+            &mut self.reward,
+            &mut self.next_state,
+            &mut self.next_obs,
+            &mut self.done,
+        ] {
+            c.clear();
+        }
+    }
+
+    /// Stores every field (`{name}: [len, dim]`) and the ring state in `file`.
+    pub fn export(&self, file: &mut TensorFile) -> Result<()> {
+        let n = self.ring.len;
+        file.set_meta("replay.kind", "continuous");
+        file.set_meta(
+            "replay.dims",
+            format!("{},{},{}", self.state_dim, self.obs_dim, self.act_dim),
+        );
+        self.ring.export(file);
+        file.put_f32("state", &[n, self.state_dim], self.state.clone())?;
+        file.put_f32("obs", &[n, self.obs_dim], self.obs.clone())?;
+        file.put_f32("action", &[n, self.act_dim], self.action.clone())?;
+        file.put_f32("reward", &[n], self.reward.clone())?;
+        file.put_f32("next_state", &[n, self.state_dim], self.next_state.clone())?;
+        file.put_f32("next_obs", &[n, self.obs_dim], self.next_obs.clone())?;
+        file.put_f32("done", &[n], self.done.clone())?;
+        Ok(())
+    }
+
+    /// Restores what [`ContinuousReplay::export`] stored (dims and capacity must match).
+    pub fn import(&mut self, file: &TensorFile) -> Result<()> {
+        if file.meta("replay.kind")? != "continuous" {
+            bail!("not a continuous replay file");
+        }
+        let dims = format!("{},{},{}", self.state_dim, self.obs_dim, self.act_dim);
+        if file.meta("replay.dims")? != dims {
+            bail!(
+                "replay file dims {} differ from {dims}",
+                file.meta("replay.dims")?
+            );
+        }
+        let mut ring = self.ring.clone();
+        ring.import(file)?;
+        let n = ring.len;
+        let (sd, od, ad) = (self.state_dim, self.obs_dim, self.act_dim);
+        self.state = file.f32_shaped("state", &[n, sd])?.to_vec();
+        self.obs = file.f32_shaped("obs", &[n, od])?.to_vec();
+        self.action = file.f32_shaped("action", &[n, ad])?.to_vec();
+        self.reward = file.f32_shaped("reward", &[n])?.to_vec();
+        self.next_state = file.f32_shaped("next_state", &[n, sd])?.to_vec();
+        self.next_obs = file.f32_shaped("next_obs", &[n, od])?.to_vec();
+        self.done = file.f32_shaped("done", &[n])?.to_vec();
+        self.ring = ring;
+        Ok(())
+    }
+
+    pub fn save(&self, path: &Path) -> Result<()> {
+        let mut f = TensorFile::new();
+        self.export(&mut f)?;
+        f.save(path)
+    }
+
+    pub fn load(&mut self, path: &Path) -> Result<()> {
+        self.import(&TensorFile::load(path)?)
+    }
+}
+
+// ---------------------------------------------------------------------------------------
+// DQN
+// ---------------------------------------------------------------------------------------
+
+/// A sampled DQN batch: `obs [B,O]`, `action [B,1]` (u32 indices), `reward [B,1]`,
+/// `next_obs [B,O]`, `done [B,1]`.
+#[derive(Debug, Clone)]
+pub struct DqnBatch {
+    pub obs: Tensor,
+    pub action: Tensor,
+    pub reward: Tensor,
+    pub next_obs: Tensor,
+    pub done: Tensor,
+}
+
+impl DqnBatch {
+    /// Builds a batch from row-major slices (`b` rows).
+    pub fn from_slices(
+        b: usize,
+        obs: &[f32],
+        action: &[u32],
+        reward: &[f32],
+        next_obs: &[f32],
+        done: &[f32],
+    ) -> Result<Self> {
+        if b == 0 || obs.len() % b != 0 || next_obs.len() != obs.len() {
+            bail!("dqn batch: obs of length {} for {b} rows", obs.len());
+        }
+        if action.len() != b || reward.len() != b || done.len() != b {
+            bail!("dqn batch: action/reward/done must have {b} entries");
+        }
+        let od = obs.len() / b;
+        Ok(Self {
+            obs: Tensor::from_slice(obs, (b, od), &DEVICE)?,
+            action: Tensor::from_slice(action, (b, 1), &DEVICE)?,
+            reward: Tensor::from_slice(reward, (b, 1), &DEVICE)?,
+            next_obs: Tensor::from_slice(next_obs, (b, od), &DEVICE)?,
+            done: Tensor::from_slice(done, (b, 1), &DEVICE)?,
+        })
+    }
+
+    pub fn len(&self) -> usize {
+        self.reward.dims()[0]
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+}
+
+/// Ring buffer of discrete-action transitions.
+#[derive(Debug, Clone)]
+pub struct DqnReplay {
+    ring: Ring,
+    obs_dim: usize,
+    obs: Vec<f32>,
+    action: Vec<u32>,
+    reward: Vec<f32>,
+    next_obs: Vec<f32>,
+    done: Vec<f32>,
+    scratch: Vec<Vec<f32>>,
+    scratch_a: Vec<u32>,
+    idx: Vec<usize>,
+}
+
+impl DqnReplay {
+    pub fn new(capacity: usize, obs_dim: usize) -> Result<Self> {
+        Ok(Self {
+            ring: Ring::new(capacity)?,
+            obs_dim,
+            obs: Vec::new(),
+            action: Vec::new(),
+            reward: Vec::new(),
+            next_obs: Vec::new(),
+            done: Vec::new(),
+            scratch: vec![Vec::new(); 4],
+            scratch_a: Vec::new(),
+            idx: Vec::new(),
+        })
+    }
+
+    pub fn capacity(&self) -> usize {
+        self.ring.capacity
+    }
+
+    pub fn len(&self) -> usize {
+        self.ring.len
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.ring.len == 0
+    }
+
+    pub fn position(&self) -> usize {
+        self.ring.pos
+    }
+
+    pub fn obs_dim(&self) -> usize {
+        self.obs_dim
+    }
+
+    /// Appends a transition, overwriting the oldest one when full.
+    pub fn push(
+        &mut self,
+        obs: &[f32],
+        action: usize,
+        reward: f32,
+        next_obs: &[f32],
+        done: bool,
+    ) -> Result<()> {
+        check_dim("obs", obs.len(), self.obs_dim)?;
+        check_dim("next_obs", next_obs.len(), self.obs_dim)?;
+        let a = u32::try_from(action)?;
+        let (slot, app) = self.ring.next_slot();
+        write_row(&mut self.obs, self.obs_dim, slot, app, obs);
+        if app {
+            self.action.push(a);
+        } else {
+            self.action[slot] = a;
+        }
+        write_row(&mut self.reward, 1, slot, app, &[reward]);
+        write_row(&mut self.next_obs, self.obs_dim, slot, app, next_obs);
+        write_row(
+            &mut self.done,
+            1,
+            slot,
+            app,
+            &[if done { 1.0 } else { 0.0 }],
+        );
+        self.ring.advance();
+        Ok(())
+    }
+
+    /// `batch` rows drawn uniformly with replacement.
+    pub fn sample<R: Rng + ?Sized>(&mut self, batch: usize, rng: &mut R) -> Result<DqnBatch> {
+        let mut idx = std::mem::take(&mut self.idx);
+        draw_indices(self.ring.len, batch, rng, &mut idx)?;
+        let out = self.gather(&idx);
+        self.idx = idx;
+        out
+    }
+
+    /// The rows at storage slots `idx`.
+    pub fn gather(&mut self, idx: &[usize]) -> Result<DqnBatch> {
+        check_indices(idx, self.ring.len)?;
+        let s = &mut self.scratch;
+        let od = self.obs_dim;
+        self.scratch_a.clear();
+        self.scratch_a.extend(idx.iter().map(|&i| self.action[i]));
+        Ok(DqnBatch {
+            obs: gather_col(&self.obs, od, idx, &mut s[0])?,
+            action: Tensor::from_slice(self.scratch_a.as_slice(), (idx.len(), 1), &DEVICE)?,
+            reward: gather_col(&self.reward, 1, idx, &mut s[1])?,
+            next_obs: gather_col(&self.next_obs, od, idx, &mut s[2])?,
+            done: gather_col(&self.done, 1, idx, &mut s[3])?,
+        })
+    }
+
+    pub fn clear(&mut self) {
+        self.ring.len = 0;
+        self.ring.pos = 0;
+        self.obs.clear();
+        self.action.clear();
+        self.reward.clear();
+        self.next_obs.clear();
+        self.done.clear();
+    }
+
+    pub fn export(&self, file: &mut TensorFile) -> Result<()> {
+        let n = self.ring.len;
+        file.set_meta("replay.kind", "dqn");
+        file.set_meta("replay.dims", self.obs_dim.to_string());
+        self.ring.export(file);
+        file.put_f32("obs", &[n, self.obs_dim], self.obs.clone())?;
+        file.put_u32("action", &[n], self.action.clone())?;
+        file.put_f32("reward", &[n], self.reward.clone())?;
+        file.put_f32("next_obs", &[n, self.obs_dim], self.next_obs.clone())?;
+        file.put_f32("done", &[n], self.done.clone())?;
+        Ok(())
+    }
+
+    pub fn import(&mut self, file: &TensorFile) -> Result<()> {
+        if file.meta("replay.kind")? != "dqn" {
+            bail!("not a DQN replay file");
+        }
+        if file.meta("replay.dims")? != self.obs_dim.to_string() {
+            bail!(
+                "replay file obs dim {} differs from {}",
+                file.meta("replay.dims")?,
+                self.obs_dim
+            );
+        }
+        let mut ring = self.ring.clone();
+        ring.import(file)?;
+        let n = ring.len;
+        let od = self.obs_dim;
+        self.obs = file.f32_shaped("obs", &[n, od])?.to_vec();
+        let (shape, a) = file.u32("action")?;
+        if shape != [n] {
+            bail!("replay file action shape {shape:?}, expected [{n}]");
+        }
+        self.action = a.to_vec();
+        self.reward = file.f32_shaped("reward", &[n])?.to_vec();
+        self.next_obs = file.f32_shaped("next_obs", &[n, od])?.to_vec();
+        self.done = file.f32_shaped("done", &[n])?.to_vec();
+        self.ring = ring;
+        Ok(())
+    }
+
+    pub fn save(&self, path: &Path) -> Result<()> {
+        let mut f = TensorFile::new();
+        self.export(&mut f)?;
+        f.save(path)
+    }
+
+    pub fn load(&mut self, path: &Path) -> Result<()> {
+        self.import(&TensorFile::load(path)?)
+    }
+}

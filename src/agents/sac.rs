@@ -1,0 +1,460 @@
+//! Tier-1 Soft Actor-Critic with the paper's five networks (MODEL.md §9; paper
+//! `equ: SAC Loss V`, `equ: SAC Loss Q`, `equ: SAC Loss Policy 2`, `loss: tempture`):
+//!
+//! * actor π(o) → `[mean, log_std]` (`2·act_dim` outputs, log-std clamped to [−20, 2]) of a
+//!   Gaussian squashed by tanh,
+//! * V(s) and its target V̄(s) (soft update `V̄ ← τ·V̄ + (1−τ)·V`, τ = keep-fraction),
+//! * Q1(s, a), Q2(s, a) with input `concat(state, action)`,
+//! * a learned temperature α = exp(log α), log α₀ = ln α0, target entropy H̃ (default −3).
+//!
+//! ## One gradient step ([`SacAgent::update`])
+//! With α the temperature *before* this step (a constant inside the losses) and one fresh
+//! reparameterised sample `a_θ = tanh(μ(o) + σ(o)·ε)`, `ε ~ N(0, I)` from the agent's RNG:
+//!
+//! 1. `L_V = ½·mean((V(s) − sg[min(Q1,Q2)(s, a_θ) − α·log π(a_θ|o)])²)`
+//! 2. `L_Qm = ½·mean((Qm(s, a) − sg[r + γ(1−done)·V̄(s')])²)`, m = 1, 2
+//! 3. `L_π = mean(α·log π(a_θ|o) − min(Q1,Q2)(s, a_θ))`, the Q nets frozen (their parameters
+//!    are detached inside this loss, so it cannot produce a gradient for them)
+//! 4. `L_α = mean(−log α·(sg[log π(a_θ|o)] + H̃))`
+//!
+//! (`sg` = stop-gradient.) All four gradients are computed at the same (pre-step)
+//! parameters, then Adam steps Q1+Q2, V, the actor and log α, each from its own loss only,
+//! and finally V̄ is soft-updated from the new V. The sample used for the V target is the
+//! same draw as the one in the actor and α losses (as in the original SAC).
+//!
+//! Log-probability of the tanh-squashed Gaussian (change of variables, stable form):
+//! `log π(a) = Σᵢ [log N(uᵢ; μᵢ, σᵢ) − 2(ln2 − uᵢ − softplus(−2uᵢ))]`, `a = tanh(u)`.
+
+use std::path::Path;
+
+use anyhow::{bail, Context};
+use candle_core::{Tensor, Var, D};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+use super::adam::Adam;
+use super::ckpt::{get_rng, put_rng, TensorFile};
+use super::mlp::{to_flat, write_var, Mlp};
+use super::replay::SacBatch;
+use super::{half_mse, normals, scalar, Result, DEVICE};
+
+/// Lower clamp of the actor's log-std.
+pub const LOG_STD_MIN: f32 = -20.0;
+/// Upper clamp of the actor's log-std.
+pub const LOG_STD_MAX: f32 = 2.0;
+
+const HALF_LN_2PI: f64 = 0.918_938_533_204_672_7;
+
+/// SAC hyper-parameters.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SacParams {
+    pub obs_dim: usize,
+    pub state_dim: usize,
+    pub act_dim: usize,
+    pub hidden: Vec<usize>,
+    /// Adam learning rate of the actor, V and Q nets.
+    pub lr: f64,
+    /// Adam learning rate of log α.
+    pub alpha_lr: f64,
+    pub alpha0: f64,
+    pub target_entropy: f64,
+    pub gamma: f64,
+    /// Keep-fraction of the target-V soft update.
+    pub tau: f64,
+    pub batch: usize,
+}
+
+impl SacParams {
+    /// MODEL.md §9 defaults for the given input sizes: act_dim 3, hidden [256, 256, 256],
+    /// lr 3e−4, α-lr 2e−4, α0 1, H̃ −3, γ 0.99, τ 0.999, batch 128.
+    pub fn paper(obs_dim: usize, state_dim: usize) -> Self {
+        Self {
+            obs_dim,
+            state_dim,
+            act_dim: 3,
+            hidden: vec![256, 256, 256],
+            lr: 3e-4,
+            alpha_lr: 2e-4,
+            alpha0: 1.0,
+            target_entropy: -3.0,
+            gamma: 0.99,
+            tau: 0.999,
+            batch: 128,
+        }
+    }
+}
+
+/// Losses of one update (values before the step), and the α they used.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SacLosses {
+    /// `½(L_Q1 + L_Q2)`.
+    pub loss_q: f64,
+    pub loss_q1: f64,
+    pub loss_q2: f64,
+    pub loss_v: f64,
+    pub loss_actor: f64,
+    pub loss_alpha: f64,
+    /// α used in this update's losses (before the α step); [`SacAgent::alpha`] gives the new one.
+    pub alpha: f64,
+    /// `mean(log π(a_θ|o))` of the update's sample (−entropy estimate).
+    pub log_prob: f64,
+}
+
+/// Samples a tanh-squashed Gaussian by reparameterisation: `u = mean + exp(log_std)·eps`,
+/// `a = tanh(u)`; returns `(a [B,A], log π(a) [B,1])`. `log_std` must already be clamped.
+pub fn tanh_gaussian_sample(
+    mean: &Tensor,
+    log_std: &Tensor,
+    eps: &Tensor,
+) -> Result<(Tensor, Tensor)> {
+    let u = (mean + log_std.exp()?.mul(eps)?)?;
+    let a = u.tanh()?;
+    // log N(u; μ, σ) with (u − μ)/σ = ε
+    let log_n = ((eps.sqr()? * -0.5)?.sub(log_std)? - HALF_LN_2PI)?;
+    // log(1 − tanh²u) = 2(ln2 − u − softplus(−2u)); softplus(x) = relu(x) + ln(1 + e^{−|x|})
+    let x = (&u * -2.0)?;
+    let softplus = (x.relu()? + ((x.abs()?.neg()?.exp()? + 1.0)?.log()?))?;
+    let log_det = ((u.neg()? - softplus)? + std::f64::consts::LN_2)? * 2.0;
+    let logp = (log_n - log_det)?.sum_keepdim(D::Minus1)?;
+    Ok((a, logp))
+}
+
+/// Scalar (f64) log-density of the tanh-squashed Gaussian at pre-tanh point `u`
+/// (same stable formula; for checks and tools).
+pub fn tanh_gaussian_log_prob_f64(mean: &[f64], log_std: &[f64], u: &[f64]) -> f64 {
+    let mut s = 0.0;
+    for i in 0..u.len() {
+        let sigma = log_std[i].exp();
+        let z = (u[i] - mean[i]) / sigma;
+        let log_n = -0.5 * z * z - log_std[i] - HALF_LN_2PI;
+        let x = -2.0 * u[i];
+        let softplus = x.max(0.0) + (-x.abs()).exp().ln_1p();
+        s += log_n - 2.0 * (std::f64::consts::LN_2 - u[i] - softplus);
+    }
+    s
+}
+
+/// The five-network SAC learner of one UAV.
+#[derive(Debug)]
+pub struct SacAgent {
+    params: SacParams,
+    actor: Mlp,
+    v: Mlp,
+    v_target: Mlp,
+    q1: Mlp,
+    q2: Mlp,
+    log_alpha: Var,
+    opt_actor: Adam,
+    opt_v: Adam,
+    opt_q: Adam,
+    opt_alpha: Adam,
+    rng: ChaCha8Rng,
+    updates: u64,
+}
+
+/// The policy terms shared by the V, actor and α losses.
+struct PolicyTerms {
+    logp: Tensor,
+    qmin: Tensor,
+}
+
+impl SacAgent {
+    /// Builds the networks (actor, V, V̄, Q1, Q2, in that order, from a ChaCha8 stream seeded
+    /// with `seed`; V̄ starts as a copy of V). The same stream then drives all policy noise.
+    pub fn new(params: SacParams, seed: u64) -> Result<Self> {
+        if params.act_dim == 0 || params.obs_dim == 0 || params.state_dim == 0 {
+            bail!("sac: zero dimension in {params:?}");
+        }
+        if params.alpha0 <= 0.0 {
+            bail!("sac: alpha0 must be positive");
+        }
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let (o, s, a, h) = (
+            params.obs_dim,
+            params.state_dim,
+            params.act_dim,
+            &params.hidden,
+        );
+        let actor = Mlp::new("actor", o, h, 2 * a, &mut rng)?;
+        let v = Mlp::new("v", s, h, 1, &mut rng)?;
+        let v_target = Mlp::new("v_target", s, h, 1, &mut rng)?;
+        v_target.copy_from(&v)?;
+        let q1 = Mlp::new("q1", s + a, h, 1, &mut rng)?;
+        let q2 = Mlp::new("q2", s + a, h, 1, &mut rng)?;
+        let log_alpha = Var::from_vec(vec![params.alpha0.ln() as f32], 1, &DEVICE)?;
+        let opt_actor = Adam::new(actor.named_vars(), params.lr);
+        let opt_v = Adam::new(v.named_vars(), params.lr);
+        let mut qv = q1.named_vars();
+        qv.extend(q2.named_vars());
+        let opt_q = Adam::new(qv, params.lr);
+        let opt_alpha = Adam::new(
+            vec![("log_alpha".into(), log_alpha.clone())],
+            params.alpha_lr,
+        );
+        Ok(Self {
+            params,
+            actor,
+            v,
+            v_target,
+            q1,
+            q2,
+            log_alpha,
+            opt_actor,
+            opt_v,
+            opt_q,
+            opt_alpha,
+            rng,
+            updates: 0,
+        })
+    }
+
+    pub fn params(&self) -> &SacParams {
+        &self.params
+    }
+    pub fn actor(&self) -> &Mlp {
+        &self.actor
+    }
+    pub fn v(&self) -> &Mlp {
+        &self.v
+    }
+    pub fn v_target(&self) -> &Mlp {
+        &self.v_target
+    }
+    pub fn q1(&self) -> &Mlp {
+        &self.q1
+    }
+    pub fn q2(&self) -> &Mlp {
+        &self.q2
+    }
+    /// Number of completed [`SacAgent::update`] calls.
+    pub fn updates(&self) -> u64 {
+        self.updates
+    }
+
+    /// Current temperature α = exp(log α).
+    pub fn alpha(&self) -> f64 {
+        self.log_alpha_value().exp()
+    }
+
+    pub fn log_alpha_value(&self) -> f64 {
+        to_flat(self.log_alpha.as_tensor())
+            .map(|v| v[0] as f64)
+            .unwrap_or(f64::NAN)
+    }
+
+    /// The agent's RNG (policy noise); exposed so callers can draw reproducible noise.
+    pub fn rng_mut(&mut self) -> &mut ChaCha8Rng {
+        &mut self.rng
+    }
+
+    /// Actor head for one observation: `(mean, clamped log_std)`.
+    pub fn policy(&self, obs: &[f32]) -> Result<(Vec<f32>, Vec<f32>)> {
+        let out = self.actor.forward_vec(obs)?;
+        let a = self.params.act_dim;
+        let mean = out[..a].to_vec();
+        let log_std = out[a..]
+            .iter()
+            .map(|x| x.clamp(LOG_STD_MIN, LOG_STD_MAX))
+            .collect();
+        Ok((mean, log_std))
+    }
+
+    /// Action for one observation: `tanh(mean)` when `deterministic`, otherwise
+    /// `tanh(mean + std·ε)` with ε drawn from the agent's RNG. Each component in (−1, 1).
+    pub fn act(&mut self, obs: &[f32], deterministic: bool) -> Result<Vec<f32>> {
+        let (mean, log_std) = self.policy(obs)?;
+        if deterministic {
+            return Ok(mean.iter().map(|m| m.tanh()).collect());
+        }
+        let eps = normals(&mut self.rng, mean.len());
+        Ok(mean
+            .iter()
+            .zip(&log_std)
+            .zip(&eps)
+            .map(|((m, l), e)| (m + l.exp() * e).tanh())
+            .collect())
+    }
+
+    /// Draws the `[B, act_dim]` standard-normal noise an update of a `b`-row batch uses.
+    pub fn draw_noise(&mut self, b: usize) -> Result<Tensor> {
+        let n = normals(&mut self.rng, b * self.params.act_dim);
+        Ok(Tensor::from_vec(n, (b, self.params.act_dim), &DEVICE)?)
+    }
+
+    /// Batch policy sample: `(a [B,A], log π [B,1])` for `obs [B,O]` and noise `eps [B,A]`.
+    pub fn sample_actions(&self, obs: &Tensor, eps: &Tensor) -> Result<(Tensor, Tensor)> {
+        let out = self.actor.forward(obs)?;
+        let a = self.params.act_dim;
+        let mean = out.narrow(1, 0, a)?;
+        let log_std = out.narrow(1, a, a)?.clamp(LOG_STD_MIN, LOG_STD_MAX)?;
+        tanh_gaussian_sample(&mean, &log_std, eps)
+    }
+
+    fn policy_terms(&self, batch: &SacBatch, eps: &Tensor) -> Result<PolicyTerms> {
+        let (a_pi, logp) = self.sample_actions(&batch.obs, eps)?;
+        let sa = Tensor::cat(&[&batch.state, &a_pi], 1)?;
+        let q1 = self.q1.forward_frozen(&sa)?;
+        let q2 = self.q2.forward_frozen(&sa)?;
+        Ok(PolicyTerms {
+            logp,
+            qmin: q1.minimum(&q2)?,
+        })
+    }
+
+    /// `(L_Q1, L_Q2)`.
+    fn q_losses(&self, batch: &SacBatch) -> Result<(Tensor, Tensor)> {
+        let v_next = self.v_target.forward_frozen(&batch.next_state)?;
+        let not_done = (batch.done.neg()? + 1.0)?;
+        let y = (&batch.reward + (not_done.mul(&v_next)? * self.params.gamma)?)?.detach();
+        let sa = Tensor::cat(&[&batch.state, &batch.action], 1)?;
+        let l1 = half_mse(&self.q1.forward(&sa)?, &y)?;
+        let l2 = half_mse(&self.q2.forward(&sa)?, &y)?;
+        Ok((l1, l2))
+    }
+
+    fn v_loss(&self, batch: &SacBatch, pt: &PolicyTerms, alpha: f64) -> Result<Tensor> {
+        let target = (&pt.qmin - (&pt.logp * alpha)?)?.detach();
+        half_mse(&self.v.forward(&batch.state)?, &target)
+    }
+
+    fn actor_loss(pt: &PolicyTerms, alpha: f64) -> Result<Tensor> {
+        Ok(((&pt.logp * alpha)? - &pt.qmin)?.mean_all()?)
+    }
+
+    fn alpha_loss(&self, pt: &PolicyTerms) -> Result<Tensor> {
+        let lp = (pt.logp.detach() + self.params.target_entropy)?;
+        Ok(lp
+            .broadcast_mul(self.log_alpha.as_tensor())?
+            .neg()?
+            .mean_all()?)
+    }
+
+    /// One full SAC gradient step on `batch` with fresh noise from the agent's RNG
+    /// (see the module docs for the exact order).
+    pub fn update(&mut self, batch: &SacBatch) -> Result<SacLosses> {
+        let eps = self.draw_noise(batch.len())?;
+        self.update_with_noise(batch, &eps)
+    }
+
+    /// [`SacAgent::update`] with caller-supplied policy noise `eps [B, act_dim]`.
+    pub fn update_with_noise(&mut self, batch: &SacBatch, eps: &Tensor) -> Result<SacLosses> {
+        let alpha = self.alpha();
+        let pt = self.policy_terms(batch, eps)?;
+        let (lq1, lq2) = self.q_losses(batch)?;
+        let lv = self.v_loss(batch, &pt, alpha)?;
+        let lpi = Self::actor_loss(&pt, alpha)?;
+        let la = self.alpha_loss(&pt)?;
+        // every gradient at the pre-step parameters, then the steps
+        let gq = (&lq1 + &lq2)?.backward()?;
+        let gv = lv.backward()?;
+        let gpi = lpi.backward()?;
+        let ga = la.backward()?;
+        self.opt_q.step(&gq)?;
+        self.opt_v.step(&gv)?;
+        self.opt_actor.step(&gpi)?;
+        self.opt_alpha.step(&ga)?;
+        self.v_target.soft_update_from(&self.v, self.params.tau)?;
+        self.updates += 1;
+        let (q1, q2) = (scalar(&lq1)?, scalar(&lq2)?);
+        Ok(SacLosses {
+            loss_q: 0.5 * (q1 + q2),
+            loss_q1: q1,
+            loss_q2: q2,
+            loss_v: scalar(&lv)?,
+            loss_actor: scalar(&lpi)?,
+            loss_alpha: scalar(&la)?,
+            alpha,
+            log_prob: scalar(&pt.logp.mean_all()?)?,
+        })
+    }
+
+    /// Only the Q1/Q2 step of an update (nothing else changes); returns `½(L_Q1 + L_Q2)`.
+    pub fn q_step(&mut self, batch: &SacBatch) -> Result<f64> {
+        let (l1, l2) = self.q_losses(batch)?;
+        let g = (&l1 + &l2)?.backward()?;
+        self.opt_q.step(&g)?;
+        Ok(0.5 * (scalar(&l1)? + scalar(&l2)?))
+    }
+
+    /// Only the V step of an update (V̄ is not touched); returns `L_V`.
+    pub fn v_step(&mut self, batch: &SacBatch, eps: &Tensor) -> Result<f64> {
+        let pt = self.policy_terms(batch, eps)?;
+        let l = self.v_loss(batch, &pt, self.alpha())?;
+        self.opt_v.backward_step(&l)?;
+        scalar(&l)
+    }
+
+    /// Only the actor step of an update (Q, V, V̄ and α unchanged); returns `L_π`.
+    pub fn actor_step(&mut self, batch: &SacBatch, eps: &Tensor) -> Result<f64> {
+        let pt = self.policy_terms(batch, eps)?;
+        let l = Self::actor_loss(&pt, self.alpha())?;
+        self.opt_actor.backward_step(&l)?;
+        scalar(&l)
+    }
+
+    /// Only the temperature step of an update; returns `L_α`.
+    pub fn alpha_step(&mut self, batch: &SacBatch, eps: &Tensor) -> Result<f64> {
+        let pt = self.policy_terms(batch, eps)?;
+        let l = self.alpha_loss(&pt)?;
+        self.opt_alpha.backward_step(&l)?;
+        scalar(&l)
+    }
+
+    /// Everything needed to resume exactly: the five networks, the four Adam states,
+    /// log α, the RNG and the update counter.
+    pub fn export(&self, file: &mut TensorFile) -> Result<()> {
+        file.set_meta("kind", "sac");
+        file.set_meta("params", serde_json::to_string(&self.params)?);
+        for net in [&self.actor, &self.v, &self.v_target, &self.q1, &self.q2] {
+            net.export(file)?;
+        }
+        file.put_f32("log_alpha", &[1], to_flat(self.log_alpha.as_tensor())?)?;
+        self.opt_actor.export("opt.actor", file)?;
+        self.opt_v.export("opt.v", file)?;
+        self.opt_q.export("opt.q", file)?;
+        self.opt_alpha.export("opt.alpha", file)?;
+        put_rng(file, "rng", &self.rng)?;
+        file.set_meta("updates", self.updates.to_string());
+        Ok(())
+    }
+
+    /// Restores [`SacAgent::export`]; the network shapes must match this agent's.
+    pub fn import(&mut self, file: &TensorFile) -> Result<()> {
+        if file.meta("kind")? != "sac" {
+            bail!("not a SAC checkpoint (kind {})", file.meta("kind")?);
+        }
+        let theirs: SacParams = serde_json::from_str(file.meta("params")?).context("sac params")?;
+        let p = &self.params;
+        if (
+            theirs.obs_dim,
+            theirs.state_dim,
+            theirs.act_dim,
+            &theirs.hidden,
+        ) != (p.obs_dim, p.state_dim, p.act_dim, &p.hidden)
+        {
+            bail!("SAC checkpoint shapes {theirs:?} differ from {p:?}");
+        }
+        for net in [&self.actor, &self.v, &self.v_target, &self.q1, &self.q2] {
+            net.import(file)?;
+        }
+        write_var(&self.log_alpha, file.f32_shaped("log_alpha", &[1])?)?;
+        self.opt_actor.import("opt.actor", file)?;
+        self.opt_v.import("opt.v", file)?;
+        self.opt_q.import("opt.q", file)?;
+        self.opt_alpha.import("opt.alpha", file)?;
+        self.rng = get_rng(file, "rng")?;
+        self.updates = file.meta_parse("updates")?;
+        Ok(())
+    }
+
+    pub fn save(&self, path: &Path) -> Result<()> {
+        let mut f = TensorFile::new();
+        self.export(&mut f)?;
+        f.save(path)
+    }
+
+    pub fn load(&mut self, path: &Path) -> Result<()> {
+        self.import(&TensorFile::load(path)?)
+    }
+}

@@ -1,0 +1,235 @@
+//! `mahdrl eval`: the test stage of every trained scheme plus `greedy` and `random`, on the
+//! same evaluation seeds, with the files of `simulate` and `eval.csv`.
+
+use super::progress::Progress;
+use crate::config::Config;
+use crate::env::{Env, EpisodeSummary};
+use crate::output::{write_atomic, RunWriter};
+use crate::schemes::greedy::GreedyPolicy;
+use crate::schemes::heuristics::RandomPolicy;
+use crate::schemes::kind::Scheme;
+use crate::schemes::learned::{find_runs, load_controller, TrainedRun};
+use crate::schemes::{episode_seed, run_episode, Controller};
+use anyhow::{bail, Result};
+use std::path::Path;
+
+pub const EVAL_HEADER: &str = "scheme,episodes,c_total_mean,c_total_std,c_total_ci95,wn_cmin_met_mean,uav_battery_ok_rate,safety_violations_mean,phase_split";
+
+/// Two-sided 97.5 % Student-t quantile for `df` degrees of freedom (1.96 beyond 30).
+pub fn t_975(df: usize) -> f64 {
+    const T: [f64; 30] = [
+        12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179, 2.160,
+        2.145, 2.131, 2.120, 2.110, 2.101, 2.093, 2.086, 2.080, 2.074, 2.069, 2.064, 2.060, 2.056,
+        2.052, 2.048, 2.045, 2.042,
+    ];
+    match df {
+        0 => f64::NAN,
+        1..=30 => T[df - 1],
+        _ => 1.96,
+    }
+}
+
+/// Per-scheme statistics of `eval.csv`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EvalStats {
+    pub episodes: usize,
+    pub c_total_mean: f64,
+    /// Sample standard deviation (n − 1); 0 for one episode.
+    pub c_total_std: f64,
+    /// Half-width of the 95 % t confidence interval of the mean (NaN for one episode).
+    pub c_total_ci95: f64,
+    pub wn_cmin_met_mean: f64,
+    pub uav_battery_ok_rate: f64,
+    pub safety_violations_mean: f64,
+}
+
+impl EvalStats {
+    pub fn of(s: &[EpisodeSummary]) -> Self {
+        let n = s.len() as f64;
+        let mean = s.iter().map(|e| e.c_total).sum::<f64>() / n;
+        let var = if s.len() > 1 {
+            s.iter().map(|e| (e.c_total - mean).powi(2)).sum::<f64>() / (n - 1.0)
+        } else {
+            0.0
+        };
+        let std = var.sqrt();
+        Self {
+            episodes: s.len(),
+            c_total_mean: mean,
+            c_total_std: std,
+            c_total_ci95: t_975(s.len() - 1) * std / n.sqrt(),
+            wn_cmin_met_mean: s.iter().map(|e| e.wn_cmin_met as f64).sum::<f64>() / n,
+            uav_battery_ok_rate: s.iter().filter(|e| e.uav_battery_ok).count() as f64 / n,
+            safety_violations_mean: s.iter().map(|e| e.safety_violations as f64).sum::<f64>() / n,
+        }
+    }
+
+    fn row(&self, scheme: &str, phase_split: Option<usize>) -> String {
+        let f = |v: f64| (v + 0.0).to_string();
+        format!(
+            "{scheme},{},{},{},{},{},{},{},{}",
+            self.episodes,
+            f(self.c_total_mean),
+            f(self.c_total_std),
+            f(self.c_total_ci95),
+            f(self.wn_cmin_met_mean),
+            f(self.uav_battery_ok_rate),
+            f(self.safety_violations_mean),
+            phase_split.map(|t| t.to_string()).unwrap_or_default()
+        )
+    }
+}
+
+/// Plays `episodes` test episodes; with a writer, records every file of `simulate`.
+fn evaluate(
+    env: &mut Env,
+    ctl: &mut dyn Controller,
+    scheme: &str,
+    episodes: usize,
+    seed: u64,
+    mut writer: Option<&mut RunWriter>,
+) -> Result<Vec<EpisodeSummary>> {
+    let mut out = Vec::with_capacity(episodes);
+    for e in 1..=episodes {
+        let s = episode_seed(seed, e);
+        let mut io: Result<()> = Ok(());
+        let summary = run_episode(env, ctl, s, |_, rec| {
+            if let (Some(w), true) = (writer.as_deref_mut(), io.is_ok()) {
+                io = w.write_slot(scheme, e, rec);
+            }
+        });
+        io?;
+        if let Some(w) = writer.as_deref_mut() {
+            w.write_episode(scheme, s, e, &summary)?;
+        }
+        out.push(summary);
+    }
+    Ok(out)
+}
+
+pub fn run(
+    cfg: &Config,
+    checkpoint: &Path,
+    schemes: Option<&str>,
+    episodes: usize,
+    seed: u64,
+    out: &Path,
+) -> Result<()> {
+    if episodes == 0 {
+        bail!("--episodes must be at least 1");
+    }
+    if !checkpoint.is_dir() {
+        bail!("{}: checkpoint folder not found", checkpoint.display());
+    }
+    let runs = find_runs(checkpoint)?;
+    let wanted: Vec<Scheme> = match schemes {
+        Some(list) => list
+            .split(',')
+            .map(|s| s.trim().parse())
+            .collect::<Result<_>>()?,
+        None => {
+            let mut v: Vec<Scheme> = Vec::new();
+            for r in &runs {
+                if !v.contains(&r.scheme) {
+                    v.push(r.scheme);
+                }
+            }
+            v.sort();
+            v.extend([Scheme::Greedy, Scheme::Random]);
+            v
+        }
+    };
+    for s in &wanted {
+        if s.is_learning() && !runs.iter().any(|r| r.scheme == *s) {
+            bail!(
+                "{}: no trained `{s}` run found (train it with `mahdrl train --scheme {s}`)",
+                checkpoint.display()
+            );
+        }
+    }
+    // Load (and shape-check) every controller before writing anything.
+    let mut learned: Vec<(&TrainedRun, _)> = Vec::new();
+    for r in runs.iter().filter(|r| wanted.contains(&r.scheme)) {
+        learned.push((r, load_controller(r, cfg)?));
+    }
+    let mut env = Env::new(cfg);
+    let mut writer = RunWriter::create(out)?;
+    write_atomic(&out.join("config.toml"), cfg.to_toml_string().as_bytes())?;
+    let mut rows = vec![EVAL_HEADER.to_string()];
+    let mut splits = vec!["phase_split,episodes,c_total_mean,c_total_std,c_total_ci95".to_string()];
+    let mut progress = Progress::new(wanted.len() as u64, "eval {bar:25} {pos}/{len} {msg}");
+    for (i, s) in wanted.iter().enumerate() {
+        progress.set_message(s.to_string());
+        let name = s.name();
+        match s {
+            Scheme::Greedy | Scheme::Random => {
+                let mut ctl: Box<dyn Controller> = if *s == Scheme::Greedy {
+                    Box::new(GreedyPolicy::new())
+                } else {
+                    Box::new(RandomPolicy::new())
+                };
+                let sums = evaluate(
+                    &mut env,
+                    ctl.as_mut(),
+                    name,
+                    episodes,
+                    seed,
+                    Some(&mut writer),
+                )?;
+                rows.push(EvalStats::of(&sums).row(name, None));
+            }
+            Scheme::PhaseDivision => {
+                // Exhaustive search over T̄: evaluate each, record the best.
+                let mut best: Option<(usize, f64)> = None;
+                for (idx, (r, ctl)) in learned
+                    .iter_mut()
+                    .enumerate()
+                    .filter(|(_, (r, _))| r.scheme == *s)
+                {
+                    let sums = evaluate(&mut env, ctl, name, episodes, seed, None)?;
+                    if let Some(e) = ctl.take_error() {
+                        return Err(e);
+                    }
+                    let st = EvalStats::of(&sums);
+                    let split = r.phase_split.unwrap_or(0);
+                    let f = |v: f64| (v + 0.0).to_string();
+                    splits.push(format!(
+                        "{split},{},{},{},{}",
+                        st.episodes,
+                        f(st.c_total_mean),
+                        f(st.c_total_std),
+                        f(st.c_total_ci95)
+                    ));
+                    if best.is_none_or(|(_, m)| st.c_total_mean > m) {
+                        best = Some((idx, st.c_total_mean));
+                    }
+                }
+                let (idx, _) = best.expect("phase-division run present");
+                let (r, ctl) = &mut learned[idx];
+                let sums = evaluate(&mut env, ctl, name, episodes, seed, Some(&mut writer))?;
+                rows.push(EvalStats::of(&sums).row(name, r.phase_split));
+            }
+            _ => {
+                let (_, ctl) = learned
+                    .iter_mut()
+                    .find(|(r, _)| r.scheme == *s)
+                    .expect("run present");
+                let sums = evaluate(&mut env, ctl, name, episodes, seed, Some(&mut writer))?;
+                if let Some(e) = ctl.take_error() {
+                    return Err(e);
+                }
+                rows.push(EvalStats::of(&sums).row(name, None));
+            }
+        }
+        progress.set_position(i as u64 + 1);
+    }
+    progress.finish();
+    writer.finish()?;
+    if splits.len() > 1 {
+        write_atomic(
+            &out.join("phase_split.csv"),
+            (splits.join("\n") + "\n").as_bytes(),
+        )?;
+    }
+    write_atomic(&out.join("eval.csv"), (rows.join("\n") + "\n").as_bytes())
+}

@@ -1,0 +1,740 @@
+//! Learned schemes: the per-UAV tier-1 (SAC or DDPG) and tier-2 (DQN) agents, the training
+//! loop of the paper's Algorithm 1, the test-stage controller and exact-resume checkpoints.
+
+use super::kind::{Mask, Scheme, Tier1Kind};
+use super::{episode_seed, Controller};
+use crate::agents::ckpt::TensorFile;
+use crate::agents::ddpg::{DdpgAgent, DdpgParams};
+use crate::agents::dqn::{DqnAgent, DqnParams};
+use crate::agents::exp_decay;
+use crate::agents::replay::{ContinuousReplay, ContinuousTransition, DqnReplay};
+use crate::agents::sac::{SacAgent, SacParams};
+use crate::config::{Config, NextObs};
+use crate::env::{Env, PreferenceOrders, Tier1Action};
+use crate::output::write_atomic;
+use anyhow::{bail, Context, Result};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+/// Tier-1 learner of one UAV.
+pub enum Tier1Agent {
+    Sac(Box<SacAgent>),
+    Ddpg(Box<DdpgAgent>),
+}
+
+/// Losses of one tier-1 update (`loss_v`, `alpha` are NaN for DDPG).
+#[derive(Debug, Clone, Copy)]
+pub struct Tier1Losses {
+    pub loss_q: f64,
+    pub loss_v: f64,
+    pub loss_actor: f64,
+}
+
+impl Tier1Agent {
+    /// Squashed action in (−1, 1)³: stochastic/noisy when `explore`, else the test-stage
+    /// action (SAC: tanh(mean); DDPG: μ(o)).
+    pub fn act(&mut self, obs: &[f32], explore: bool) -> Result<[f32; 3]> {
+        let a = match self {
+            Tier1Agent::Sac(s) => s.act(obs, !explore)?,
+            Tier1Agent::Ddpg(d) => d.act(obs, explore)?,
+        };
+        Ok([a[0], a[1], a[2]])
+    }
+
+    pub fn update(
+        &mut self,
+        batch: &crate::agents::replay::ContinuousBatch,
+    ) -> Result<Tier1Losses> {
+        Ok(match self {
+            Tier1Agent::Sac(s) => {
+                let l = s.update(batch)?;
+                Tier1Losses {
+                    loss_q: l.loss_q,
+                    loss_v: l.loss_v,
+                    loss_actor: l.loss_actor,
+                }
+            }
+            Tier1Agent::Ddpg(d) => {
+                let l = d.update(batch)?;
+                Tier1Losses {
+                    loss_q: l.loss_q,
+                    loss_v: f64::NAN,
+                    loss_actor: l.loss_actor,
+                }
+            }
+        })
+    }
+
+    /// The SAC temperature α (NaN for DDPG).
+    pub fn alpha(&self) -> f64 {
+        match self {
+            Tier1Agent::Sac(s) => s.alpha(),
+            Tier1Agent::Ddpg(_) => f64::NAN,
+        }
+    }
+
+    fn export(&self, f: &mut TensorFile) -> Result<()> {
+        match self {
+            Tier1Agent::Sac(s) => s.export(f),
+            Tier1Agent::Ddpg(d) => d.export(f),
+        }
+    }
+
+    fn import(&mut self, f: &TensorFile) -> Result<()> {
+        match self {
+            Tier1Agent::Sac(s) => s.import(f),
+            Tier1Agent::Ddpg(d) => d.import(f),
+        }
+    }
+}
+
+/// The scenario shape a checkpoint is tied to.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Shape {
+    pub uavs: usize,
+    pub wns: usize,
+    pub subslots: usize,
+    pub sac_hidden: Vec<usize>,
+    pub dqn_hidden: Vec<usize>,
+}
+
+impl Shape {
+    pub fn of(cfg: &Config) -> Self {
+        Self {
+            uavs: cfg.scenario.uavs,
+            wns: cfg.scenario.wns,
+            subslots: cfg.scenario.subslots,
+            sac_hidden: cfg.sac.hidden.clone(),
+            dqn_hidden: cfg.dqn.hidden.clone(),
+        }
+    }
+
+    /// A message naming every difference, or `None` when equal.
+    pub fn differences(&self, other: &Shape) -> Option<String> {
+        let mut d = Vec::new();
+        if self.uavs != other.uavs {
+            d.push(format!("scenario.uavs {} vs {}", self.uavs, other.uavs));
+        }
+        if self.wns != other.wns {
+            d.push(format!("scenario.wns {} vs {}", self.wns, other.wns));
+        }
+        if self.subslots != other.subslots {
+            d.push(format!(
+                "scenario.subslots {} vs {}",
+                self.subslots, other.subslots
+            ));
+        }
+        if self.sac_hidden != other.sac_hidden {
+            d.push(format!(
+                "sac.hidden {:?} vs {:?}",
+                self.sac_hidden, other.sac_hidden
+            ));
+        }
+        if self.dqn_hidden != other.dqn_hidden {
+            d.push(format!(
+                "dqn.hidden {:?} vs {:?}",
+                self.dqn_hidden, other.dqn_hidden
+            ));
+        }
+        (!d.is_empty()).then(|| d.join(", "))
+    }
+}
+
+/// The agents of one learned scheme (one tier-1 and, unless `random-wdc`, one DQN per UAV).
+pub struct Learners {
+    pub mask: Mask,
+    pub tier1: Vec<Tier1Agent>,
+    pub dqn: Vec<DqnAgent>,
+}
+
+fn sac_params(cfg: &Config, obs: usize, state: usize) -> SacParams {
+    let s = &cfg.sac;
+    SacParams {
+        obs_dim: obs,
+        state_dim: state,
+        act_dim: 3,
+        hidden: s.hidden.clone(),
+        lr: s.lr,
+        alpha_lr: s.alpha_lr,
+        alpha0: s.alpha0,
+        target_entropy: s.target_entropy,
+        gamma: s.gamma,
+        tau: s.tau,
+        batch: s.batch,
+    }
+}
+
+impl Learners {
+    /// Fresh agents; UAV u's networks are initialised from `seed` with distinct streams.
+    pub fn new(cfg: &Config, mask: Mask, seed: u64) -> Result<Self> {
+        let (u_n, w_n) = (cfg.scenario.uavs, cfg.scenario.wns);
+        let obs = crate::env::observe::tier1_len(w_n);
+        let state = u_n * obs;
+        let mut tier1 = Vec::with_capacity(u_n);
+        let mut dqn = Vec::new();
+        for u in 0..u_n as u64 {
+            let agent_seed = seed.wrapping_mul(1_000_003).wrapping_add(2 * u);
+            tier1.push(match mask.scheme.tier1() {
+                Tier1Kind::Sac => Tier1Agent::Sac(Box::new(SacAgent::new(
+                    sac_params(cfg, obs, state),
+                    agent_seed,
+                )?)),
+                Tier1Kind::Ddpg => {
+                    let s = &cfg.sac;
+                    let p = DdpgParams {
+                        obs_dim: obs,
+                        state_dim: state,
+                        act_dim: 3,
+                        hidden: s.hidden.clone(),
+                        lr: s.lr,
+                        gamma: s.gamma,
+                        tau: s.tau,
+                        batch: s.batch,
+                        noise_std: 0.1,
+                    };
+                    Tier1Agent::Ddpg(Box::new(DdpgAgent::new(p, agent_seed)?))
+                }
+            });
+            if mask.scheme.uses_dqn() {
+                let d = &cfg.dqn;
+                let p = DqnParams {
+                    obs_dim: crate::env::observe::tier2_len(w_n),
+                    n_actions: w_n,
+                    hidden: d.hidden.clone(),
+                    gamma: d.gamma,
+                    target_sync: d.target_sync as u64,
+                    batch: d.batch,
+                    lr: d.lr_start,
+                };
+                dqn.push(DqnAgent::new(p, agent_seed + 1)?);
+            }
+        }
+        Ok(Self { mask, tier1, dqn })
+    }
+
+    fn save(&self, dir: &Path) -> Result<()> {
+        for (u, a) in self.tier1.iter().enumerate() {
+            let mut f = TensorFile::new();
+            a.export(&mut f)?;
+            f.save(&dir.join(format!("uav{}_tier1.safetensors", u + 1)))?;
+        }
+        for (u, a) in self.dqn.iter().enumerate() {
+            a.save(&dir.join(format!("uav{}_dqn.safetensors", u + 1)))?;
+        }
+        Ok(())
+    }
+
+    fn load(&mut self, dir: &Path) -> Result<()> {
+        for (u, a) in self.tier1.iter_mut().enumerate() {
+            let path = dir.join(format!("uav{}_tier1.safetensors", u + 1));
+            let f = TensorFile::load(&path).with_context(|| path.display().to_string())?;
+            a.import(&f).with_context(|| path.display().to_string())?;
+        }
+        for (u, a) in self.dqn.iter_mut().enumerate() {
+            let path = dir.join(format!("uav{}_dqn.safetensors", u + 1));
+            a.load(&path).with_context(|| path.display().to_string())?;
+        }
+        Ok(())
+    }
+}
+
+/// The test stage of a learned scheme: a = tanh(mean) (DDPG: μ(o)), greedy DQN, masks.
+pub struct LearnedController {
+    pub learners: Learners,
+    obs: Vec<f32>,
+    rng: ChaCha8Rng,
+    error: Option<anyhow::Error>,
+}
+
+impl LearnedController {
+    pub fn new(learners: Learners) -> Self {
+        Self {
+            learners,
+            obs: Vec::new(),
+            rng: ChaCha8Rng::seed_from_u64(0),
+            error: None,
+        }
+    }
+
+    /// The first inference error of the last episode, if any.
+    pub fn take_error(&mut self) -> Option<anyhow::Error> {
+        self.error.take()
+    }
+}
+
+impl Controller for LearnedController {
+    fn begin_episode(&mut self, _env: &Env, episode_seed: u64) {
+        self.rng = ChaCha8Rng::seed_from_u64(episode_seed);
+        self.rng.set_stream(1);
+    }
+
+    fn tier1(&mut self, env: &Env, actions: &mut [Tier1Action]) {
+        self.obs.resize(env.tier1_obs_len(), 0.0);
+        for (u, a) in actions.iter_mut().enumerate() {
+            env.tier1_obs(u, &mut self.obs);
+            match self.learners.tier1[u].act(&self.obs, false) {
+                Ok(sq) => *a = Tier1Action::from_squashed(sq, env.p.v_max),
+                Err(e) => {
+                    self.error.get_or_insert(e);
+                    *a = Tier1Action::default();
+                }
+            }
+        }
+        self.learners.mask.tier1(env, actions);
+    }
+
+    fn tier2(&mut self, env: &Env, k: usize, prefs: &mut PreferenceOrders) {
+        self.obs.resize(env.tier2_obs_len(), 0.0);
+        for u in 0..env.p.uavs {
+            if self.learners.dqn.is_empty() {
+                prefs.set_random(u, &mut self.rng);
+                continue;
+            }
+            env.tier2_obs(u, k, &mut self.obs);
+            match self.learners.dqn[u].q_values(&self.obs) {
+                Ok(q) => prefs.set_by_scores(u, &q),
+                Err(e) => {
+                    self.error.get_or_insert(e);
+                    prefs.clear(u);
+                }
+            }
+        }
+        self.learners.mask.tier2(env, prefs);
+    }
+}
+
+/// One row of `train.csv` (MODEL.md §14).
+#[derive(Debug, Clone, PartialEq)]
+pub struct TrainRow {
+    pub episode: usize,
+    pub c_total: f64,
+    pub return_sac: f64,
+    pub return_dqn: f64,
+    pub alpha: f64,
+    pub loss_q: f64,
+    pub loss_v: f64,
+    pub loss_actor: f64,
+    pub loss_dqn: f64,
+    pub epsilon: f64,
+}
+
+/// Resumable training state stored beside the weights (`state.json`).
+#[derive(Debug, Clone, Serialize, Deserialize)]
+struct TrainState {
+    scheme: String,
+    phase_split: Option<usize>,
+    episodes_done: usize,
+    total_episodes: usize,
+    seed: u64,
+    elapsed_s: f64,
+    shape: Shape,
+    rng: ChaCha8Rng,
+}
+
+/// Running mean that reports NaN when empty.
+#[derive(Default, Clone, Copy)]
+struct Mean {
+    sum: f64,
+    n: usize,
+}
+
+impl Mean {
+    fn add(&mut self, v: f64) {
+        self.sum += v;
+        self.n += 1;
+    }
+    fn get(&self) -> f64 {
+        if self.n == 0 {
+            f64::NAN
+        } else {
+            self.sum / self.n as f64
+        }
+    }
+}
+
+/// Algorithm 1 for one learned scheme: agents, replay memories and schedules.
+pub struct Trainer {
+    pub cfg: Config,
+    pub learners: Learners,
+    sac_replay: Vec<ContinuousReplay>,
+    dqn_replay: Vec<DqnReplay>,
+    rng: ChaCha8Rng,
+    pub episodes_done: usize,
+    pub total_episodes: usize,
+    pub seed: u64,
+    /// Wall seconds spent in earlier sessions of this run.
+    pub elapsed_before_s: f64,
+    env: Env,
+}
+
+fn check_finite(what: &str, v: f64, episode: usize, slot: usize, u: usize) -> Result<()> {
+    if !v.is_finite() {
+        bail!(
+            "non-finite {what} ({v}) at episode {episode}, slot {slot}, UAV {}: training stopped",
+            u + 1
+        );
+    }
+    Ok(())
+}
+
+impl Trainer {
+    /// A fresh run. `cfg` is the user's configuration; the scheme's own adjustments
+    /// (`no-hoe`) are applied here.
+    pub fn new(cfg: &Config, mask: Mask, total_episodes: usize, seed: u64) -> Result<Self> {
+        mask.scheme.check(cfg)?;
+        let cfg = mask.scheme.adjust_config(cfg);
+        let (u_n, w_n) = (cfg.scenario.uavs, cfg.scenario.wns);
+        let obs = crate::env::observe::tier1_len(w_n);
+        let obs2 = crate::env::observe::tier2_len(w_n);
+        let mut sac_replay = Vec::new();
+        let mut dqn_replay = Vec::new();
+        for _ in 0..u_n {
+            sac_replay.push(ContinuousReplay::new(cfg.sac.buffer, u_n * obs, obs, 3)?);
+            if mask.scheme.uses_dqn() {
+                dqn_replay.push(DqnReplay::new(cfg.dqn.buffer, obs2)?);
+            }
+        }
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        rng.set_stream(3);
+        Ok(Self {
+            learners: Learners::new(&cfg, mask, seed)?,
+            env: Env::new(&cfg),
+            cfg,
+            sac_replay,
+            dqn_replay,
+            rng,
+            episodes_done: 0,
+            total_episodes,
+            seed,
+            elapsed_before_s: 0.0,
+        })
+    }
+
+    pub fn scheme(&self) -> Scheme {
+        self.learners.mask.scheme
+    }
+
+    /// ε of the current episode (0-based index `episodes_done`).
+    pub fn epsilon(&self) -> f64 {
+        exp_decay(
+            self.cfg.dqn.eps_start,
+            self.cfg.dqn.eps_end,
+            self.episodes_done,
+            self.total_episodes,
+        )
+    }
+
+    /// Plays and learns one training episode (Algorithm 1, lines 3–11).
+    pub fn train_episode(&mut self) -> Result<TrainRow> {
+        let e = self.episodes_done + 1;
+        let eps = self.epsilon();
+        let lr = exp_decay(
+            self.cfg.dqn.lr_start,
+            self.cfg.dqn.lr_end,
+            self.episodes_done,
+            self.total_episodes,
+        );
+        for d in &mut self.learners.dqn {
+            d.set_lr(lr);
+        }
+        let env = &mut self.env;
+        env.reset(episode_seed(self.seed, e));
+        let (u_n, k_n) = (env.p.uavs, env.p.subslots);
+        let (o1, o2) = (env.tier1_obs_len(), env.tier2_obs_len());
+        let s_len = env.state_len();
+        let v_max = env.p.v_max;
+        let mask = self.learners.mask;
+        let next_obs_rule = self.cfg.dqn.next_obs;
+        let (sac_batch, dqn_batch) = (self.cfg.sac.batch, self.cfg.dqn.batch);
+        let updates = self.cfg.train.updates_per_slot;
+
+        let mut state = vec![0f32; s_len];
+        let mut next_state = vec![0f32; s_len];
+        let mut obs2 = vec![0f32; k_n * u_n * o2]; // o_u^{D,t}[k] at [(k−1)·U + u]
+        let mut next2 = vec![0f32; o2];
+        let mut squashed = vec![[0f32; 3]; u_n];
+        let mut actions = vec![Tier1Action::default(); u_n];
+        let mut prefs = PreferenceOrders::new(u_n, env.p.wns);
+        let mut pending: Vec<(usize, usize, usize, f32)> = Vec::with_capacity(k_n * u_n);
+        let (mut ret_sac, mut ret_dqn) = (0.0, 0.0);
+        let (mut lq, mut lv, mut la, mut ld) = (
+            Mean::default(),
+            Mean::default(),
+            Mean::default(),
+            Mean::default(),
+        );
+
+        while !env.done() {
+            let t = env.slot();
+            env.central_state(&mut state);
+            for u in 0..u_n {
+                squashed[u] = self.learners.tier1[u].act(&state[u * o1..(u + 1) * o1], true)?;
+                actions[u] = Tier1Action::from_squashed(squashed[u], v_max);
+            }
+            mask.tier1(env, &mut actions);
+            env.begin_slot(&actions);
+            pending.clear();
+            for k in 1..=k_n {
+                for u in 0..u_n {
+                    let o = &mut obs2[((k - 1) * u_n + u) * o2..((k - 1) * u_n + u + 1) * o2];
+                    env.tier2_obs(u, k, o);
+                    if self.learners.dqn.is_empty() || self.rng.random::<f64>() < eps {
+                        prefs.set_random(u, &mut self.rng);
+                    } else {
+                        let q = self.learners.dqn[u].q_values(o)?;
+                        prefs.set_by_scores(u, &q);
+                    }
+                }
+                mask.tier2(env, &mut prefs);
+                env.subslot(&prefs);
+                for u in 0..u_n {
+                    let entry = env.subslot_entry(k, u);
+                    ret_dqn += entry.dqn_reward;
+                    if let Some(w) = entry.wn {
+                        pending.push((u, k, w, entry.dqn_reward as f32));
+                    }
+                }
+            }
+            env.end_slot();
+            let done = env.done();
+            env.central_state(&mut next_state);
+            for u in 0..u_n {
+                let r = env.record().reward[u];
+                ret_sac += r;
+                self.sac_replay[u].push(ContinuousTransition {
+                    state: &state,
+                    obs: &state[u * o1..(u + 1) * o1],
+                    action: &squashed[u],
+                    reward: r as f32,
+                    next_state: &next_state,
+                    next_obs: &next_state[u * o1..(u + 1) * o1],
+                    done,
+                })?;
+            }
+            if !self.learners.dqn.is_empty() {
+                for &(u, k, w, r) in &pending {
+                    let at = |k: usize| ((k - 1) * u_n + u) * o2;
+                    match next_obs_rule {
+                        NextObs::SameSubslot => env.tier2_obs(u, k, &mut next2),
+                        NextObs::NextSubslot if k < k_n => {
+                            next2.copy_from_slice(&obs2[at(k + 1)..at(k + 1) + o2])
+                        }
+                        NextObs::NextSubslot => env.tier2_obs(u, 1, &mut next2),
+                    }
+                    self.dqn_replay[u].push(&obs2[at(k)..at(k) + o2], w, r, &next2, done)?;
+                }
+            }
+            for _ in 0..updates {
+                for u in 0..u_n {
+                    if self.sac_replay[u].len() >= sac_batch {
+                        let batch = self.sac_replay[u].sample(sac_batch, &mut self.rng)?;
+                        let l = self.learners.tier1[u].update(&batch)?;
+                        check_finite("loss_q", l.loss_q, e, t, u)?;
+                        check_finite("loss_actor", l.loss_actor, e, t, u)?;
+                        lq.add(l.loss_q);
+                        la.add(l.loss_actor);
+                        if matches!(self.learners.tier1[u], Tier1Agent::Sac(_)) {
+                            check_finite("loss_v", l.loss_v, e, t, u)?;
+                            lv.add(l.loss_v);
+                        }
+                    }
+                    if let Some(d) = self.learners.dqn.get_mut(u) {
+                        if self.dqn_replay[u].len() >= dqn_batch {
+                            let batch = self.dqn_replay[u].sample(dqn_batch, &mut self.rng)?;
+                            let l = d.update(&batch)?;
+                            check_finite("loss_dqn", l, e, t, u)?;
+                            ld.add(l);
+                        }
+                    }
+                }
+            }
+        }
+        let summary = env.summary();
+        let alpha = self.learners.tier1.iter().map(|a| a.alpha()).sum::<f64>() / u_n as f64;
+        self.episodes_done = e;
+        Ok(TrainRow {
+            episode: e,
+            c_total: summary.c_total,
+            return_sac: ret_sac / u_n as f64,
+            return_dqn: ret_dqn / u_n as f64,
+            alpha,
+            loss_q: lq.get(),
+            loss_v: lv.get(),
+            loss_actor: la.get(),
+            loss_dqn: ld.get(),
+            epsilon: if self.learners.dqn.is_empty() {
+                f64::NAN
+            } else {
+                eps
+            },
+        })
+    }
+
+    /// Writes a complete checkpoint under `run_dir/checkpoints/` atomically: a new folder
+    /// is filled, renamed into place, then `LATEST` is switched to it and older ones removed.
+    pub fn save_checkpoint(&self, run_dir: &Path, elapsed_s: f64) -> Result<PathBuf> {
+        let root = run_dir.join("checkpoints");
+        std::fs::create_dir_all(&root)
+            .with_context(|| format!("{}: cannot create", root.display()))?;
+        let name = format!("ep{:06}", self.episodes_done);
+        let tmp = root.join(format!("{name}.tmp"));
+        if tmp.exists() {
+            std::fs::remove_dir_all(&tmp)?;
+        }
+        std::fs::create_dir_all(&tmp)?;
+        self.learners.save(&tmp)?;
+        for (u, r) in self.sac_replay.iter().enumerate() {
+            r.save(&tmp.join(format!("uav{}_tier1_replay.safetensors", u + 1)))?;
+        }
+        for (u, r) in self.dqn_replay.iter().enumerate() {
+            r.save(&tmp.join(format!("uav{}_dqn_replay.safetensors", u + 1)))?;
+        }
+        let state = TrainState {
+            scheme: self.scheme().name().to_string(),
+            phase_split: self.learners.mask.phase_split,
+            episodes_done: self.episodes_done,
+            total_episodes: self.total_episodes,
+            seed: self.seed,
+            elapsed_s,
+            shape: Shape::of(&self.cfg),
+            rng: self.rng.clone(),
+        };
+        write_atomic(
+            &tmp.join("state.json"),
+            serde_json::to_string_pretty(&state)?.as_bytes(),
+        )?;
+        write_atomic(
+            &tmp.join("config.toml"),
+            self.cfg.to_toml_string().as_bytes(),
+        )?;
+        let dest = root.join(&name);
+        if dest.exists() {
+            std::fs::remove_dir_all(&dest)?;
+        }
+        std::fs::rename(&tmp, &dest)?;
+        write_atomic(&root.join("LATEST"), name.as_bytes())?;
+        for entry in std::fs::read_dir(&root)? {
+            let p = entry?.path();
+            if p.is_dir() && p.file_name().is_some_and(|n| n != name.as_str()) {
+                std::fs::remove_dir_all(&p)?;
+            }
+        }
+        Ok(dest)
+    }
+
+    /// Restores a run from `run_dir/checkpoints/LATEST`; `cfg` must have the same shape.
+    pub fn resume(run_dir: &Path, cfg: &Config, mask: Mask) -> Result<Self> {
+        let dir = latest_checkpoint(run_dir)?;
+        let state: TrainState = read_state(&dir)?;
+        if state.scheme != mask.scheme.name() || state.phase_split != mask.phase_split {
+            bail!(
+                "{}: checkpoint is for scheme {}{}, not {}",
+                dir.display(),
+                state.scheme,
+                state
+                    .phase_split
+                    .map(|t| format!(" (T̄ = {t})"))
+                    .unwrap_or_default(),
+                mask.scheme.name()
+            );
+        }
+        if let Some(diff) = state.shape.differences(&Shape::of(cfg)) {
+            bail!(
+                "{}: checkpoint shape differs from the configuration: {diff}",
+                dir.display()
+            );
+        }
+        let mut t = Trainer::new(cfg, mask, state.total_episodes, state.seed)?;
+        t.learners.load(&dir)?;
+        for (u, r) in t.sac_replay.iter_mut().enumerate() {
+            r.load(&dir.join(format!("uav{}_tier1_replay.safetensors", u + 1)))?;
+        }
+        for (u, r) in t.dqn_replay.iter_mut().enumerate() {
+            r.load(&dir.join(format!("uav{}_dqn_replay.safetensors", u + 1)))?;
+        }
+        t.rng = state.rng;
+        t.episodes_done = state.episodes_done;
+        t.elapsed_before_s = state.elapsed_s;
+        Ok(t)
+    }
+}
+
+/// The folder `LATEST` points to under `run_dir/checkpoints/`.
+pub fn latest_checkpoint(run_dir: &Path) -> Result<PathBuf> {
+    let latest = run_dir.join("checkpoints").join("LATEST");
+    let name = std::fs::read_to_string(&latest)
+        .with_context(|| format!("{}: no checkpoint (cannot read)", latest.display()))?;
+    Ok(run_dir.join("checkpoints").join(name.trim()))
+}
+
+fn read_state(dir: &Path) -> Result<TrainState> {
+    let p = dir.join("state.json");
+    let text =
+        std::fs::read_to_string(&p).with_context(|| format!("{}: cannot read", p.display()))?;
+    serde_json::from_str(&text).with_context(|| format!("{}: malformed", p.display()))
+}
+
+/// A trained scheme found on disk.
+#[derive(Debug, Clone)]
+pub struct TrainedRun {
+    pub run_dir: PathBuf,
+    pub scheme: Scheme,
+    pub phase_split: Option<usize>,
+    pub episodes_done: usize,
+    pub shape: Shape,
+}
+
+/// Reads the scheme, T̄ and shape of the run in `run_dir`.
+pub fn inspect_run(run_dir: &Path) -> Result<TrainedRun> {
+    let dir = latest_checkpoint(run_dir)?;
+    let state = read_state(&dir)?;
+    Ok(TrainedRun {
+        run_dir: run_dir.to_path_buf(),
+        scheme: state.scheme.parse()?,
+        phase_split: state.phase_split,
+        episodes_done: state.episodes_done,
+        shape: state.shape,
+    })
+}
+
+/// Every trained run at or below `dir` (depth ≤ 2: `DIR`, `DIR/<scheme>`, `DIR/<scheme>/T<n>`).
+pub fn find_runs(dir: &Path) -> Result<Vec<TrainedRun>> {
+    fn walk(dir: &Path, depth: usize, out: &mut Vec<TrainedRun>) -> Result<()> {
+        if dir.join("checkpoints").join("LATEST").is_file() {
+            out.push(inspect_run(dir)?);
+            return Ok(());
+        }
+        if depth == 0 {
+            return Ok(());
+        }
+        let mut entries: Vec<_> = std::fs::read_dir(dir)
+            .with_context(|| format!("{}: cannot read", dir.display()))?
+            .filter_map(|e| e.ok().map(|e| e.path()))
+            .filter(|p| p.is_dir())
+            .collect();
+        entries.sort();
+        for p in entries {
+            walk(&p, depth - 1, out)?;
+        }
+        Ok(())
+    }
+    let mut out = Vec::new();
+    walk(dir, 2, &mut out)?;
+    Ok(out)
+}
+
+/// Loads the test-stage controller of a trained run, refusing a different shape.
+pub fn load_controller(run: &TrainedRun, cfg: &Config) -> Result<LearnedController> {
+    if let Some(diff) = run.shape.differences(&Shape::of(cfg)) {
+        bail!(
+            "{}: checkpoint was trained on a different scenario shape: {diff} (checkpoint vs --config)",
+            run.run_dir.display()
+        );
+    }
+    let cfg = run.scheme.adjust_config(cfg);
+    let mut learners = Learners::new(&cfg, Mask::new(run.scheme, run.phase_split), 0)?;
+    learners.load(&latest_checkpoint(&run.run_dir)?)?;
+    Ok(LearnedController::new(learners))
+}
