@@ -16,9 +16,9 @@ const FILES: [&str; 6] = [
 ];
 const EPISODES_HEADER: &str = "scheme,seed,episode,c_total,wn_min_data,wn_cmin_met,uav_min_end_battery_j,uav_battery_ok,safety_violations";
 const SLOTS_HEADER: &str = "scheme,episode,slot,c_total_cum,inodes";
-const WN_TRACE_HEADER: &str =
-    "scheme,episode,slot,wn,node_type,battery_j,harvested_j,data,hoe";
-const UAV_TRACE_HEADER: &str = "scheme,episode,slot,uav,x,y,speed,wet,battery_j,energy_j,b_wet,b_wdc,b_es,b_sd,reward";
+const WN_TRACE_HEADER: &str = "scheme,episode,slot,wn,node_type,battery_j,harvested_j,data,hoe";
+const UAV_TRACE_HEADER: &str =
+    "scheme,episode,slot,uav,x,y,speed,wet,battery_j,energy_j,b_wet,b_wdc,b_es,b_sd,reward";
 const SCHEDULE_HEADER: &str = "scheme,episode,slot,subslot,uav,wn,sinr,data,dqn_reward";
 
 /// The tiny configuration used throughout: configs/example.toml (2 UAVs, 4 WNs, K = 4)
@@ -190,7 +190,11 @@ fn written_config_parses_back_to_the_resolved_config() {
     simulate_tiny("hover", &out, &extra);
     let written = Config::from_toml_str(&read(&out.join("config.toml")), "config.toml")
         .expect("config.toml parses");
-    let all: Vec<String> = TINY.iter().chain(sets.iter()).map(|s| s.to_string()).collect();
+    let all: Vec<String> = TINY
+        .iter()
+        .chain(sets.iter())
+        .map(|s| s.to_string())
+        .collect();
     let resolved = Config::load(Some(&example()), &all).unwrap();
     assert_eq!(written, resolved);
     // The overrides and the example's own keys really are in it.
@@ -222,11 +226,16 @@ fn same_seed_is_byte_identical_and_another_seed_differs() {
         let a = run("a", "42");
         let b = run("b", "42");
         for ((f, x), (_, y)) in a.iter().zip(&b) {
-            assert!(x == y, "{policy}: {f} differs between two runs with seed 42");
+            assert!(
+                x == y,
+                "{policy}: {f} differs between two runs with seed 42"
+            );
         }
+        // Other seeds: other UAV starts and WN batteries (slots.csv and schedule.csv may
+        // coincide when nothing is collected in 10 slots).
         let c = run("c", "43");
         for ((f, x), (_, y)) in a.iter().zip(&c) {
-            if f != "config.toml" {
+            if ["episodes.csv", "wn_trace.csv", "uav_trace.csv"].contains(&f.as_str()) {
                 assert!(x != y, "{policy}: {f} is the same for seeds 42 and 43");
             }
         }
@@ -256,7 +265,11 @@ fn episode_seeds_are_consecutive_and_reproducible_alone() {
         let (cs, ce) = (col(&h, "seed"), col(&h, "episode"));
         for r in &rows {
             let e: u64 = r[ce].parse().unwrap();
-            assert_eq!(r[cs], (100 + e - 1).to_string(), "{policy}: seed of episode {e}");
+            assert_eq!(
+                r[cs],
+                (100 + e - 1).to_string(),
+                "{policy}: seed of episode {e}"
+            );
         }
         let one = tmp.path().join(format!("{policy}_one"));
         simulate_tiny(policy, &one, &["--seed", "101", "--episodes", "1"]);
@@ -380,7 +393,11 @@ fn hand_computed_trace_one_uav_above_one_wn() {
         let i = t - 1;
         assert_eq!(r[col(&h, "node_type")], wn_type[i].to_string(), "slot {t}");
         assert_eq!(r[col(&h, "hoe")], hoe[i].to_string(), "slot {t}");
-        assert_close(&format!("battery slot {t}"), num(&r[col(&h, "battery_j")]), battery[i]);
+        assert_close(
+            &format!("battery slot {t}"),
+            num(&r[col(&h, "battery_j")]),
+            battery[i],
+        );
         assert_close(
             &format!("harvested slot {t}"),
             num(&r[col(&h, "harvested_j")]),
@@ -397,7 +414,11 @@ fn hand_computed_trace_one_uav_above_one_wn() {
         let t: usize = r[col(&h, "slot")].parse().unwrap();
         let k: usize = r[col(&h, "subslot")].parse().unwrap();
         let served = matches!((t, k), (2, 1) | (2, 2) | (3, 4));
-        assert_eq!(r[col(&h, "wn")], if served { "1" } else { "0" }, "slot {t} sub {k}");
+        assert_eq!(
+            r[col(&h, "wn")],
+            if served { "1" } else { "0" },
+            "slot {t} sub {k}"
+        );
         if served {
             assert_close("sinr", num(&r[col(&h, "sinr")]), sinr);
             assert_close("data", num(&r[col(&h, "data")]), m);
@@ -410,7 +431,13 @@ fn hand_computed_trace_one_uav_above_one_wn() {
 
     // UAV: hover P_pro(0) = P0 + Pi = 580.65 + 790.67 = 1371.32 W; WET 1 W·1 s;
     // P_I·ρ = 0.01·0.25 = 2.5 mJ per served sub-slot.
-    let energy = [1372.32, 1372.32 + 2.0 * 0.0025, 1372.32 + 0.0025, 1372.32, 1372.32];
+    let energy = [
+        1372.32,
+        1372.32 + 2.0 * 0.0025,
+        1372.32 + 0.0025,
+        1372.32,
+        1372.32,
+    ];
     let mut b = 4e5;
     let (h, rows) = csv(&out.join("uav_trace.csv"));
     assert_eq!(rows.len(), 5);
@@ -421,8 +448,16 @@ fn hand_computed_trace_one_uav_above_one_wn() {
         assert_close("y", num(&r[col(&h, "y")]), 10.0);
         assert_close("speed", num(&r[col(&h, "speed")]), 0.0);
         assert_eq!(r[col(&h, "wet")], "1");
-        assert_close(&format!("battery slot {t}"), num(&r[col(&h, "battery_j")]), b);
-        assert_close(&format!("energy slot {t}"), num(&r[col(&h, "energy_j")]), energy[i]);
+        assert_close(
+            &format!("battery slot {t}"),
+            num(&r[col(&h, "battery_j")]),
+            b,
+        );
+        assert_close(
+            &format!("energy slot {t}"),
+            num(&r[col(&h, "energy_j")]),
+            energy[i],
+        );
         b -= energy[i];
         // b_ES = B_u[t+1] − B_U^min.
         assert_close(&format!("b_es slot {t}"), num(&r[col(&h, "b_es")]), b - 3e4);
@@ -433,10 +468,18 @@ fn hand_computed_trace_one_uav_above_one_wn() {
         assert_close(&format!("b_wet slot {t}"), num(&r[col(&h, "b_wet")]), b_wet);
         // b_WDC = Σ_{w∈I[t]} (Σ_{t'≤t} C_w − (t/T)·C_min): 0 in slot 1 (no I-node).
         let cum: f64 = data[..t].iter().sum();
-        let b_wdc = if t == 1 { 0.0 } else { cum - t as f64 / 5.0 * 100.0 };
+        let b_wdc = if t == 1 {
+            0.0
+        } else {
+            cum - t as f64 / 5.0 * 100.0
+        };
         assert_close(&format!("b_wdc slot {t}"), num(&r[col(&h, "b_wdc")]), b_wdc);
         let reward = 20.0 * b_wet + 0.01 * b_wdc + 1e-6 * (b - 3e4);
-        assert_close(&format!("reward slot {t}"), num(&r[col(&h, "reward")]), reward);
+        assert_close(
+            &format!("reward slot {t}"),
+            num(&r[col(&h, "reward")]),
+            reward,
+        );
     }
 
     // Episode summary: C_total = 3M; C_min = 100 not met; end battery 4e5 − Σ E_u ≥ 3e4.
@@ -549,7 +592,14 @@ fn unknown_key_wrong_type_and_out_of_range_are_named() {
 fn set_to_an_unknown_or_invalid_key_is_named() {
     let ex = example();
     expect_error(
-        &["--config", p(&ex), "--policy", "hover", "--set", "scenario.nope=1"],
+        &[
+            "--config",
+            p(&ex),
+            "--policy",
+            "hover",
+            "--set",
+            "scenario.nope=1",
+        ],
         &["--set", "scenario.nope"],
     );
     expect_error(
@@ -631,7 +681,8 @@ fn a_valid_trace_runs() {
     let tr = trace_dir(None, Some("slot,subslot,uav,wn\n2,1,1,3\n2,1,2,3\n"));
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().join("out");
-    let mut a = trace_args(tr.path());
+    let mut a = vec!["simulate".to_string()];
+    a.extend(trace_args(tr.path()));
     a.extend(["--out".into(), p(&out).into()]);
     let a: Vec<&str> = a.iter().map(String::as_str).collect();
     let o = mahdrl(&a);

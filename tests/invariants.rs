@@ -2,12 +2,16 @@
 //! scenarios, random tier-1 actions (speeds at 0, at V_max and in between) and random
 //! preference orders (full, truncated and silent).
 
+// The checks index several parallel per-UAV / per-WN arrays by the same u, w, k.
+#![allow(clippy::needless_range_loop)]
+
 use mahdrl::config::{Config, HarvesterModel, TxEnergy, WetRatio};
 use mahdrl::env::{node, Env, PreferenceOrders, SlotRecord, Tier1Action};
 use mahdrl::schemes::greedy::GreedyPolicy;
 use mahdrl::schemes::heuristics::{HoverPolicy, RandomPolicy};
 use mahdrl::schemes::{run_episode, Controller};
 use proptest::prelude::*;
+use proptest::test_runner::FileFailurePersistence;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -250,6 +254,8 @@ fn play_and_check_cov(s: &Scenario, cov: &mut Coverage) -> Vec<SlotRecord> {
         let dist: Vec<Vec<f64>> = (0..nu)
             .map(|u| env.horizontal_distances(u).to_vec())
             .collect();
+        let seen_b: Vec<Vec<f64>> = (0..nu).map(|u| env.seen_batteries_j(u).to_vec()).collect();
+        let seen_c: Vec<Vec<f64>> = (0..nu).map(|u| env.seen_data(u).to_vec()).collect();
         for u in 0..nu {
             assert_eq!(grounded[u], b_u[u] <= 0.0);
         }
@@ -306,7 +312,12 @@ fn play_and_check_cov(s: &Scenario, cov: &mut Coverage) -> Vec<SlotRecord> {
             let mut taken = vec![false; nw];
             for u in 0..nu {
                 let e = row[u];
-                assert!(e.dqn_reward.is_finite());
+                // tier-2 reward: own M + Σ_{I[t]} (C_w^u[t] − ((t−1)/T)·C_min)
+                let backlog: f64 = (0..nw)
+                    .filter(|&w| f[w])
+                    .map(|w| seen_c[u][w] - (t - 1) as f64 / p.slots as f64 * p.c_min)
+                    .sum();
+                close(e.dqn_reward, e.data + backlog, 1e-12, "tier-2 reward");
                 match e.wn {
                     None => {
                         assert_eq!((e.sinr, e.data), (0.0, 0.0));
@@ -389,9 +400,8 @@ fn play_and_check_cov(s: &Scenario, cov: &mut Coverage) -> Vec<SlotRecord> {
                 node::next_type(b_w1[w], f[w], p.b_e_j, p.b_i_j)
             );
         }
-        if !env.done() {
-            check_hoe(env.inodes(), env.hoe());
-        }
+        // slot t+1's types and HoE (formed even after t = T, for the last rewards)
+        check_hoe(env.inodes(), env.hoe());
 
         // ---- UAVs (§6)
         let q1 = env.uav_positions();
@@ -445,9 +455,58 @@ fn play_and_check_cov(s: &Scenario, cov: &mut Coverage) -> Vec<SlotRecord> {
             );
         }
 
+        // ---- reports of slot t+1 (§7)
+        for u in 0..nu {
+            for w in 0..nw {
+                let r = (q1[u][0] - env.wn_positions()[w][0])
+                    .hypot(q1[u][1] - env.wn_positions()[w][1]);
+                let reaches = env.inodes()[w] || r <= p.report_range_m;
+                let (eb, ec) = if reaches {
+                    (b_w1[w], env.data_accumulated()[w])
+                } else {
+                    (seen_b[u][w], seen_c[u][w])
+                };
+                assert_eq!(
+                    env.seen_batteries_j(u)[w],
+                    eb,
+                    "report of WN {w} to UAV {u}"
+                );
+                assert_eq!(env.seen_data(u)[w], ec, "report of WN {w} to UAV {u}");
+            }
+        }
+
         // ---- rewards (§8)
+        let acc: Vec<f64> = env.data_accumulated().to_vec(); // Σ_{t' ≤ t} C_w[t']
         for u in 0..nu {
             let parts = rec.parts[u];
+            // b_WDC = Σ_{I[t]} (Σ_{t'≤t} C_w − (t/T)·C_min)
+            let wdc: f64 = (0..nw)
+                .filter(|&w| f[w])
+                .map(|w| acc[w] - t as f64 / p.slots as f64 * p.c_min)
+                .sum();
+            close(parts.b_wdc, wdc, 1e-12, "b_WDC");
+            // b_WET = N_u · Σ_{E[t]} H_w·ΔB_w^u, ratio = e_{u,w}/E_har (or /ΔB)
+            let (mut n_u, mut gain) = (0.0, 0.0);
+            for w in (0..nw).filter(|&w| !f[w]) {
+                let delta = env.seen_batteries_j(u)[w] - seen_b[u][w];
+                let share = if !grounded[u]
+                    && actions[u].wet
+                    && (!p.harvest_within_report_range || dist[u][w] <= p.report_range_m)
+                {
+                    p.harvester.dc_power_w(p.uav_wet_w * gains[u][w]) * p.slot_s
+                } else {
+                    0.0
+                };
+                let denom = match p.wet_ratio {
+                    WetRatio::Harvested => rec.wn_harvested_j[w],
+                    WetRatio::BatteryIncrease => delta,
+                };
+                if delta > 0.0 && denom > 0.0 {
+                    n_u += share / denom;
+                }
+                gain += if p.hoe { h[w] as f64 } else { 1.0 } * delta;
+            }
+            close(parts.b_wet, n_u * gain, 1e-9, "b_WET");
             if parts.b_wet != 0.0 {
                 cov.nonzero_b_wet += 1;
             }
@@ -509,7 +568,11 @@ fn generator_covers_edge_cases() {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 256, ..ProptestConfig::default() })]
+    #![proptest_config(ProptestConfig {
+        cases: 256,
+        failure_persistence: Some(Box::new(FileFailurePersistence::WithSource("regressions"))),
+        ..ProptestConfig::default()
+    })]
 
     #[test]
     fn env_invariants(s in scenario()) {

@@ -41,7 +41,7 @@ impl Channel {
 
     /// Elevation angle in degrees, `β = (180/π)·asin(h/d)` with `d = sqrt(r² + h²)`.
     pub fn elevation_deg(&self, horizontal_m: f64) -> f64 {
-        let d = horizontal_m.hypot(self.altitude_m);
+        let d = (horizontal_m * horizontal_m + self.altitude_m * self.altitude_m).sqrt();
         (self.altitude_m / d).asin().to_degrees()
     }
 
@@ -52,7 +52,7 @@ impl Channel {
 
     /// `G = P_LoS·G0·d^(−αL) + (1 − P_LoS)·G0·d^(−αN)` at horizontal distance `r`.
     pub fn gain(&self, horizontal_m: f64) -> f64 {
-        let d = horizontal_m.hypot(self.altitude_m);
+        let d = (horizontal_m * horizontal_m + self.altitude_m * self.altitude_m).sqrt();
         let p_los = self.los_probability((self.altitude_m / d).asin().to_degrees());
         let ln_d = d.ln();
         self.g0

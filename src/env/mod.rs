@@ -327,9 +327,13 @@ impl Env {
         for u in 0..p.uavs {
             self.grounded[u] = self.uav_battery_j[u] <= 0.0;
             let row = u * wns..(u + 1) * wns;
+            for w in 0..wns {
+                let r = uav::distance(self.uav_xy[u], self.wn_xy[w]);
+                self.horizontal_m[u * wns + w] = r;
+                self.gain[u * wns + w] = p.channel.gain(r);
+            }
             observe::receive_reports(
-                self.uav_xy[u],
-                &self.wn_xy,
+                &self.horizontal_m[row.clone()],
                 &self.is_inode,
                 &self.wn_battery_j,
                 &self.data_acc,
@@ -338,11 +342,6 @@ impl Env {
                 &mut self.seen_battery_j[row.clone()],
                 &mut self.seen_data[row],
             );
-            for w in 0..wns {
-                let r = uav::distance(self.uav_xy[u], self.wn_xy[w]);
-                self.horizontal_m[u * wns + w] = r;
-                self.gain[u * wns + w] = p.channel.gain(r);
-            }
         }
         self.phase = if self.slot <= p.slots {
             Phase::Tier1

@@ -21,13 +21,13 @@ pub fn tier2_len(wns: usize) -> usize {
     wns + 3
 }
 
-/// Updates UAV u's view of every WN from the reports at the start of a slot: I-nodes
+/// Updates UAV u's view of every WN from the reports at the start of a slot (`horizontal_m`:
+/// u's horizontal distance to each WN at q_u[t]): I-nodes
 /// reach every UAV; an E-node reaches u only within `report_range_m` (horizontal);
 /// otherwise u keeps its previous values. `full = true` (slot 1) delivers every report.
 #[allow(clippy::too_many_arguments)]
 pub fn receive_reports(
-    uav_xy: [f64; 2],
-    wn_xy: &[[f64; 2]],
+    horizontal_m: &[f64],
     is_inode: &[bool],
     battery_j: &[f64],
     data_acc: &[f64],
@@ -36,9 +36,8 @@ pub fn receive_reports(
     seen_battery_j: &mut [f64],
     seen_data: &mut [f64],
 ) {
-    for w in 0..wn_xy.len() {
-        let reaches =
-            full || is_inode[w] || super::uav::distance(uav_xy, wn_xy[w]) <= report_range_m;
+    for w in 0..horizontal_m.len() {
+        let reaches = full || is_inode[w] || horizontal_m[w] <= report_range_m;
         if reaches {
             seen_battery_j[w] = battery_j[w];
             seen_data[w] = data_acc[w];

@@ -32,7 +32,8 @@ pub fn next_position(q: [f64; 2], action: &Tier1Action, slot_s: f64, area_m: [f6
 
 /// Horizontal distance between two points.
 pub fn distance(a: [f64; 2], b: [f64; 2]) -> f64 {
-    (a[0] - b[0]).hypot(a[1] - b[1])
+    let (dx, dy) = (a[0] - b[0], a[1] - b[1]);
+    (dx * dx + dy * dy).sqrt()
 }
 
 /// Whether some pair of UAVs is closer than `d_min` (constraint e).

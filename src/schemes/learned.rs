@@ -354,6 +354,59 @@ impl Mean {
     }
 }
 
+/// Per-episode buffers and accumulators of the trainer, allocated once.
+struct Scratch {
+    state: Vec<f32>,
+    next_state: Vec<f32>,
+    /// o_u^{D,t}[k] at `((k−1)·U + u)·(W+3)`.
+    obs2: Vec<f32>,
+    next2: Vec<f32>,
+    squashed: Vec<[f32; 3]>,
+    actions: Vec<Tier1Action>,
+    prefs: PreferenceOrders,
+    /// Confirmed associations of the slot: (u, k, w, reward).
+    pending: Vec<(usize, usize, usize, f32)>,
+    epsilon: f64,
+    ret_sac: f64,
+    ret_dqn: f64,
+    loss_q: Mean,
+    loss_v: Mean,
+    loss_actor: Mean,
+    loss_dqn: Mean,
+}
+
+impl Scratch {
+    fn new(env: &Env) -> Self {
+        let (u_n, k_n) = (env.p.uavs, env.p.subslots);
+        Self {
+            state: vec![0.0; env.state_len()],
+            next_state: vec![0.0; env.state_len()],
+            obs2: vec![0.0; k_n * u_n * env.tier2_obs_len()],
+            next2: vec![0.0; env.tier2_obs_len()],
+            squashed: vec![[0.0; 3]; u_n],
+            actions: vec![Tier1Action::default(); u_n],
+            prefs: PreferenceOrders::new(u_n, env.p.wns),
+            pending: Vec::with_capacity(k_n * u_n),
+            epsilon: 0.0,
+            ret_sac: 0.0,
+            ret_dqn: 0.0,
+            loss_q: Mean::default(),
+            loss_v: Mean::default(),
+            loss_actor: Mean::default(),
+            loss_dqn: Mean::default(),
+        }
+    }
+
+    fn reset_accumulators(&mut self) {
+        self.ret_sac = 0.0;
+        self.ret_dqn = 0.0;
+        self.loss_q = Mean::default();
+        self.loss_v = Mean::default();
+        self.loss_actor = Mean::default();
+        self.loss_dqn = Mean::default();
+    }
+}
+
 /// Algorithm 1 for one learned scheme: agents, replay memories and schedules.
 pub struct Trainer {
     pub cfg: Config,
@@ -367,6 +420,7 @@ pub struct Trainer {
     /// Wall seconds spent in earlier sessions of this run.
     pub elapsed_before_s: f64,
     env: Env,
+    scratch: Scratch,
 }
 
 fn check_finite(what: &str, v: f64, episode: usize, slot: usize, u: usize) -> Result<()> {
@@ -398,9 +452,11 @@ impl Trainer {
         }
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         rng.set_stream(3);
+        let env = Env::new(&cfg);
         Ok(Self {
             learners: Learners::new(&cfg, mask, seed)?,
-            env: Env::new(&cfg),
+            scratch: Scratch::new(&env),
+            env,
             cfg,
             sac_replay,
             dqn_replay,
@@ -428,8 +484,15 @@ impl Trainer {
 
     /// Plays and learns one training episode (Algorithm 1, lines 3–11).
     pub fn train_episode(&mut self) -> Result<TrainRow> {
-        let e = self.episodes_done + 1;
-        let eps = self.epsilon();
+        self.begin_episode();
+        while !self.env.done() {
+            self.train_slot()?;
+        }
+        Ok(self.finish_episode())
+    }
+
+    /// Starts training episode `episodes_done + 1`: schedules (lr, ε) and the environment.
+    pub fn begin_episode(&mut self) {
         let lr = exp_decay(
             self.cfg.dqn.lr_start,
             self.cfg.dqn.lr_end,
@@ -439,137 +502,168 @@ impl Trainer {
         for d in &mut self.learners.dqn {
             d.set_lr(lr);
         }
+        self.scratch.epsilon = self.epsilon();
+        self.scratch.reset_accumulators();
+        self.env
+            .reset(episode_seed(self.seed, self.episodes_done + 1));
+    }
+
+    /// Whether the current training episode has played all its slots.
+    pub fn episode_over(&self) -> bool {
+        self.env.done()
+    }
+
+    /// One slot of Algorithm 1 (lines 6–9): act, step, store, and `updates_per_slot`
+    /// gradient steps per UAV for each tier once its replay holds a batch.
+    pub fn train_slot(&mut self) -> Result<()> {
+        let e = self.episodes_done + 1;
         let env = &mut self.env;
-        env.reset(episode_seed(self.seed, e));
+        let sc = &mut self.scratch;
         let (u_n, k_n) = (env.p.uavs, env.p.subslots);
         let (o1, o2) = (env.tier1_obs_len(), env.tier2_obs_len());
-        let s_len = env.state_len();
         let v_max = env.p.v_max;
         let mask = self.learners.mask;
-        let next_obs_rule = self.cfg.dqn.next_obs;
+        let t = env.slot();
+        env.central_state(&mut sc.state);
+        for u in 0..u_n {
+            sc.squashed[u] = self.learners.tier1[u].act(&sc.state[u * o1..(u + 1) * o1], true)?;
+            sc.actions[u] = Tier1Action::from_squashed(sc.squashed[u], v_max);
+        }
+        mask.tier1(env, &mut sc.actions);
+        env.begin_slot(&sc.actions);
+        sc.pending.clear();
+        for k in 1..=k_n {
+            for u in 0..u_n {
+                let at = ((k - 1) * u_n + u) * o2;
+                let o = &mut sc.obs2[at..at + o2];
+                env.tier2_obs(u, k, o);
+                if self.learners.dqn.is_empty() || self.rng.random::<f64>() < sc.epsilon {
+                    sc.prefs.set_random(u, &mut self.rng);
+                } else {
+                    let q = self.learners.dqn[u].q_values(o)?;
+                    sc.prefs.set_by_scores(u, &q);
+                }
+            }
+            mask.tier2(env, &mut sc.prefs);
+            env.subslot(&sc.prefs);
+            for u in 0..u_n {
+                let entry = env.subslot_entry(k, u);
+                sc.ret_dqn += entry.dqn_reward;
+                if let Some(w) = entry.wn {
+                    sc.pending.push((u, k, w, entry.dqn_reward as f32));
+                }
+            }
+        }
+        env.end_slot();
+        let done = env.done();
+        env.central_state(&mut sc.next_state);
+        for u in 0..u_n {
+            let r = env.record().reward[u];
+            sc.ret_sac += r;
+            self.sac_replay[u].push(ContinuousTransition {
+                state: &sc.state,
+                obs: &sc.state[u * o1..(u + 1) * o1],
+                action: &sc.squashed[u],
+                reward: r as f32,
+                next_state: &sc.next_state,
+                next_obs: &sc.next_state[u * o1..(u + 1) * o1],
+                done,
+            })?;
+        }
+        if !self.learners.dqn.is_empty() {
+            for &(u, k, w, r) in &sc.pending {
+                let at = |k: usize| ((k - 1) * u_n + u) * o2;
+                match self.cfg.dqn.next_obs {
+                    NextObs::SameSubslot => env.tier2_obs(u, k, &mut sc.next2),
+                    NextObs::NextSubslot if k < k_n => sc
+                        .next2
+                        .copy_from_slice(&sc.obs2[at(k + 1)..at(k + 1) + o2]),
+                    NextObs::NextSubslot => env.tier2_obs(u, 1, &mut sc.next2),
+                }
+                self.dqn_replay[u].push(&sc.obs2[at(k)..at(k) + o2], w, r, &sc.next2, done)?;
+            }
+        }
         let (sac_batch, dqn_batch) = (self.cfg.sac.batch, self.cfg.dqn.batch);
-        let updates = self.cfg.train.updates_per_slot;
-
-        let mut state = vec![0f32; s_len];
-        let mut next_state = vec![0f32; s_len];
-        let mut obs2 = vec![0f32; k_n * u_n * o2]; // o_u^{D,t}[k] at [(k−1)·U + u]
-        let mut next2 = vec![0f32; o2];
-        let mut squashed = vec![[0f32; 3]; u_n];
-        let mut actions = vec![Tier1Action::default(); u_n];
-        let mut prefs = PreferenceOrders::new(u_n, env.p.wns);
-        let mut pending: Vec<(usize, usize, usize, f32)> = Vec::with_capacity(k_n * u_n);
-        let (mut ret_sac, mut ret_dqn) = (0.0, 0.0);
-        let (mut lq, mut lv, mut la, mut ld) = (
-            Mean::default(),
-            Mean::default(),
-            Mean::default(),
-            Mean::default(),
-        );
-
-        while !env.done() {
-            let t = env.slot();
-            env.central_state(&mut state);
+        for _ in 0..self.cfg.train.updates_per_slot {
             for u in 0..u_n {
-                squashed[u] = self.learners.tier1[u].act(&state[u * o1..(u + 1) * o1], true)?;
-                actions[u] = Tier1Action::from_squashed(squashed[u], v_max);
-            }
-            mask.tier1(env, &mut actions);
-            env.begin_slot(&actions);
-            pending.clear();
-            for k in 1..=k_n {
-                for u in 0..u_n {
-                    let o = &mut obs2[((k - 1) * u_n + u) * o2..((k - 1) * u_n + u + 1) * o2];
-                    env.tier2_obs(u, k, o);
-                    if self.learners.dqn.is_empty() || self.rng.random::<f64>() < eps {
-                        prefs.set_random(u, &mut self.rng);
-                    } else {
-                        let q = self.learners.dqn[u].q_values(o)?;
-                        prefs.set_by_scores(u, &q);
+                if self.sac_replay[u].len() >= sac_batch {
+                    let batch = self.sac_replay[u].sample(sac_batch, &mut self.rng)?;
+                    let l = self.learners.tier1[u].update(&batch)?;
+                    check_finite("loss_q", l.loss_q, e, t, u)?;
+                    check_finite("loss_actor", l.loss_actor, e, t, u)?;
+                    sc.loss_q.add(l.loss_q);
+                    sc.loss_actor.add(l.loss_actor);
+                    if matches!(self.learners.tier1[u], Tier1Agent::Sac(_)) {
+                        check_finite("loss_v", l.loss_v, e, t, u)?;
+                        sc.loss_v.add(l.loss_v);
                     }
                 }
-                mask.tier2(env, &mut prefs);
-                env.subslot(&prefs);
-                for u in 0..u_n {
-                    let entry = env.subslot_entry(k, u);
-                    ret_dqn += entry.dqn_reward;
-                    if let Some(w) = entry.wn {
-                        pending.push((u, k, w, entry.dqn_reward as f32));
-                    }
-                }
-            }
-            env.end_slot();
-            let done = env.done();
-            env.central_state(&mut next_state);
-            for u in 0..u_n {
-                let r = env.record().reward[u];
-                ret_sac += r;
-                self.sac_replay[u].push(ContinuousTransition {
-                    state: &state,
-                    obs: &state[u * o1..(u + 1) * o1],
-                    action: &squashed[u],
-                    reward: r as f32,
-                    next_state: &next_state,
-                    next_obs: &next_state[u * o1..(u + 1) * o1],
-                    done,
-                })?;
-            }
-            if !self.learners.dqn.is_empty() {
-                for &(u, k, w, r) in &pending {
-                    let at = |k: usize| ((k - 1) * u_n + u) * o2;
-                    match next_obs_rule {
-                        NextObs::SameSubslot => env.tier2_obs(u, k, &mut next2),
-                        NextObs::NextSubslot if k < k_n => {
-                            next2.copy_from_slice(&obs2[at(k + 1)..at(k + 1) + o2])
-                        }
-                        NextObs::NextSubslot => env.tier2_obs(u, 1, &mut next2),
-                    }
-                    self.dqn_replay[u].push(&obs2[at(k)..at(k) + o2], w, r, &next2, done)?;
-                }
-            }
-            for _ in 0..updates {
-                for u in 0..u_n {
-                    if self.sac_replay[u].len() >= sac_batch {
-                        let batch = self.sac_replay[u].sample(sac_batch, &mut self.rng)?;
-                        let l = self.learners.tier1[u].update(&batch)?;
-                        check_finite("loss_q", l.loss_q, e, t, u)?;
-                        check_finite("loss_actor", l.loss_actor, e, t, u)?;
-                        lq.add(l.loss_q);
-                        la.add(l.loss_actor);
-                        if matches!(self.learners.tier1[u], Tier1Agent::Sac(_)) {
-                            check_finite("loss_v", l.loss_v, e, t, u)?;
-                            lv.add(l.loss_v);
-                        }
-                    }
-                    if let Some(d) = self.learners.dqn.get_mut(u) {
-                        if self.dqn_replay[u].len() >= dqn_batch {
-                            let batch = self.dqn_replay[u].sample(dqn_batch, &mut self.rng)?;
-                            let l = d.update(&batch)?;
-                            check_finite("loss_dqn", l, e, t, u)?;
-                            ld.add(l);
-                        }
+                if let Some(d) = self.learners.dqn.get_mut(u) {
+                    if self.dqn_replay[u].len() >= dqn_batch {
+                        let batch = self.dqn_replay[u].sample(dqn_batch, &mut self.rng)?;
+                        let l = d.update(&batch)?;
+                        check_finite("loss_dqn", l, e, t, u)?;
+                        sc.loss_dqn.add(l);
                     }
                 }
             }
         }
-        let summary = env.summary();
-        let alpha = self.learners.tier1.iter().map(|a| a.alpha()).sum::<f64>() / u_n as f64;
-        self.episodes_done = e;
-        Ok(TrainRow {
-            episode: e,
-            c_total: summary.c_total,
-            return_sac: ret_sac / u_n as f64,
-            return_dqn: ret_dqn / u_n as f64,
+        Ok(())
+    }
+
+    /// Closes the episode and returns its `train.csv` row.
+    pub fn finish_episode(&mut self) -> TrainRow {
+        let sc = &self.scratch;
+        let u_n = self.env.p.uavs as f64;
+        let alpha = self.learners.tier1.iter().map(|a| a.alpha()).sum::<f64>() / u_n;
+        self.episodes_done += 1;
+        TrainRow {
+            episode: self.episodes_done,
+            c_total: self.env.summary().c_total,
+            return_sac: sc.ret_sac / u_n,
+            return_dqn: sc.ret_dqn / u_n,
             alpha,
-            loss_q: lq.get(),
-            loss_v: lv.get(),
-            loss_actor: la.get(),
-            loss_dqn: ld.get(),
+            loss_q: sc.loss_q.get(),
+            loss_v: sc.loss_v.get(),
+            loss_actor: sc.loss_actor.get(),
+            loss_dqn: sc.loss_dqn.get(),
             epsilon: if self.learners.dqn.is_empty() {
                 f64::NAN
             } else {
-                eps
+                sc.epsilon
             },
-        })
+        }
+    }
+
+    /// Fills every replay memory to capacity with uniform random transitions (for
+    /// benchmarks that need the steady-state cost of sampling from full buffers).
+    pub fn fill_replay_with_noise(&mut self, seed: u64) -> Result<()> {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let mut noise = |n: usize| (0..n).map(|_| rng.random::<f32>()).collect::<Vec<f32>>();
+        let (o1, o2) = (self.env.tier1_obs_len(), self.env.tier2_obs_len());
+        let s_len = self.env.state_len();
+        for r in &mut self.sac_replay {
+            while r.len() < r.capacity() {
+                let (s, s2, a) = (noise(s_len), noise(s_len), noise(3));
+                r.push(ContinuousTransition {
+                    state: &s,
+                    obs: &s[..o1],
+                    action: &a,
+                    reward: 0.5,
+                    next_state: &s2,
+                    next_obs: &s2[..o1],
+                    done: false,
+                })?;
+            }
+        }
+        let w_n = self.env.p.wns;
+        for (i, r) in self.dqn_replay.iter_mut().enumerate() {
+            while r.len() < r.capacity() {
+                let (o, o_next) = (noise(o2), noise(o2));
+                r.push(&o, (r.len() + i) % w_n, 0.5, &o_next, false)?;
+            }
+        }
+        Ok(())
     }
 
     /// Writes a complete checkpoint under `run_dir/checkpoints/` atomically: a new folder
