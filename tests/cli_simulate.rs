@@ -22,9 +22,9 @@ const UAV_TRACE_HEADER: &str =
 const SCHEDULE_HEADER: &str = "scheme,episode,slot,subslot,uav,wn,sinr,data,dqn_reward";
 
 /// The tiny configuration used throughout: configs/example.toml (2 UAVs, 4 WNs, K = 4)
-/// with 10 slots. The default phase-split grid (50..250) must fit in the episode, so it is
-/// shrunk as well.
-const TINY: [&str; 2] = ["scenario.slots=10", "schemes.phase_split_grid=[5]"];
+/// with 10 slots (shorter than the default phase-split grid, which only phase-division
+/// checks).
+const TINY: [&str; 1] = ["scenario.slots=10"];
 const TINY_U: usize = 2;
 const TINY_W: usize = 4;
 const TINY_K: usize = 4;
@@ -328,8 +328,7 @@ fn hand_computed_trace_one_uav_above_one_wn() {
     std::fs::write(
         &cfg_path,
         "[scenario]\nuavs = 1\nwns = 1\narea_m = [20.0, 20.0]\nslots = 5\nsubslots = 4\n\
-         wn_positions = [[10.0, 10.0]]\nuav_start = [[10.0, 10.0]]\nwn_battery0_j = [2e-3]\n\
-         [schemes]\nphase_split_grid = [1]\n",
+         wn_positions = [[10.0, 10.0]]\nuav_start = [[10.0, 10.0]]\nwn_battery0_j = [2e-3]\n",
     )
     .unwrap();
     let trace = tmp.path().join("trace");
@@ -749,4 +748,51 @@ fn request_for_a_wn_out_of_range() {
     let tr = trace_dir(None, Some("slot,subslot,uav,wn\n1,2,2,0\n"));
     let msg = expect_trace_error(tr.path(), &["requests.csv"]);
     assert_line_col(&msg, 2, 4);
+}
+
+#[test]
+fn other_malformed_traces() {
+    // A duplicate row (line 22 repeats slot 3, UAV 1).
+    let tr = trace_dir(None, None);
+    let path = tr.path().join("actions.csv");
+    let text = read(&path) + "3,1,1.0,3.5,1\n";
+    std::fs::write(&path, text).unwrap();
+    let msg = expect_trace_error(tr.path(), &["actions.csv"]);
+    assert!(msg.contains("22"), "{msg}");
+    // A slot beyond T (column 1) and a UAV beyond U (column 2).
+    let tr = trace_dir(Some((5, Some("11,2,1.0,3.5,1"))), None);
+    let msg = expect_trace_error(tr.path(), &["actions.csv"]);
+    assert_line_col(&msg, 5, 1);
+    let tr = trace_dir(Some((5, Some("2,3,1.0,3.5,1"))), None);
+    let msg = expect_trace_error(tr.path(), &["actions.csv"]);
+    assert_line_col(&msg, 5, 2);
+    // A wrong header, a short row, a non-finite heading.
+    let tr = trace_dir(Some((1, Some("slot,uav,speed,heading,wet"))), None);
+    expect_trace_error(tr.path(), &["actions.csv"]);
+    let tr = trace_dir(Some((5, Some("2,2,1.0,3.5"))), None);
+    expect_trace_error(tr.path(), &["actions.csv"]);
+    let tr = trace_dir(Some((5, Some("2,2,NaN,3.5,1"))), None);
+    let msg = expect_trace_error(tr.path(), &["actions.csv"]);
+    assert_line_col(&msg, 5, 3);
+    // A sub-slot beyond K in requests.csv (column 2).
+    let tr = trace_dir(None, Some("slot,subslot,uav,wn\n1,5,1,1\n"));
+    let msg = expect_trace_error(tr.path(), &["requests.csv"]);
+    assert_line_col(&msg, 2, 2);
+}
+
+#[test]
+fn trace_folder_with_another_policy_is_an_error() {
+    let tr = trace_dir(None, None);
+    let ex = example();
+    expect_error(
+        &[
+            "--config",
+            p(&ex),
+            "--policy",
+            "random",
+            "--trace",
+            p(tr.path()),
+        ],
+        &["--trace"],
+    );
 }

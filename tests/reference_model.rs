@@ -886,8 +886,6 @@ fn run_case(
     // A P_W·θ that is not a round fraction of B_E, so no I-node battery lands exactly on B_E.
     cfg.power.wn_tx_w = 1.37e-4;
     setup(&mut cfg, &mut rng);
-    // The default grid (50..250 slots) is rejected for episodes shorter than 250 slots.
-    cfg.schemes.phase_split_grid = vec![cfg.scenario.slots];
     let s = &cfg.scenario;
     if cfg.scenario.wn_positions.is_none() {
         let a = s.area_m;
@@ -973,7 +971,7 @@ fn run_case(
         );
     }
     let c = coverage(&cfg, &eps[0], &trace);
-    eprintln!("{name} seed {seed}: {c:?}");
+    eprintln!("{name} seed {seed}: {c:?}"); // shown with --nocapture
     c
 }
 
