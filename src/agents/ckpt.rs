@@ -215,6 +215,17 @@ impl TensorFile {
     }
 }
 
+/// Stores a ChaCha8 RNG state as JSON metadata under `key`.
+pub fn put_rng(file: &mut TensorFile, key: &str, rng: &rand_chacha::ChaCha8Rng) -> Result<()> {
+    file.set_meta(key, serde_json::to_string(rng)?);
+    Ok(())
+}
+
+/// Restores a ChaCha8 RNG state stored by [`put_rng`].
+pub fn get_rng(file: &TensorFile, key: &str) -> Result<rand_chacha::ChaCha8Rng> {
+    serde_json::from_str(file.meta(key)?).with_context(|| format!("parsing RNG state `{key}`"))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -243,15 +254,4 @@ mod tests {
         assert!(g.u32("a").is_err());
         assert!(g.f32("nope").is_err());
     }
-}
-
-/// Stores a ChaCha8 RNG state as JSON metadata under `key`.
-pub fn put_rng(file: &mut TensorFile, key: &str, rng: &rand_chacha::ChaCha8Rng) -> Result<()> {
-    file.set_meta(key, serde_json::to_string(rng)?);
-    Ok(())
-}
-
-/// Restores a ChaCha8 RNG state stored by [`put_rng`].
-pub fn get_rng(file: &TensorFile, key: &str) -> Result<rand_chacha::ChaCha8Rng> {
-    serde_json::from_str(file.meta(key)?).with_context(|| format!("parsing RNG state `{key}`"))
 }

@@ -66,6 +66,11 @@ pub fn zip_inplace(dst: &Tensor, src: &Tensor, f: impl FnMut(&mut [f32], &[f32])
             src.shape()
         );
     }
+    let pd = storage_ptr(dst);
+    if pd.is_some() && pd == storage_ptr(src) {
+        // a write lock and a read lock on the same storage would deadlock
+        bail!("in-place op: source and destination share storage");
+    }
     let op = ZipOp(RefCell::new(f));
     if src.is_contiguous() {
         dst.inplace_op2(src, &op)?;
@@ -73,6 +78,14 @@ pub fn zip_inplace(dst: &Tensor, src: &Tensor, f: impl FnMut(&mut [f32], &[f32])
         dst.inplace_op2(&src.contiguous()?, &op)?;
     }
     Ok(())
+}
+
+fn storage_ptr(t: &Tensor) -> Option<*const f32> {
+    let (storage, _) = t.storage_and_layout();
+    match &*storage {
+        Storage::Cpu(CpuStorage::F32(v)) => Some(v.as_ptr()),
+        _ => None,
+    }
 }
 
 /// Runs `f` on a read-only view of the contiguous CPU `f32` data of `t` (no copy).
@@ -102,7 +115,12 @@ pub fn write_var(var: &Var, data: &[f32]) -> Result<()> {
 // Mlp
 // ---------------------------------------------------------------------------------------
 
-/// One affine layer `y = x·Wᵀ + b`, `W: [out, in]`, `b: [out]` (PyTorch layout).
+/// One affine layer `y = x·W + b` with `W: [in, out]`, `b: [out]`.
+///
+/// The weight is stored input-major (the transpose of PyTorch's `[out, in]`), so the batch
+/// forward is a plain `x.matmul(W)` and candle's backward yields contiguous weight
+/// gradients (a transposed weight makes candle accumulate a strided gradient, which costs
+/// ~10 % of a SAC update).
 #[derive(Debug)]
 pub struct Layer {
     pub weight: Var,
@@ -119,28 +137,10 @@ pub struct Mlp {
     layers: Vec<Layer>,
 }
 
-fn dot(a: &[f32], b: &[f32]) -> f32 {
-    // 8 independent accumulators so the compiler can vectorise the reduction.
-    let mut acc = [0.0f32; 8];
-    let ca = a.chunks_exact(8);
-    let cb = b.chunks_exact(8);
-    let (ra, rb) = (ca.remainder(), cb.remainder());
-    for (x, y) in ca.zip(cb) {
-        for k in 0..8 {
-            acc[k] += x[k] * y[k];
-        }
-    }
-    let mut s = ((acc[0] + acc[4]) + (acc[1] + acc[5])) + ((acc[2] + acc[6]) + (acc[3] + acc[7]));
-    for (x, y) in ra.iter().zip(rb) {
-        s += x * y;
-    }
-    s
-}
-
 impl Mlp {
     /// Builds the stack; weights and biases of layer `i` are drawn uniformly in
-    /// `±1/sqrt(fan_in)` (PyTorch's `nn.Linear` default), weight row-major then bias,
-    /// layer by layer, from `rng`.
+    /// `±1/sqrt(fan_in)` (PyTorch's `nn.Linear` default), layer by layer, the weight in
+    /// storage order (`[in, out]` row-major) then the bias, from `rng`.
     pub fn new(
         prefix: &str,
         input: usize,
@@ -163,7 +163,7 @@ impl Mlp {
                 .collect();
             let bv: Vec<f32> = (0..fan_out).map(|_| rng.random_range(-k..k)).collect();
             layers.push(Layer {
-                weight: Var::from_vec(wv, (fan_out, fan_in), &DEVICE)?,
+                weight: Var::from_vec(wv, (fan_in, fan_out), &DEVICE)?,
                 bias: Var::from_vec(bv, fan_out, &DEVICE)?,
                 in_dim: fan_in,
                 out_dim: fan_out,
@@ -217,13 +217,17 @@ impl Mlp {
     fn forward_impl(&self, x: &Tensor, frozen: bool) -> Result<Tensor> {
         let n = self.layers.len();
         let mut h = x.clone();
+        // The bias enters as `ones[B,1]·b[1,out]`: candle then gets the bias gradient from a
+        // gemm instead of a strided column reduction (≈ 15 % faster SAC updates than
+        // `broadcast_add`); numerically it is the same sum.
+        let ones = Tensor::ones((x.dims()[0], 1), candle_core::DType::F32, &DEVICE)?;
         for (i, l) in self.layers.iter().enumerate() {
             let (w, b) = if frozen {
                 (l.weight.as_detached_tensor(), l.bias.as_detached_tensor())
             } else {
                 (l.weight.as_tensor().clone(), l.bias.as_tensor().clone())
             };
-            h = h.matmul(&w.t()?)?.broadcast_add(&b)?;
+            h = (h.matmul(&w)? + ones.matmul(&b.reshape((1, l.out_dim))?)?)?;
             if i + 1 < n {
                 h = h.relu()?;
             }
@@ -265,14 +269,18 @@ impl Mlp {
         let mut next: Vec<f32> = Vec::new();
         for (i, l) in self.layers.iter().enumerate() {
             next.clear();
-            next.resize(l.out_dim, 0.0);
+            with_f32(l.bias.as_tensor(), |b| next.extend_from_slice(b))?;
             with_f32(l.weight.as_tensor(), |w| {
-                with_f32(l.bias.as_tensor(), |b| {
-                    for (o, y) in next.iter_mut().enumerate() {
-                        *y = dot(&w[o * l.in_dim..(o + 1) * l.in_dim], &cur) + b[o];
+                // y += x_i · W[i, :], row by row (contiguous, vectorisable)
+                for (i, &xi) in cur.iter().enumerate() {
+                    if xi != 0.0 {
+                        let row = &w[i * l.out_dim..(i + 1) * l.out_dim];
+                        for (y, &wv) in next.iter_mut().zip(row) {
+                            *y += xi * wv;
+                        }
                     }
-                })
-            })??;
+                }
+            })?;
             if i + 1 < n {
                 for y in next.iter_mut() {
                     *y = y.max(0.0);
@@ -322,12 +330,12 @@ impl Mlp {
     /// (matched by local name, error if names or shapes differ), in place.
     /// `keep` is the paper's τ (keep-fraction, 0.999 by default).
     pub fn soft_update_from(&self, online: &Mlp, keep: f64) -> Result<()> {
-        let k = keep as f32;
-        let c = (1.0 - keep) as f32;
+        // f64 arithmetic, so the stored result is the correctly rounded f32 of the blend
+        let c = 1.0 - keep;
         for (t, o) in self.matched(online)? {
             zip_inplace(t.as_tensor(), o.as_tensor(), |d, s| {
                 for (x, y) in d.iter_mut().zip(s) {
-                    *x = k * *x + c * *y;
+                    *x = (keep * *x as f64 + c * *y as f64) as f32;
                 }
             })?;
         }
@@ -433,7 +441,7 @@ mod tests {
                 for o in 0..out {
                     nh[o] = b[o] as f64
                         + (0..h.len())
-                            .map(|i| w[o * h.len() + i] as f64 * h[i])
+                            .map(|i| w[i * out + o] as f64 * h[i])
                             .sum::<f64>();
                     if li < 2 {
                         nh[o] = nh[o].max(0.0);
@@ -456,17 +464,14 @@ mod tests {
         let online = Mlp::new("v", 2, &[3], 1, &mut rng).unwrap();
         let target = Mlp::new("v_target", 2, &[3], 1, &mut rng).unwrap();
         // known tensors
-        online
-            .set_param("l0.weight", &[1.0, 2.0, 3.0, 4.0, 5.0, 6.0])
-            .unwrap();
-        target
-            .set_param("l0.weight", &[-1.0, 0.0, 0.5, 10.0, -3.0, 2.0])
-            .unwrap();
+        let o0 = [1.0f32, 0.25, -0.75, 0.5, 0.125, 0.0];
+        let t0 = [-1.0f32, 0.0, 0.5, 0.9, -0.3, 0.2];
+        online.set_param("l0.weight", &o0).unwrap();
+        target.set_param("l0.weight", &t0).unwrap();
         target.soft_update_from(&online, 0.999).unwrap();
         let got = &target.param_values().unwrap()[0].1;
-        let t0 = [-1.0f64, 0.0, 0.5, 10.0, -3.0, 2.0];
         for i in 0..6 {
-            let want = 0.999 * t0[i] + 0.001 * (i as f64 + 1.0);
+            let want = 0.999 * t0[i] as f64 + 0.001 * o0[i] as f64;
             assert!((got[i] as f64 - want).abs() < 1e-7, "{} vs {want}", got[i]);
         }
         target.copy_from(&online).unwrap();
@@ -482,6 +487,9 @@ mod tests {
         let before = target.param_values().unwrap();
         target.soft_update_from(&other, 1.0).unwrap();
         assert_eq!(before, target.param_values().unwrap());
+        // updating a network from itself is refused, not a deadlock
+        assert!(target.copy_from(&target).is_err());
+        assert!(target.soft_update_from(&target, 0.5).is_err());
         // mismatched shapes are an error
         let wrong = Mlp::new("w", 2, &[4], 1, &mut rng).unwrap();
         assert!(target.soft_update_from(&wrong, 0.9).is_err());

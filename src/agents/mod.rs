@@ -39,6 +39,27 @@ pub fn exp_decay(start: f64, end: f64, episode: usize, total_episodes: usize) ->
     start * (end / start).powf(frac)
 }
 
+/// `½·mean((pred − target)²)` over all elements (the paper's MSE losses).
+pub(crate) fn half_mse(
+    pred: &candle_core::Tensor,
+    target: &candle_core::Tensor,
+) -> Result<candle_core::Tensor> {
+    Ok((pred.sub(target)?.sqr()?.mean_all()? * 0.5)?)
+}
+
+/// The value of a one-element tensor as `f64`.
+pub(crate) fn scalar(t: &candle_core::Tensor) -> Result<f64> {
+    Ok(t.flatten_all()?.to_vec1::<f32>()?[0] as f64)
+}
+
+/// `n` standard-normal `f32` draws from `rng`.
+pub(crate) fn normals(rng: &mut rand_chacha::ChaCha8Rng, n: usize) -> Vec<f32> {
+    use rand::Rng;
+    (0..n)
+        .map(|_| rng.sample::<f32, _>(rand_distr::StandardNormal))
+        .collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::exp_decay;
@@ -59,25 +80,4 @@ mod tests {
             prev = v;
         }
     }
-}
-
-/// `½·mean((pred − target)²)` over all elements (the paper's MSE losses).
-pub(crate) fn half_mse(
-    pred: &candle_core::Tensor,
-    target: &candle_core::Tensor,
-) -> Result<candle_core::Tensor> {
-    Ok((pred.sub(target)?.sqr()?.mean_all()? * 0.5)?)
-}
-
-/// The value of a one-element tensor as `f64`.
-pub(crate) fn scalar(t: &candle_core::Tensor) -> Result<f64> {
-    Ok(t.flatten_all()?.to_vec1::<f32>()?[0] as f64)
-}
-
-/// `n` standard-normal `f32` draws from `rng`.
-pub(crate) fn normals(rng: &mut rand_chacha::ChaCha8Rng, n: usize) -> Vec<f32> {
-    use rand::Rng;
-    (0..n)
-        .map(|_| rng.sample::<f32, _>(rand_distr::StandardNormal))
-        .collect()
 }
