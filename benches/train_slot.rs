@@ -9,6 +9,7 @@ use mahdrl::schemes::learned::Trainer;
 use std::time::Duration;
 
 fn train_slot(c: &mut Criterion) {
+    mahdrl::parallel::init(None);
     let cfg = Config::default();
     let mut trainer =
         Trainer::new(&cfg, Mask::new(Scheme::Mahdrl, None), 2000, 1).expect("trainer");

@@ -6,4 +6,11 @@ pub mod cli;
 pub mod config;
 pub mod env;
 pub mod output;
+pub mod parallel;
 pub mod schemes;
+
+/// Every binary, test and benchmark linking the crate allocates through mimalloc: candle
+/// allocates a fresh buffer per tensor op, and with glibc those 128 KiB buffers are mmap'd
+/// and unmapped on every op.
+#[global_allocator]
+static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;

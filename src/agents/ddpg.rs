@@ -177,10 +177,11 @@ impl DdpgAgent {
     pub fn update(&mut self, batch: &ContinuousBatch) -> Result<DdpgLosses> {
         let lq = self.critic_loss(batch)?;
         let lpi = self.actor_loss(batch)?;
-        let gq = lq.backward()?;
-        let gpi = lpi.backward()?;
-        self.opt_critic.step(&gq)?;
-        self.opt_actor.step(&gpi)?;
+        // One backward pass over both losses: the critic is frozen inside the actor loss and
+        // the target is detached, so each network gets exactly its own loss's gradient.
+        let grads = (&lq + &lpi)?.backward()?;
+        self.opt_critic.step(&grads)?;
+        self.opt_actor.step(&grads)?;
         self.actor_target
             .soft_update_from(&self.actor, self.params.tau)?;
         self.critic_target

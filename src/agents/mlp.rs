@@ -5,7 +5,9 @@
 use std::cell::RefCell;
 
 use anyhow::{anyhow, bail};
-use candle_core::{CpuStorage, InplaceOp2, Layout, Storage, Tensor, Var};
+use candle_core::{
+    CpuStorage, CustomOp1, CustomOp2, InplaceOp2, Layout, Shape, Storage, Tensor, Var,
+};
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 
@@ -114,6 +116,69 @@ pub fn write_var(var: &Var, data: &[f32]) -> Result<()> {
 // ---------------------------------------------------------------------------------------
 // Mlp
 // ---------------------------------------------------------------------------------------
+
+/// ReLU whose backward is one pass, `g·[y > 0]` (candle's own ReLU backward makes a zero
+/// tensor, a comparison mask, a dtype cast and a product: four passes and three buffers).
+struct FusedRelu;
+
+fn contiguous_f32<'a>(s: &'a CpuStorage, l: &Layout) -> candle_core::Result<&'a [f32]> {
+    match (s, l.contiguous_offsets()) {
+        (CpuStorage::F32(v), Some((a, b))) => Ok(&v[a..b]),
+        _ => Err(candle_core::Error::Msg(
+            "fused relu: needs a contiguous f32 tensor".into(),
+        )),
+    }
+}
+
+impl CustomOp1 for FusedRelu {
+    fn name(&self) -> &'static str {
+        "fused-relu"
+    }
+
+    fn cpu_fwd(&self, s: &CpuStorage, l: &Layout) -> candle_core::Result<(CpuStorage, Shape)> {
+        let x = contiguous_f32(s, l)?;
+        Ok((
+            CpuStorage::F32(x.iter().map(|v| v.max(0.0)).collect()),
+            l.shape().clone(),
+        ))
+    }
+
+    fn bwd(
+        &self,
+        _arg: &Tensor,
+        res: &Tensor,
+        grad_res: &Tensor,
+    ) -> candle_core::Result<Option<Tensor>> {
+        Ok(Some(
+            grad_res.contiguous()?.apply_op2_no_bwd(res, &ReluGrad)?,
+        ))
+    }
+}
+
+/// `g·[y > 0]` for the fused ReLU's backward.
+struct ReluGrad;
+
+impl CustomOp2 for ReluGrad {
+    fn name(&self) -> &'static str {
+        "fused-relu-grad"
+    }
+
+    fn cpu_fwd(
+        &self,
+        s1: &CpuStorage,
+        l1: &Layout,
+        s2: &CpuStorage,
+        l2: &Layout,
+    ) -> candle_core::Result<(CpuStorage, Shape)> {
+        let (g, y) = (contiguous_f32(s1, l1)?, contiguous_f32(s2, l2)?);
+        let out = g
+            .iter()
+            .zip(y)
+            .map(|(&g, &y)| if y > 0.0 { g } else { 0.0 })
+            .collect();
+        Ok((CpuStorage::F32(out), l1.shape().clone()))
+    }
+}
 
 /// One affine layer `y = x·W + b` with `W: [in, out]`, `b: [out]`.
 ///
@@ -229,7 +294,7 @@ impl Mlp {
             };
             h = (h.matmul(&w)? + ones.matmul(&b.reshape((1, l.out_dim))?)?)?;
             if i + 1 < n {
-                h = h.relu()?;
+                h = h.apply_op1(FusedRelu)?;
             }
         }
         Ok(h)

@@ -345,15 +345,16 @@ impl SacAgent {
         let lv = self.v_loss(batch, &pt, alpha)?;
         let lpi = Self::actor_loss(&pt, alpha)?;
         let la = self.alpha_loss(&pt)?;
-        // every gradient at the pre-step parameters, then the steps
-        let gq = (&lq1 + &lq2)?.backward()?;
-        let gv = lv.backward()?;
-        let gpi = lpi.backward()?;
-        let ga = la.backward()?;
-        self.opt_q.step(&gq)?;
-        self.opt_v.step(&gv)?;
-        self.opt_actor.step(&gpi)?;
-        self.opt_alpha.step(&ga)?;
+        // Every gradient at the pre-step parameters, from ONE backward pass over the sum of
+        // the five losses: their parameter sets are disjoint (the critics are frozen inside
+        // the actor loss, every target is detached), so each network's gradient is exactly
+        // that of its own loss. Then the steps.
+        let total = ((((&lq1 + &lq2)? + &lv)? + &lpi)? + &la)?;
+        let grads = total.backward()?;
+        self.opt_q.step(&grads)?;
+        self.opt_v.step(&grads)?;
+        self.opt_actor.step(&grads)?;
+        self.opt_alpha.step(&grads)?;
         self.v_target.soft_update_from(&self.v, self.params.tau)?;
         self.updates += 1;
         let (q1, q2) = (scalar(&lq1)?, scalar(&lq2)?);

@@ -15,6 +15,9 @@ use std::path::PathBuf;
     about = "Multi-UAV WPCN simulator and two-tier DRL trainer (MAHDRL)"
 )]
 pub struct Cli {
+    /// Worker threads for the per-UAV agent updates (default: every core).
+    #[arg(long, global = true, value_name = "N")]
+    pub threads: Option<usize>,
     #[command(subcommand)]
     pub command: Command,
 }
@@ -115,6 +118,10 @@ pub enum Command {
 
 /// Runs a parsed command line.
 pub fn run(cli: Cli) -> anyhow::Result<()> {
+    if cli.threads == Some(0) {
+        anyhow::bail!("--threads must be at least 1");
+    }
+    crate::parallel::init(cli.threads);
     match cli.command {
         Command::Simulate {
             config,

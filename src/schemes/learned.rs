@@ -15,6 +15,7 @@ use crate::output::write_atomic;
 use anyhow::{bail, Context, Result};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
@@ -320,6 +321,27 @@ pub struct TrainRow {
     pub epsilon: f64,
 }
 
+/// One UAV's share of a slot's gradient steps.
+struct UpdateWork<'a> {
+    tier1: &'a mut Tier1Agent,
+    sac: Option<crate::agents::replay::ContinuousBatch>,
+    dqn: Option<(&'a mut DqnAgent, crate::agents::replay::DqnBatch)>,
+}
+
+impl UpdateWork<'_> {
+    fn run(self) -> Result<(Option<Tier1Losses>, Option<f64>)> {
+        let l1 = match &self.sac {
+            Some(b) => Some(self.tier1.update(b)?),
+            None => None,
+        };
+        let l2 = match self.dqn {
+            Some((agent, b)) => Some(agent.update(&b)?),
+            None => None,
+        };
+        Ok((l1, l2))
+    }
+}
+
 /// Resumable training state stored beside the weights (`state.json`).
 #[derive(Debug, Clone, Serialize, Deserialize)]
 struct TrainState {
@@ -585,10 +607,29 @@ impl Trainer {
         }
         let (sac_batch, dqn_batch) = (self.cfg.sac.batch, self.cfg.dqn.batch);
         for _ in 0..self.cfg.train.updates_per_slot {
-            for u in 0..u_n {
-                if self.sac_replay[u].len() >= sac_batch {
-                    let batch = self.sac_replay[u].sample(sac_batch, &mut self.rng)?;
-                    let l = self.learners.tier1[u].update(&batch)?;
+            // Batches are drawn in UAV order from the one trainer RNG, then the U
+            // independent updates run in parallel: results do not depend on the thread count.
+            let mut work: Vec<UpdateWork<'_>> = Vec::with_capacity(u_n);
+            let mut dqn_agents = self.learners.dqn.iter_mut();
+            for (u, tier1) in self.learners.tier1.iter_mut().enumerate() {
+                let sac = if self.sac_replay[u].len() >= sac_batch {
+                    Some(self.sac_replay[u].sample(sac_batch, &mut self.rng)?)
+                } else {
+                    None
+                };
+                let dqn = match dqn_agents.next() {
+                    Some(agent) if self.dqn_replay[u].len() >= dqn_batch => {
+                        Some((agent, self.dqn_replay[u].sample(dqn_batch, &mut self.rng)?))
+                    }
+                    _ => None,
+                };
+                work.push(UpdateWork { tier1, sac, dqn });
+            }
+            let results: Vec<Result<(Option<Tier1Losses>, Option<f64>)>> =
+                work.into_par_iter().map(UpdateWork::run).collect();
+            for (u, r) in results.into_iter().enumerate() {
+                let (l1, l2) = r?;
+                if let Some(l) = l1 {
                     check_finite("loss_q", l.loss_q, e, t, u)?;
                     check_finite("loss_actor", l.loss_actor, e, t, u)?;
                     sc.loss_q.add(l.loss_q);
@@ -598,13 +639,9 @@ impl Trainer {
                         sc.loss_v.add(l.loss_v);
                     }
                 }
-                if let Some(d) = self.learners.dqn.get_mut(u) {
-                    if self.dqn_replay[u].len() >= dqn_batch {
-                        let batch = self.dqn_replay[u].sample(dqn_batch, &mut self.rng)?;
-                        let l = d.update(&batch)?;
-                        check_finite("loss_dqn", l, e, t, u)?;
-                        sc.loss_dqn.add(l);
-                    }
+                if let Some(l) = l2 {
+                    check_finite("loss_dqn", l, e, t, u)?;
+                    sc.loss_dqn.add(l);
                 }
             }
         }
