@@ -64,7 +64,7 @@ pub const SCHEDULE_HEADER: &[&str] = &[
 pub struct AtomicCsv {
     final_path: PathBuf,
     partial_path: PathBuf,
-    writer: csv::Writer<BufWriter<File>>,
+    file: BufWriter<File>,
 }
 
 impl AtomicCsv {
@@ -72,37 +72,39 @@ impl AtomicCsv {
         let partial_path = partial_name(path);
         let file = File::create(&partial_path)
             .with_context(|| format!("{}: cannot create", partial_path.display()))?;
-        let mut writer = csv::WriterBuilder::new().from_writer(BufWriter::new(file));
-        writer.write_record(header)?;
-        Ok(Self {
+        let mut csv = AtomicCsv {
             final_path: path.to_path_buf(),
             partial_path,
-            writer,
-        })
+            file: BufWriter::new(file),
+        };
+        let mut head = csv::Writer::from_writer(Vec::new());
+        head.write_record(header)?;
+        csv.append(
+            &head
+                .into_inner()
+                .map_err(|e| anyhow::anyhow!("{}", e.error()))?,
+        )?;
+        Ok(csv)
     }
 
-    pub fn row<I, T>(&mut self, fields: I) -> Result<()>
-    where
-        I: IntoIterator<Item = T>,
-        T: AsRef<[u8]>,
-    {
-        self.writer
-            .write_record(fields)
+    /// Appends already formatted CSV rows.
+    pub fn append(&mut self, rows: &[u8]) -> Result<()> {
+        self.file
+            .write_all(rows)
             .with_context(|| format!("{}: write failed", self.partial_path.display()))
     }
 
     /// Flushes, syncs and renames to the final name.
     pub fn finish(self) -> Result<()> {
-        let mut inner = self.writer.into_inner().map_err(|e| {
+        let file = self.file.into_inner().map_err(|e| {
             anyhow::anyhow!(
                 "{}: flush failed: {}",
                 self.partial_path.display(),
                 e.error()
             )
         })?;
-        inner.flush()?;
-        inner.get_ref().sync_all()?;
-        drop(inner);
+        file.sync_all()?;
+        drop(file);
         std::fs::rename(&self.partial_path, &self.final_path)
             .with_context(|| format!("{}: cannot rename into place", self.final_path.display()))
     }
@@ -146,6 +148,26 @@ fn b(v: bool) -> &'static str {
     }
 }
 
+/// The rows one episode adds to the five files, formatted in memory, so that episodes can
+/// be played on worker threads and written in episode order.
+pub struct EpisodeRows {
+    episodes: csv::Writer<Vec<u8>>,
+    slots: csv::Writer<Vec<u8>>,
+    wn_trace: csv::Writer<Vec<u8>>,
+    uav_trace: csv::Writer<Vec<u8>>,
+    schedule: csv::Writer<Vec<u8>>,
+}
+
+impl Default for EpisodeRows {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+fn bytes(w: csv::Writer<Vec<u8>>) -> Result<Vec<u8>> {
+    w.into_inner().map_err(|e| anyhow::anyhow!("{}", e.error()))
+}
+
 /// The five per-run CSV files of `simulate` and `eval`.
 pub struct RunWriter {
     episodes: AtomicCsv,
@@ -155,16 +177,16 @@ pub struct RunWriter {
     schedule: AtomicCsv,
 }
 
-impl RunWriter {
-    pub fn create(dir: &Path) -> Result<Self> {
-        create_out_dir(dir)?;
-        Ok(Self {
-            episodes: AtomicCsv::create(&dir.join("episodes.csv"), EPISODES_HEADER)?,
-            slots: AtomicCsv::create(&dir.join("slots.csv"), SLOTS_HEADER)?,
-            wn_trace: AtomicCsv::create(&dir.join("wn_trace.csv"), WN_TRACE_HEADER)?,
-            uav_trace: AtomicCsv::create(&dir.join("uav_trace.csv"), UAV_TRACE_HEADER)?,
-            schedule: AtomicCsv::create(&dir.join("schedule.csv"), SCHEDULE_HEADER)?,
-        })
+impl EpisodeRows {
+    pub fn new() -> Self {
+        let w = || csv::Writer::from_writer(Vec::new());
+        Self {
+            episodes: w(),
+            slots: w(),
+            wn_trace: w(),
+            uav_trace: w(),
+            schedule: w(),
+        }
     }
 
     /// Rows of `slots.csv`, `wn_trace.csv`, `uav_trace.csv` and `schedule.csv` for one slot.
@@ -172,9 +194,9 @@ impl RunWriter {
         let (ep, t) = (episode.to_string(), rec.slot.to_string());
         let inodes = rec.wn_is_inode.iter().filter(|&&i| i).count();
         self.slots
-            .row([scheme, &ep, &t, &f(rec.c_total_cum), &inodes.to_string()])?;
+            .write_record([scheme, &ep, &t, &f(rec.c_total_cum), &inodes.to_string()])?;
         for w in 0..rec.wn_is_inode.len() {
-            self.wn_trace.row([
+            self.wn_trace.write_record([
                 scheme,
                 &ep,
                 &t,
@@ -189,7 +211,7 @@ impl RunWriter {
         let uavs = rec.uav_xy.len();
         for u in 0..uavs {
             let parts = &rec.parts[u];
-            self.uav_trace.row([
+            self.uav_trace.write_record([
                 scheme,
                 &ep,
                 &t,
@@ -208,7 +230,7 @@ impl RunWriter {
             ])?;
         }
         for (i, e) in rec.schedule.iter().enumerate() {
-            self.schedule.row([
+            self.schedule.write_record([
                 scheme,
                 &ep,
                 &t,
@@ -231,7 +253,7 @@ impl RunWriter {
         episode: usize,
         s: &EpisodeSummary,
     ) -> Result<()> {
-        self.episodes.row([
+        Ok(self.episodes.write_record([
             scheme,
             &seed.to_string(),
             &episode.to_string(),
@@ -241,7 +263,29 @@ impl RunWriter {
             &f(s.uav_min_end_battery_j),
             b(s.uav_battery_ok),
             &s.safety_violations.to_string(),
-        ])
+        ])?)
+    }
+}
+
+impl RunWriter {
+    pub fn create(dir: &Path) -> Result<Self> {
+        create_out_dir(dir)?;
+        Ok(Self {
+            episodes: AtomicCsv::create(&dir.join("episodes.csv"), EPISODES_HEADER)?,
+            slots: AtomicCsv::create(&dir.join("slots.csv"), SLOTS_HEADER)?,
+            wn_trace: AtomicCsv::create(&dir.join("wn_trace.csv"), WN_TRACE_HEADER)?,
+            uav_trace: AtomicCsv::create(&dir.join("uav_trace.csv"), UAV_TRACE_HEADER)?,
+            schedule: AtomicCsv::create(&dir.join("schedule.csv"), SCHEDULE_HEADER)?,
+        })
+    }
+
+    /// Appends one episode's rows to every file.
+    pub fn append(&mut self, rows: EpisodeRows) -> Result<()> {
+        self.episodes.append(&bytes(rows.episodes)?)?;
+        self.slots.append(&bytes(rows.slots)?)?;
+        self.wn_trace.append(&bytes(rows.wn_trace)?)?;
+        self.uav_trace.append(&bytes(rows.uav_trace)?)?;
+        self.schedule.append(&bytes(rows.schedule)?)
     }
 
     /// Completes every file (renames them into place).

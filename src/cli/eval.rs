@@ -3,13 +3,13 @@
 
 use super::progress::Progress;
 use crate::config::Config;
-use crate::env::{Env, EpisodeSummary};
+use crate::env::EpisodeSummary;
 use crate::output::{write_atomic, RunWriter};
 use crate::schemes::greedy::GreedyPolicy;
 use crate::schemes::heuristics::RandomPolicy;
 use crate::schemes::kind::Scheme;
 use crate::schemes::learned::{find_runs, load_controller, TrainedRun};
-use crate::schemes::{episode_seed, run_episode, Controller};
+use crate::schemes::{play_episodes, EvalController, PlayedEpisode};
 use anyhow::{bail, Result};
 use std::path::Path;
 
@@ -80,31 +80,8 @@ impl EvalStats {
     }
 }
 
-/// Plays `episodes` test episodes; with a writer, records every file of `simulate`.
-fn evaluate(
-    env: &mut Env,
-    ctl: &mut dyn Controller,
-    scheme: &str,
-    episodes: usize,
-    seed: u64,
-    mut writer: Option<&mut RunWriter>,
-) -> Result<Vec<EpisodeSummary>> {
-    let mut out = Vec::with_capacity(episodes);
-    for e in 1..=episodes {
-        let s = episode_seed(seed, e);
-        let mut io: Result<()> = Ok(());
-        let summary = run_episode(env, ctl, s, |_, rec| {
-            if let (Some(w), true) = (writer.as_deref_mut(), io.is_ok()) {
-                io = w.write_slot(scheme, e, rec);
-            }
-        });
-        io?;
-        if let Some(w) = writer.as_deref_mut() {
-            w.write_episode(scheme, s, e, &summary)?;
-        }
-        out.push(summary);
-    }
-    Ok(out)
+fn summaries(played: &[PlayedEpisode]) -> Vec<EpisodeSummary> {
+    played.iter().map(|p| p.summary).collect()
 }
 
 pub fn run(
@@ -147,81 +124,75 @@ pub fn run(
             );
         }
     }
-    // Load (and shape-check) every controller before writing anything.
-    let mut learned: Vec<(&TrainedRun, _)> = Vec::new();
-    for r in runs.iter().filter(|r| wanted.contains(&r.scheme)) {
-        learned.push((r, load_controller(r, cfg)?));
+    // Load (and shape-check) every controller once before writing anything; the workers
+    // load their own copies.
+    let learned: Vec<&TrainedRun> = runs.iter().filter(|r| wanted.contains(&r.scheme)).collect();
+    for r in &learned {
+        load_controller(r, cfg)?;
     }
-    let mut env = Env::new(cfg);
     let mut writer = RunWriter::create(out)?;
     write_atomic(&out.join("config.toml"), cfg.to_toml_string().as_bytes())?;
     let mut rows = vec![EVAL_HEADER.to_string()];
     let mut splits = vec!["phase_split,episodes,c_total_mean,c_total_std,c_total_ci95".to_string()];
-    let mut progress = Progress::new(wanted.len() as u64, "eval {bar:25} {pos}/{len} {msg}");
-    for (i, s) in wanted.iter().enumerate() {
+    let total = wanted.len() as u64 * episodes as u64;
+    let progress = Progress::new(total, "eval {bar:25} {pos}/{len} episodes {msg} ETA {eta}");
+    let tick = |_: &PlayedEpisode| progress.inc(1);
+    let play_run = |run: &TrainedRun, record: bool| {
+        let make =
+            || -> Result<Box<dyn EvalController>> { Ok(Box::new(load_controller(run, cfg)?)) };
+        play_episodes(cfg, make, run.scheme.name(), episodes, seed, record, tick)
+    };
+    for s in &wanted {
         progress.set_message(s.to_string());
         let name = s.name();
-        match s {
+        let (played, split) = match s {
             Scheme::Greedy | Scheme::Random => {
-                let mut ctl: Box<dyn Controller> = if *s == Scheme::Greedy {
-                    Box::new(GreedyPolicy::new())
-                } else {
-                    Box::new(RandomPolicy::new())
+                let greedy = *s == Scheme::Greedy;
+                let make = || -> Result<Box<dyn EvalController>> {
+                    Ok(if greedy {
+                        Box::new(GreedyPolicy::new())
+                    } else {
+                        Box::new(RandomPolicy::new())
+                    })
                 };
-                let sums = evaluate(
-                    &mut env,
-                    ctl.as_mut(),
-                    name,
-                    episodes,
-                    seed,
-                    Some(&mut writer),
-                )?;
-                rows.push(EvalStats::of(&sums).row(name, None));
+                (
+                    play_episodes(cfg, make, name, episodes, seed, true, tick)?,
+                    None,
+                )
             }
             Scheme::PhaseDivision => {
-                // Exhaustive search over T̄: evaluate each, record the best.
-                let mut best: Option<(usize, f64)> = None;
-                for (idx, (r, ctl)) in learned
-                    .iter_mut()
-                    .enumerate()
-                    .filter(|(_, (r, _))| r.scheme == *s)
-                {
-                    let sums = evaluate(&mut env, ctl, name, episodes, seed, None)?;
-                    if let Some(e) = ctl.take_error() {
-                        return Err(e);
-                    }
-                    let st = EvalStats::of(&sums);
-                    let split = r.phase_split.unwrap_or(0);
+                // Exhaustive search over T̄: evaluate each, then record the best.
+                let mut best: Option<(&TrainedRun, f64)> = None;
+                for r in learned.iter().filter(|r| r.scheme == *s) {
+                    let st = EvalStats::of(&summaries(&play_run(r, false)?));
                     let f = |v: f64| (v + 0.0).to_string();
                     splits.push(format!(
-                        "{split},{},{},{},{}",
+                        "{},{},{},{},{}",
+                        r.phase_split.unwrap_or(0),
                         st.episodes,
                         f(st.c_total_mean),
                         f(st.c_total_std),
                         f(st.c_total_ci95)
                     ));
                     if best.is_none_or(|(_, m)| st.c_total_mean > m) {
-                        best = Some((idx, st.c_total_mean));
+                        best = Some((r, st.c_total_mean));
                     }
                 }
-                let (idx, _) = best.expect("phase-division run present");
-                let (r, ctl) = &mut learned[idx];
-                let sums = evaluate(&mut env, ctl, name, episodes, seed, Some(&mut writer))?;
-                rows.push(EvalStats::of(&sums).row(name, r.phase_split));
+                let (r, _) = best.expect("phase-division run present");
+                (play_run(r, true)?, r.phase_split)
             }
             _ => {
-                let (_, ctl) = learned
-                    .iter_mut()
-                    .find(|(r, _)| r.scheme == *s)
+                let r = learned
+                    .iter()
+                    .find(|r| r.scheme == *s)
                     .expect("run present");
-                let sums = evaluate(&mut env, ctl, name, episodes, seed, Some(&mut writer))?;
-                if let Some(e) = ctl.take_error() {
-                    return Err(e);
-                }
-                rows.push(EvalStats::of(&sums).row(name, None));
+                (play_run(r, true)?, None)
             }
+        };
+        rows.push(EvalStats::of(&summaries(&played)).row(name, split));
+        for p in played {
+            writer.append(p.rows.expect("recorded"))?;
         }
-        progress.set_position(i as u64 + 1);
     }
     progress.finish();
     writer.finish()?;

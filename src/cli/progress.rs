@@ -3,12 +3,13 @@
 
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use std::io::IsTerminal;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 pub struct Progress {
     bar: ProgressBar,
     started: Instant,
-    shown: bool,
+    shown: AtomicBool,
     enabled: bool,
 }
 
@@ -21,29 +22,37 @@ impl Progress {
         Self {
             bar,
             started: Instant::now(),
-            shown: false,
+            shown: AtomicBool::new(false),
             enabled: std::io::stderr().is_terminal(),
         }
     }
 
-    fn maybe_show(&mut self) {
-        if self.enabled && !self.shown && self.started.elapsed() > Duration::from_secs(1) {
+    fn maybe_show(&self) {
+        if self.enabled
+            && !self.shown.load(Ordering::Relaxed)
+            && self.started.elapsed() > Duration::from_secs(1)
+            && !self.shown.swap(true, Ordering::Relaxed)
+        {
             self.bar.set_draw_target(ProgressDrawTarget::stderr());
-            self.shown = true;
         }
     }
 
-    pub fn set_position(&mut self, pos: u64) {
+    pub fn inc(&self, delta: u64) {
+        self.maybe_show();
+        self.bar.inc(delta);
+    }
+
+    pub fn set_position(&self, pos: u64) {
         self.maybe_show();
         self.bar.set_position(pos);
     }
 
-    pub fn set_message(&mut self, msg: String) {
+    pub fn set_message(&self, msg: String) {
         self.maybe_show();
         self.bar.set_message(msg);
     }
 
-    pub fn set_prefix(&mut self, prefix: String) {
+    pub fn set_prefix(&self, prefix: String) {
         self.bar.set_prefix(prefix);
     }
 

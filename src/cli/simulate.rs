@@ -3,12 +3,11 @@
 use super::progress::Progress;
 use super::{ConfigArgs, Policy};
 use crate::config::Config;
-use crate::env::Env;
 use crate::output::{write_atomic, RunWriter};
 use crate::schemes::greedy::GreedyPolicy;
 use crate::schemes::heuristics::{HoverPolicy, RandomPolicy};
 use crate::schemes::trace::TracePolicy;
-use crate::schemes::{episode_seed, run_episode, Controller};
+use crate::schemes::{play_episodes, EvalController};
 use anyhow::{bail, Result};
 use std::path::Path;
 
@@ -29,35 +28,35 @@ pub fn run(
     if episodes == 0 {
         bail!("--episodes must be at least 1");
     }
-    let mut env = Env::new(&cfg);
-    let mut ctl: Box<dyn Controller> = match (policy, trace) {
-        (Policy::Trace, Some(dir)) => Box::new(TracePolicy::load(dir, &env.p)?),
+    let env_params = crate::env::Params::from_config(&cfg);
+    let trace = match (policy, trace) {
+        (Policy::Trace, Some(dir)) => Some(TracePolicy::load(dir, &env_params)?),
         (Policy::Trace, None) => bail!("--policy trace needs --trace DIR (with actions.csv)"),
         (_, Some(_)) => bail!("--trace is only used with --policy trace"),
-        (Policy::Random, None) => Box::new(RandomPolicy::new()),
-        (Policy::Greedy, None) => Box::new(GreedyPolicy::new()),
-        (Policy::Hover, None) => Box::new(HoverPolicy),
+        (_, None) => None,
+    };
+    let make = || -> Result<Box<dyn EvalController>> {
+        Ok(match policy {
+            Policy::Random => Box::new(RandomPolicy::new()),
+            Policy::Greedy => Box::new(GreedyPolicy::new()),
+            Policy::Hover => Box::new(HoverPolicy),
+            Policy::Trace => Box::new(trace.clone().expect("trace loaded")),
+        })
     };
     let mut writer = RunWriter::create(out)?;
     write_atomic(&out.join("config.toml"), cfg.to_toml_string().as_bytes())?;
     let name = policy.name();
-    let mut progress = Progress::new(
+    let progress = Progress::new(
         episodes as u64,
         "{bar:30} episode {pos}/{len} {msg} ETA {eta}",
     );
-    for e in 1..=episodes {
-        let s = episode_seed(seed, e);
-        let mut io: Result<()> = Ok(());
-        let summary = run_episode(&mut env, ctl.as_mut(), s, |_, rec| {
-            if io.is_ok() {
-                io = writer.write_slot(name, e, rec);
-            }
-        });
-        io?;
-        writer.write_episode(name, s, e, &summary)?;
-        progress.set_message(format!("C_total {:.2}", summary.c_total));
-        progress.set_position(e as u64);
-    }
+    let played = play_episodes(&cfg, make, name, episodes, seed, true, |p| {
+        progress.set_message(format!("C_total {:.2}", p.summary.c_total));
+        progress.inc(1);
+    })?;
     progress.finish();
+    for p in played {
+        writer.append(p.rows.expect("recorded"))?;
+    }
     writer.finish()
 }

@@ -167,7 +167,7 @@ pub fn train_one(
         .open(&csv_path)
         .with_context(|| format!("{}: cannot open for appending", csv_path.display()))?;
     let started = Instant::now();
-    let mut progress = Progress::new(
+    let progress = Progress::new(
         trainer.total_episodes as u64,
         "{prefix} {bar:25} ep {pos}/{len} {msg} ETA {eta}",
     );

@@ -258,9 +258,11 @@ impl LearnedController {
             error: None,
         }
     }
+}
 
+impl super::FallibleController for LearnedController {
     /// The first inference error of the last episode, if any.
-    pub fn take_error(&mut self) -> Option<anyhow::Error> {
+    fn take_error(&mut self) -> Option<anyhow::Error> {
         self.error.take()
     }
 }

@@ -10,7 +10,10 @@ pub mod kind;
 pub mod learned;
 pub mod trace;
 
+use crate::config::Config;
 use crate::env::{Env, EpisodeSummary, PreferenceOrders, SlotRecord, Tier1Action};
+use crate::output::EpisodeRows;
+use anyhow::Result;
 
 /// A decision maker for both tiers, queried by [`run_episode`] in the order of §11.
 pub trait Controller {
@@ -51,6 +54,85 @@ pub fn run_episode<C: Controller + ?Sized>(
     }
     env.summary()
 }
+
+/// One played episode: its summary and, when recording, its formatted rows.
+pub struct PlayedEpisode {
+    pub episode: usize,
+    pub seed: u64,
+    pub summary: EpisodeSummary,
+    pub rows: Option<EpisodeRows>,
+}
+
+/// Plays episodes `1..=episodes` (seeds `episode_seed(seed, e)`) on the worker pool, each
+/// worker with its own environment and controller from `make`; returns them in episode
+/// order. Episodes are independent, so the results do not depend on the thread count.
+pub fn play_episodes<F>(
+    cfg: &Config,
+    make: F,
+    scheme: &str,
+    episodes: usize,
+    seed: u64,
+    record: bool,
+    on_done: impl Fn(&PlayedEpisode) + Sync,
+) -> Result<Vec<PlayedEpisode>>
+where
+    F: Fn() -> Result<Box<dyn EvalController>> + Sync,
+{
+    use rayon::prelude::*;
+    let results: Vec<Result<PlayedEpisode>> = (1..=episodes)
+        .into_par_iter()
+        .map_init(
+            || make().map(|ctl| (Env::new(cfg), ctl)),
+            |state, e| {
+                let (env, ctl) = match state {
+                    Ok(s) => s,
+                    Err(err) => anyhow::bail!("{err:#}"),
+                };
+                let s = episode_seed(seed, e);
+                let mut rows = record.then(EpisodeRows::new);
+                let mut io: Result<()> = Ok(());
+                let summary = run_episode(env, ctl.as_mut(), s, |_, rec| {
+                    if let (Some(r), true) = (rows.as_mut(), io.is_ok()) {
+                        io = r.write_slot(scheme, e, rec);
+                    }
+                });
+                io?;
+                if let Some(err) = ctl.take_error() {
+                    return Err(err);
+                }
+                if let Some(r) = rows.as_mut() {
+                    r.write_episode(scheme, s, e, &summary)?;
+                }
+                let played = PlayedEpisode {
+                    episode: e,
+                    seed: s,
+                    summary,
+                    rows,
+                };
+                on_done(&played);
+                Ok(played)
+            },
+        )
+        .collect();
+    results.into_iter().collect()
+}
+
+/// What [`play_episodes`] runs on its workers.
+pub trait EvalController: Controller + FallibleController + Send {}
+impl<T: Controller + FallibleController + Send> EvalController for T {}
+
+/// A controller whose decisions can fail (learned ones: network inference); the error of
+/// an episode is collected after it.
+pub trait FallibleController {
+    fn take_error(&mut self) -> Option<anyhow::Error> {
+        None
+    }
+}
+
+impl FallibleController for heuristics::RandomPolicy {}
+impl FallibleController for heuristics::HoverPolicy {}
+impl FallibleController for greedy::GreedyPolicy {}
+impl FallibleController for trace::TracePolicy {}
 
 /// Preference by SINR: WNs in descending channel gain from UAV u (without interference,
 /// SINR is increasing in the gain).

@@ -1,0 +1,1155 @@
+//! End-to-end tests of `mahdrl train` and `mahdrl eval` (MODEL.md §9, §10, §13, §14): every
+//! learning scheme's files, exact resume after SIGKILL, determinism across runs and thread
+//! counts, the statistics of eval.csv, shape refusal, `team` with one UAV, non-finite
+//! losses, bad arguments and clean (escape-free) stderr.
+
+use mahdrl::config::Config;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+const TRAIN_HEADER: &str = "scheme,episode,c_total,return_sac,return_dqn,alpha,loss_q,loss_v,loss_actor,loss_dqn,epsilon,elapsed_s";
+const EVAL_HEADER: &str = "scheme,episodes,c_total_mean,c_total_std,c_total_ci95,wn_cmin_met_mean,uav_battery_ok_rate,safety_violations_mean,phase_split";
+const PHASE_SPLIT_HEADER: &str = "phase_split,episodes,c_total_mean,c_total_std,c_total_ci95";
+const EPISODES_HEADER: &str = "scheme,seed,episode,c_total,wn_min_data,wn_cmin_met,uav_min_end_battery_j,uav_battery_ok,safety_violations";
+const SLOTS_HEADER: &str = "scheme,episode,slot,c_total_cum,inodes";
+const WN_TRACE_HEADER: &str = "scheme,episode,slot,wn,node_type,battery_j,harvested_j,data,hoe";
+const UAV_TRACE_HEADER: &str =
+    "scheme,episode,slot,uav,x,y,speed,wet,battery_j,energy_j,b_wet,b_wdc,b_es,b_sd,reward";
+const SCHEDULE_HEADER: &str = "scheme,episode,slot,subslot,uav,wn,sinr,data,dqn_reward";
+
+/// configs/example.toml (2 UAVs, 4 WNs, K = 4) shrunk: 12 slots, 16-unit networks, batches
+/// of 8 (the first gradient step is at slot 8 of episode 1), a 30 m × 30 m area so that WNs
+/// become I-nodes and the DQNs get confirmed associations to learn from.
+const TINY: [&str; 10] = [
+    "scenario.slots=12",
+    "scenario.area_m=[30.0,30.0]",
+    "sac.hidden=[16,16]",
+    "dqn.hidden=[16,16]",
+    "sac.batch=8",
+    "dqn.batch=8",
+    "sac.buffer=500",
+    "dqn.buffer=500",
+    "train.checkpoint_every=1",
+    "schemes.phase_split_grid=[4,8]",
+];
+const TINY_T: usize = 12;
+const TINY_U: usize = 2;
+const TINY_W: usize = 4;
+const TINY_K: usize = 4;
+
+/// Slow enough (~0.15 s an episode on one thread) to be killed in the middle of a run.
+const SLOW: [&str; 10] = [
+    "scenario.slots=200",
+    "scenario.area_m=[30.0,30.0]",
+    "sac.hidden=[32,32]",
+    "dqn.hidden=[32,32]",
+    "sac.batch=16",
+    "dqn.batch=16",
+    "sac.buffer=500",
+    "dqn.buffer=500",
+    "train.checkpoint_every=1",
+    "schemes.phase_split_grid=[50,100]",
+];
+
+/// The folders `train --scheme all` fills, with the scheme each train.csv names.
+const ALL_RUNS: [(&str, &str); 7] = [
+    ("mahdrl", "mahdrl"),
+    ("no-hoe", "no-hoe"),
+    ("phase-division/T4", "phase-division"),
+    ("phase-division/T8", "phase-division"),
+    ("team", "team"),
+    ("random-wdc", "random-wdc"),
+    ("ddpg-dqn", "ddpg-dqn"),
+];
+
+// ---------------------------------------------------------------- helpers
+
+fn example() -> String {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("configs/example.toml")
+        .to_str()
+        .unwrap()
+        .to_string()
+}
+
+fn p(path: &Path) -> String {
+    path.to_str().unwrap().to_string()
+}
+
+/// `[--threads N] CMD --config example.toml --set <sets>… <extra>…`
+fn args(threads: Option<usize>, cmd: &str, sets: &[&str], extra: &[&str]) -> Vec<String> {
+    let mut a = Vec::new();
+    if let Some(n) = threads {
+        a.extend(["--threads".to_string(), n.to_string()]);
+    }
+    a.extend([cmd.to_string(), "--config".to_string(), example()]);
+    for s in sets {
+        a.extend(["--set".to_string(), s.to_string()]);
+    }
+    a.extend(extra.iter().map(|s| s.to_string()));
+    a
+}
+
+fn mahdrl(args: &[String]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_mahdrl"))
+        .args(args)
+        .stdin(Stdio::null())
+        .output()
+        .expect("run mahdrl")
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+/// Runs and asserts success; returns stderr.
+fn ok(args: &[String]) -> String {
+    let o = mahdrl(args);
+    let e = stderr(&o);
+    assert!(o.status.success(), "{args:?}: exit {:?}: {e}", o.status);
+    assert!(!e.contains("\x1b["), "escape sequence on stderr: {e:?}");
+    e
+}
+
+/// Runs and asserts failure with exactly one `error:` line on stderr; returns that line.
+fn fails(args: &[String]) -> String {
+    let o = mahdrl(args);
+    let e = stderr(&o);
+    assert!(!o.status.success(), "{args:?} should fail; stderr: {e}");
+    assert!(!e.contains("\x1b["), "escape sequence on stderr: {e:?}");
+    let errors: Vec<&str> = e.lines().filter(|l| l.starts_with("error:")).collect();
+    assert_eq!(errors.len(), 1, "one error line expected: {e}");
+    errors[0].to_string()
+}
+
+/// `train` on TINY with extra sets and arguments; asserts success.
+fn train_tiny(out: &Path, sets: &[&str], extra: &[&str]) -> String {
+    let all: Vec<&str> = TINY.iter().chain(sets).copied().collect();
+    let o = p(out);
+    let mut x = vec!["--out", o.as_str()];
+    x.extend(extra);
+    ok(&args(None, "train", &all, &x))
+}
+
+fn read(path: &Path) -> String {
+    std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
+
+fn bytes(path: &Path) -> Vec<u8> {
+    std::fs::read(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
+
+/// (header, rows) of an unquoted CSV file.
+fn csv(path: &Path) -> (String, Vec<Vec<String>>) {
+    let text = read(path);
+    let mut lines = text.lines();
+    let header = lines.next().unwrap_or_default().to_string();
+    let rows = lines
+        .filter(|l| !l.is_empty())
+        .map(|l| l.split(',').map(String::from).collect())
+        .collect();
+    (header, rows)
+}
+
+fn col(header: &str, name: &str) -> usize {
+    header
+        .split(',')
+        .position(|h| h == name)
+        .unwrap_or_else(|| panic!("no column {name} in {header}"))
+}
+
+fn num(s: &str) -> f64 {
+    s.parse().unwrap_or_else(|_| panic!("not a number: {s:?}"))
+}
+
+fn finite(what: &str, s: &str) -> f64 {
+    let v = num(s);
+    assert!(v.is_finite(), "{what}: {s} is not finite");
+    v
+}
+
+fn assert_close(what: &str, got: f64, want: f64, tol: f64) {
+    assert!(
+        (got - want).abs() <= tol * got.abs().max(want.abs()).max(1.0),
+        "{what}: got {got:e}, want {want:e}"
+    );
+}
+
+/// train.csv without its last column (elapsed_s, the only wall-clock quantity).
+fn without_elapsed(path: &Path) -> Vec<String> {
+    read(path)
+        .lines()
+        .map(|l| l.rsplit_once(',').map(|(a, _)| a).unwrap_or(l).to_string())
+        .collect()
+}
+
+fn data_rows(path: &Path) -> usize {
+    std::fs::read_to_string(path)
+        .map(|t| t.lines().skip(1).filter(|l| !l.is_empty()).count())
+        .unwrap_or(0)
+}
+
+/// The folder `checkpoints/LATEST` names; asserts it exists.
+fn latest(run: &Path) -> PathBuf {
+    let name = read(&run.join("checkpoints/LATEST")).trim().to_string();
+    let dir = run.join("checkpoints").join(&name);
+    assert!(dir.is_dir(), "LATEST names {name}, not a folder");
+    dir
+}
+
+fn state(ckpt: &Path) -> serde_json::Value {
+    serde_json::from_str(&read(&ckpt.join("state.json"))).expect("state.json is JSON")
+}
+
+/// Contents of a safetensors file independent of the order of its JSON header:
+/// `__metadata__` and every tensor's dtype, shape and raw bytes.
+type Tensors = (
+    serde_json::Value,
+    BTreeMap<String, (String, String, Vec<u8>)>,
+);
+fn safetensors(path: &Path) -> Tensors {
+    let b = bytes(path);
+    let n = u64::from_le_bytes(b[..8].try_into().unwrap()) as usize;
+    let header: serde_json::Value =
+        serde_json::from_slice(&b[8..8 + n]).expect("safetensors header is JSON");
+    let data = &b[8 + n..];
+    let mut meta = serde_json::Value::Null;
+    let mut tensors = BTreeMap::new();
+    for (k, v) in header.as_object().unwrap() {
+        if k == "__metadata__" {
+            meta = v.clone();
+            continue;
+        }
+        let off = v["data_offsets"].as_array().unwrap();
+        let (a, z) = (
+            off[0].as_u64().unwrap() as usize,
+            off[1].as_u64().unwrap() as usize,
+        );
+        tensors.insert(
+            k.clone(),
+            (
+                v["dtype"].to_string(),
+                v["shape"].to_string(),
+                data[a..z].to_vec(),
+            ),
+        );
+    }
+    assert!(!tensors.is_empty(), "{}: no tensors", path.display());
+    (meta, tensors)
+}
+
+/// Asserts two checkpoints hold the same learners, replay memories and training state
+/// (state.json may differ only in elapsed_s).
+fn assert_same_checkpoint(a: &Path, b: &Path) {
+    let names = |d: &Path| -> Vec<String> {
+        let mut v: Vec<String> = std::fs::read_dir(d)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().into_string().unwrap())
+            .collect();
+        v.sort();
+        v
+    };
+    let files = names(a);
+    assert_eq!(files, names(b), "checkpoint files differ");
+    for f in &files {
+        let (fa, fb) = (a.join(f), b.join(f));
+        if f.ends_with(".safetensors") {
+            assert!(
+                safetensors(&fa) == safetensors(&fb),
+                "{f}: checkpoint contents differ between {} and {}",
+                a.display(),
+                b.display()
+            );
+        } else if f == "state.json" {
+            let (mut sa, mut sb) = (state(a), state(b));
+            for s in [&mut sa, &mut sb] {
+                s.as_object_mut().unwrap().remove("elapsed_s");
+            }
+            assert_eq!(sa, sb, "state.json differs (besides elapsed_s)");
+        } else {
+            assert_eq!(bytes(&fa), bytes(&fb), "{f} differs");
+        }
+    }
+}
+
+fn rel_files(root: &Path) -> Vec<PathBuf> {
+    fn walk(root: &Path, d: &Path, out: &mut Vec<PathBuf>) {
+        for e in std::fs::read_dir(d).unwrap() {
+            let path = e.unwrap().path();
+            if path.is_dir() {
+                walk(root, &path, out);
+            } else {
+                out.push(path.strip_prefix(root).unwrap().to_path_buf());
+            }
+        }
+    }
+    let mut v = Vec::new();
+    walk(root, root, &mut v);
+    v.sort();
+    v
+}
+
+/// The geometric schedule of MODEL.md §9: ε of (1-based) episode e of n.
+fn eps(e: usize, n: usize) -> f64 {
+    if n <= 1 {
+        return 0.9;
+    }
+    0.9 * (0.02f64 / 0.9).powf((e - 1) as f64 / (n - 1) as f64)
+}
+
+// ---------------------------------------------------------------- 1. train --scheme all
+
+#[test]
+fn train_all_writes_every_learning_scheme_with_its_columns() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("all");
+    train_tiny(&out, &[], &["--scheme", "all", "--episodes", "2"]);
+    let h = TRAIN_HEADER;
+    let c = |n| col(h, n);
+    let mut dqn_updates = 0;
+    for (folder, scheme) in ALL_RUNS {
+        let run = out.join(folder);
+        let (header, rows) = csv(&run.join("train.csv"));
+        assert_eq!(header, TRAIN_HEADER, "{folder}");
+        assert_eq!(rows.len(), 2, "{folder}: rows");
+        let mut last_elapsed = 0.0;
+        for (i, r) in rows.iter().enumerate() {
+            let what = format!("{folder} episode {}", i + 1);
+            assert_eq!(r.len(), 12, "{what}: {r:?}");
+            assert_eq!(r[c("scheme")], scheme, "{what}");
+            assert_eq!(r[c("episode")], (i + 1).to_string(), "{what}");
+            assert!(finite(&what, &r[c("c_total")]) >= 0.0, "{what}: c_total");
+            finite(&what, &r[c("return_sac")]);
+            finite(&what, &r[c("return_dqn")]);
+            // batch 8 ≤ 12 transitions: tier 1 updates from slot 8 of episode 1 on.
+            finite(&what, &r[c("loss_q")]);
+            finite(&what, &r[c("loss_actor")]);
+            if scheme == "ddpg-dqn" {
+                assert_eq!(r[c("alpha")], "NaN", "{what}: DDPG has no α");
+                assert_eq!(r[c("loss_v")], "NaN", "{what}: DDPG has no V");
+            } else {
+                let a = finite(&what, &r[c("alpha")]);
+                assert!(a > 0.0 && a <= 1.0 + 1e-9, "{what}: α = {a} (α0 = 1)");
+                finite(&what, &r[c("loss_v")]);
+            }
+            if scheme == "random-wdc" {
+                assert_eq!(r[c("epsilon")], "NaN", "{what}: no DQN, no ε");
+                assert_eq!(r[c("loss_dqn")], "NaN", "{what}: no DQN loss");
+            } else {
+                assert_close(&what, num(&r[c("epsilon")]), eps(i + 1, 2), 1e-12);
+                let l = num(&r[c("loss_dqn")]);
+                assert!(l.is_nan() || (l.is_finite() && l >= 0.0), "{what}: {l}");
+                if l.is_finite() {
+                    dqn_updates += 1;
+                }
+            }
+            let el = finite(&what, &r[c("elapsed_s")]);
+            assert!(el >= last_elapsed, "{what}: elapsed_s decreases");
+            last_elapsed = el;
+        }
+        if scheme != "random-wdc" {
+            assert_eq!(
+                rows[0][c("epsilon")],
+                "0.9",
+                "{folder}: ε starts at eps_start"
+            );
+        }
+        // The resolved configuration and a complete, loadable last checkpoint.
+        Config::from_toml_str(&read(&run.join("config.toml")), "config.toml")
+            .unwrap_or_else(|e| panic!("{folder}/config.toml: {e}"));
+        let ck = latest(&run);
+        assert_eq!(ck.file_name().unwrap(), "ep000002", "{folder}");
+        let st = state(&ck);
+        assert_eq!(st["scheme"], scheme, "{folder}");
+        assert_eq!(st["episodes_done"], 2, "{folder}");
+        assert_eq!(st["total_episodes"], 2, "{folder}");
+        let split = folder
+            .strip_prefix("phase-division/T")
+            .map(|t| num(t) as u64);
+        assert_eq!(st["phase_split"].as_u64(), split, "{folder}: phase_split");
+        for u in 1..=TINY_U {
+            for f in [
+                format!("uav{u}_tier1.safetensors"),
+                format!("uav{u}_tier1_replay.safetensors"),
+            ] {
+                assert!(ck.join(&f).is_file(), "{folder}: {f} missing");
+            }
+            for f in [
+                format!("uav{u}_dqn.safetensors"),
+                format!("uav{u}_dqn_replay.safetensors"),
+            ] {
+                assert_eq!(
+                    ck.join(&f).is_file(),
+                    scheme != "random-wdc",
+                    "{folder}: {f} (only schemes with a DQN have it)"
+                );
+            }
+        }
+        let ck_cfg = Config::from_toml_str(&read(&ck.join("config.toml")), "config.toml")
+            .unwrap_or_else(|e| panic!("{folder}: checkpoint config.toml: {e}"));
+        assert_eq!(
+            ck_cfg.reward.hoe,
+            scheme != "no-hoe",
+            "{folder}: reward.hoe"
+        );
+        for e in std::fs::read_dir(run.join("checkpoints")).unwrap() {
+            let n = e.unwrap().file_name().into_string().unwrap();
+            assert!(!n.ends_with(".tmp"), "{folder}: left-over {n}");
+        }
+    }
+    assert!(
+        dqn_updates > 0,
+        "no DQN gradient step in any row: the test config is too sparse"
+    );
+    for s in ["greedy", "random", "phase-division/train.csv"] {
+        assert!(!out.join(s).exists(), "{s} should not exist");
+    }
+}
+
+#[test]
+fn epsilon_follows_the_geometric_schedule_to_eps_end() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("m");
+    train_tiny(&out, &[], &["--episodes", "5"]);
+    let (h, rows) = csv(&out.join("train.csv"));
+    let ce = col(&h, "epsilon");
+    assert_eq!(rows.len(), 5);
+    for (i, r) in rows.iter().enumerate() {
+        assert_close(
+            &format!("ε of episode {}", i + 1),
+            num(&r[ce]),
+            eps(i + 1, 5),
+            1e-12,
+        );
+    }
+    assert_eq!(rows[0][ce], "0.9");
+    assert_close("last ε", num(&rows[4][ce]), 0.02, 1e-12);
+}
+
+// ---------------------------------------------------------------- 2. resume
+
+/// Spawns `cmd`, waits until train.csv has `rows` data rows, then SIGKILLs it.
+fn kill_after_rows(cmd: &[String], csv_path: &Path, rows: usize) {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_mahdrl"))
+        .args(cmd)
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .expect("spawn mahdrl");
+    let start = Instant::now();
+    loop {
+        if data_rows(csv_path) >= rows {
+            break;
+        }
+        if let Some(st) = child.try_wait().unwrap() {
+            panic!("run ended ({st}) before it had {rows} rows; slow the config down");
+        }
+        assert!(start.elapsed() < Duration::from_secs(120), "run too slow");
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    child.kill().expect("SIGKILL");
+    child.wait().unwrap();
+}
+
+#[test]
+fn resume_after_sigkill_reproduces_the_uninterrupted_run_exactly() {
+    let tmp = tempfile::tempdir().unwrap();
+    for scheme in ["mahdrl", "ddpg-dqn"] {
+        let (a, b) = (
+            tmp.path().join(format!("a-{scheme}")),
+            tmp.path().join(format!("b-{scheme}")),
+        );
+        let cmd = |out: &Path, extra: &[&str]| {
+            let o = p(out);
+            let mut x = vec!["--scheme", scheme, "--episodes", "6", "--out", o.as_str()];
+            x.extend(extra);
+            args(Some(1), "train", &SLOW, &x)
+        };
+        // Uninterrupted run (lasts over a second: the progress bar would have shown).
+        ok(&cmd(&a, &[]));
+        // Interrupted run: SIGKILL after ≥ 3 rows, then resume until done.
+        kill_after_rows(&cmd(&b, &[]), &b.join("train.csv"), 3);
+        let killed_at = read(&b.join("checkpoints/LATEST"));
+        assert_ne!(
+            killed_at.trim(),
+            "ep000006",
+            "{scheme}: the run was not interrupted"
+        );
+        let e = ok(&cmd(&b, &["--resume"]));
+        assert!(e.contains("resuming after episode"), "{scheme}: {e}");
+
+        let (ta, tb) = (a.join("train.csv"), b.join("train.csv"));
+        let (_, rows) = csv(&tb);
+        let episodes: Vec<&str> = rows.iter().map(|r| r[1].as_str()).collect();
+        assert_eq!(
+            episodes,
+            ["1", "2", "3", "4", "5", "6"],
+            "{scheme}: each episode once"
+        );
+        assert_eq!(
+            without_elapsed(&ta),
+            without_elapsed(&tb),
+            "{scheme}: train.csv"
+        );
+        let el: Vec<f64> = rows.iter().map(|r| finite("elapsed_s", &r[11])).collect();
+        assert!(
+            el.windows(2).all(|w| w[0] <= w[1]),
+            "{scheme}: elapsed_s is cumulative across resumes: {el:?}"
+        );
+        let (ca, cb) = (latest(&a), latest(&b));
+        assert_eq!(ca.file_name().unwrap(), "ep000006");
+        assert_eq!(cb.file_name().unwrap(), "ep000006");
+        assert_same_checkpoint(&ca, &cb);
+        assert!(
+            safetensors(&ca.join("uav1_tier1.safetensors"))
+                == safetensors(&cb.join("uav1_tier1.safetensors")),
+            "{scheme}: final uav1_tier1 weights differ"
+        );
+
+        // Resuming a complete run is a successful no-op.
+        let before = bytes(&tb);
+        let e = ok(&cmd(&b, &["--resume"]));
+        assert!(e.contains("already complete"), "{scheme}: {e}");
+        assert_eq!(
+            bytes(&tb),
+            before,
+            "{scheme}: no-op resume changed train.csv"
+        );
+        assert_eq!(latest(&b), cb);
+
+        // A different --episodes on resume is refused, naming the run's own count.
+        let bo = p(&b);
+        let err = fails(&args(
+            Some(1),
+            "train",
+            &SLOW,
+            &[
+                "--scheme",
+                scheme,
+                "--episodes",
+                "7",
+                "--out",
+                &bo,
+                "--resume",
+            ],
+        ));
+        assert!(
+            err.contains("6 episodes") && err.contains("--episodes 6"),
+            "{err}"
+        );
+        assert!(err.contains(&bo), "names the folder: {err}");
+        assert_eq!(bytes(&tb), before);
+
+        // Training into a folder holding a run without --resume is refused.
+        let err = fails(&cmd(&b, &[]));
+        assert!(err.contains(&bo) && err.contains("--resume"), "{err}");
+        assert_eq!(
+            bytes(&tb),
+            before,
+            "{scheme}: refused run touched train.csv"
+        );
+    }
+}
+
+/// The resume error says "(or leave --episodes out)": leaving it out must then work,
+/// taking the episode count from the checkpoint, not from `train.episodes` (2000).
+#[test]
+fn resume_without_episodes_uses_the_runs_own_episode_count() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("m");
+    train_tiny(&out, &[], &["--episodes", "2"]);
+    let e = train_tiny(&out, &[], &["--resume"]);
+    assert!(e.contains("already complete"), "{e}");
+    assert_eq!(data_rows(&out.join("train.csv")), 2);
+}
+
+/// A run whose process died before its first checkpoint restarts from scratch on --resume.
+#[test]
+fn resume_without_a_checkpoint_starts_from_scratch() {
+    let tmp = tempfile::tempdir().unwrap();
+    let (a, b) = (tmp.path().join("a"), tmp.path().join("b"));
+    train_tiny(&a, &[], &["--episodes", "2"]);
+    let e = train_tiny(&b, &[], &["--episodes", "2", "--resume"]);
+    assert!(e.contains("starting from scratch"), "{e}");
+    assert_eq!(
+        without_elapsed(&a.join("train.csv")),
+        without_elapsed(&b.join("train.csv"))
+    );
+}
+
+// ---------------------------------------------------------------- 3. determinism
+
+#[test]
+fn training_is_deterministic_and_independent_of_the_thread_count() {
+    let tmp = tempfile::tempdir().unwrap();
+    let run = |name: &str, threads: usize| {
+        let out = tmp.path().join(name);
+        let o = p(&out);
+        let all: Vec<&str> = TINY.to_vec();
+        ok(&args(
+            Some(threads),
+            "train",
+            &all,
+            &["--scheme", "all", "--episodes", "3", "--out", &o],
+        ));
+        out
+    };
+    let (a, b, c) = (run("a", 1), run("b", 1), run("c", 2));
+    for (folder, _) in ALL_RUNS {
+        let ta = without_elapsed(&a.join(folder).join("train.csv"));
+        assert_eq!(ta.len(), 4, "{folder}");
+        assert_eq!(
+            ta,
+            without_elapsed(&b.join(folder).join("train.csv")),
+            "{folder}: rerun"
+        );
+        assert_eq!(
+            ta,
+            without_elapsed(&c.join(folder).join("train.csv")),
+            "{folder}: --threads 1 vs 2"
+        );
+        let ca = latest(&a.join(folder));
+        assert_same_checkpoint(&ca, &latest(&b.join(folder)));
+        assert_same_checkpoint(&ca, &latest(&c.join(folder)));
+    }
+}
+
+/// Identical runs should give identical checkpoint files (e.g. for checksums or
+/// deduplication); only state.json's elapsed_s is wall-clock.
+#[test]
+fn checkpoint_weight_files_are_byte_reproducible() {
+    let tmp = tempfile::tempdir().unwrap();
+    let (a, b) = (tmp.path().join("a"), tmp.path().join("b"));
+    train_tiny(&a, &[], &["--episodes", "2"]);
+    train_tiny(&b, &[], &["--episodes", "2"]);
+    let (ca, cb) = (latest(&a), latest(&b));
+    let mut differ = Vec::new();
+    for f in rel_files(&ca) {
+        if f.to_str() == Some("state.json") {
+            continue;
+        }
+        let (fa, fb) = (ca.join(&f), cb.join(&f));
+        if bytes(&fa) != bytes(&fb) {
+            let same_contents = f.extension().is_some_and(|e| e == "safetensors")
+                && safetensors(&fa) == safetensors(&fb);
+            differ.push(format!(
+                "{}{}",
+                f.display(),
+                if same_contents {
+                    " (same tensors and metadata, different header order)"
+                } else {
+                    ""
+                }
+            ));
+        }
+    }
+    assert!(
+        differ.is_empty(),
+        "bytes differ between identical runs: {}",
+        differ.join(", ")
+    );
+}
+
+// ---------------------------------------------------------------- 4. eval
+
+const EVAL_FILES: [(&str, &str); 6] = [
+    ("episodes.csv", EPISODES_HEADER),
+    ("slots.csv", SLOTS_HEADER),
+    ("wn_trace.csv", WN_TRACE_HEADER),
+    ("uav_trace.csv", UAV_TRACE_HEADER),
+    ("schedule.csv", SCHEDULE_HEADER),
+    ("eval.csv", EVAL_HEADER),
+];
+
+fn eval(checkpoint: &Path, out: &Path, extra: &[&str]) -> String {
+    let (c, o) = (p(checkpoint), p(out));
+    let mut x = vec!["--checkpoint", c.as_str(), "--out", o.as_str()];
+    x.extend(extra);
+    ok(&args(None, "eval", &TINY, &x))
+}
+
+/// Checks every eval file and the statistics of eval.csv against episodes.csv; returns
+/// eval.csv's rows.
+fn check_eval(out: &Path, schemes: &[&str], episodes: usize) -> Vec<Vec<String>> {
+    Config::from_toml_str(&read(&out.join("config.toml")), "config.toml").unwrap();
+    for (f, header) in EVAL_FILES {
+        let (h, rows) = csv(&out.join(f));
+        assert_eq!(h, header, "{f} header");
+        let ncol = header.split(',').count();
+        for r in &rows {
+            assert_eq!(r.len(), ncol, "{f}: {r:?}");
+            assert!(schemes.contains(&r[0].as_str()), "{f}: scheme {:?}", r[0]);
+        }
+        let per = match f {
+            "episodes.csv" => episodes,
+            "slots.csv" => episodes * TINY_T,
+            "wn_trace.csv" => episodes * TINY_T * TINY_W,
+            "uav_trace.csv" => episodes * TINY_T * TINY_U,
+            "schedule.csv" => episodes * TINY_T * TINY_K * TINY_U,
+            _ => 1,
+        };
+        for s in schemes {
+            let n = rows.iter().filter(|r| r[0] == *s).count();
+            assert_eq!(n, per, "{f}: rows of {s}");
+        }
+    }
+    for e in std::fs::read_dir(out).unwrap() {
+        let n = e.unwrap().file_name().into_string().unwrap();
+        assert!(!n.ends_with(".partial"), "left over: {n}");
+    }
+    let (eh, erows) = csv(&out.join("episodes.csv"));
+    let (sh, srows) = csv(&out.join("slots.csv"));
+    let (_, rows) = csv(&out.join("eval.csv"));
+    let names: Vec<&str> = rows.iter().map(|r| r[0].as_str()).collect();
+    assert_eq!(names, schemes, "eval.csv rows and their order");
+    let t = |n: usize| [12.706, 4.303, 3.182, 2.776, 2.571][n - 1];
+    for r in &rows {
+        let s = r[0].as_str();
+        let mine: Vec<&Vec<String>> = erows.iter().filter(|e| e[0] == s).collect();
+        let seeds: Vec<String> = mine.iter().map(|e| e[col(&eh, "seed")].clone()).collect();
+        let want_seeds: Vec<String> = (0..episodes).map(|i| (1_000_001 + i).to_string()).collect();
+        assert_eq!(seeds, want_seeds, "{s}: evaluation seeds");
+        let ep: Vec<String> = mine
+            .iter()
+            .map(|e| e[col(&eh, "episode")].clone())
+            .collect();
+        let want_ep: Vec<String> = (1..=episodes).map(|i| i.to_string()).collect();
+        assert_eq!(ep, want_ep, "{s}: episode indices");
+        let c: Vec<f64> = mine.iter().map(|e| num(&e[col(&eh, "c_total")])).collect();
+        let n = c.len() as f64;
+        let mean = c.iter().sum::<f64>() / n;
+        let std = (c.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt();
+        let mean_of = |name: &str| mine.iter().map(|e| num(&e[col(&eh, name)])).sum::<f64>() / n;
+        assert_eq!(r[col(EVAL_HEADER, "episodes")], episodes.to_string(), "{s}");
+        assert_close(&format!("{s} mean"), num(&r[2]), mean, 1e-9);
+        assert_close(&format!("{s} std"), num(&r[3]), std, 1e-9);
+        let ci = t(episodes - 1) * std / n.sqrt();
+        assert_close(&format!("{s} ci95"), num(&r[4]), ci, 1e-9);
+        assert_close(
+            &format!("{s} cmin"),
+            num(&r[5]),
+            mean_of("wn_cmin_met"),
+            1e-12,
+        );
+        assert_close(
+            &format!("{s} ok"),
+            num(&r[6]),
+            mean_of("uav_battery_ok"),
+            1e-12,
+        );
+        assert_close(
+            &format!("{s} safety"),
+            num(&r[7]),
+            mean_of("safety_violations"),
+            1e-12,
+        );
+        // slots.csv's cumulative data at slot T equals the episode's C_total.
+        for (i, ct) in c.iter().enumerate() {
+            let last = srows
+                .iter()
+                .find(|x| {
+                    x[0] == s
+                        && x[col(&sh, "episode")] == (i + 1).to_string()
+                        && x[col(&sh, "slot")] == TINY_T.to_string()
+                })
+                .unwrap_or_else(|| panic!("{s}: no slot {TINY_T} row"));
+            assert_close(&format!("{s} c_total_cum"), num(&last[3]), *ct, 1e-9);
+        }
+    }
+    rows
+}
+
+#[test]
+fn eval_of_a_trained_run_writes_every_file_with_consistent_statistics() {
+    let tmp = tempfile::tempdir().unwrap();
+    let run = tmp.path().join("run");
+    train_tiny(&run, &[], &["--episodes", "2"]);
+    let (e1, e2) = (tmp.path().join("e1"), tmp.path().join("e2"));
+    eval(&run, &e1, &["--episodes", "3"]);
+    let rows = check_eval(&e1, &["mahdrl", "greedy", "random"], 3);
+    assert!(
+        rows.iter().all(|r| r[8].is_empty()),
+        "phase_split empty: {rows:?}"
+    );
+    assert!(!e1.join("phase_split.csv").exists());
+    // The schedule really was made by the learned scheme (its rows come first).
+    let (_, sched) = csv(&e1.join("schedule.csv"));
+    assert_eq!(sched[0][0], "mahdrl");
+
+    // Deterministic: a second eval writes the same bytes.
+    eval(&run, &e2, &["--episodes", "3"]);
+    let files = rel_files(&e1);
+    assert_eq!(files, rel_files(&e2));
+    for f in files {
+        assert!(
+            bytes(&e1.join(&f)) == bytes(&e2.join(&f)),
+            "{} differs",
+            f.display()
+        );
+    }
+
+    // Baselines alone need no learned scheme.
+    let g = tmp.path().join("g");
+    eval(&run, &g, &["--schemes", "greedy", "--episodes", "2"]);
+    check_eval(&g, &["greedy"], 2);
+    // The greedy rows are the same episodes as in the full eval (same seeds).
+    let (_, full) = csv(&e1.join("episodes.csv"));
+    let (_, alone) = csv(&g.join("episodes.csv"));
+    let full_g: Vec<&Vec<String>> = full.iter().filter(|r| r[0] == "greedy").take(2).collect();
+    assert_eq!(alone.iter().collect::<Vec<_>>(), full_g);
+
+    // An untrained learned scheme is refused before anything is written.
+    let t = tmp.path().join("t");
+    let (rc, tc) = (p(&run), p(&t));
+    let err = fails(&args(
+        None,
+        "eval",
+        &TINY,
+        &["--checkpoint", &rc, "--schemes", "team", "--out", &tc],
+    ));
+    assert!(err.contains("team") && err.contains(&rc), "{err}");
+    assert!(!t.join("eval.csv").exists());
+}
+
+#[test]
+fn eval_of_a_train_all_folder_covers_every_scheme_and_the_best_phase_split() {
+    let tmp = tempfile::tempdir().unwrap();
+    let run = tmp.path().join("all");
+    train_tiny(&run, &[], &["--scheme", "all", "--episodes", "2"]);
+    let out = tmp.path().join("e");
+    eval(&run, &out, &["--episodes", "2"]);
+    let schemes = [
+        "mahdrl",
+        "no-hoe",
+        "phase-division",
+        "team",
+        "random-wdc",
+        "ddpg-dqn",
+        "greedy",
+        "random",
+    ];
+    let rows = check_eval(&out, &schemes, 2);
+    for r in &rows {
+        if r[0] == "phase-division" {
+            assert!(r[8] == "4" || r[8] == "8", "phase_split {:?}", r[8]);
+        } else {
+            assert_eq!(r[8], "", "{}: phase_split", r[0]);
+        }
+    }
+    let pd = rows.iter().find(|r| r[0] == "phase-division").unwrap();
+    let (h, splits) = csv(&out.join("phase_split.csv"));
+    assert_eq!(h, PHASE_SPLIT_HEADER);
+    let ts: Vec<&str> = splits.iter().map(|r| r[0].as_str()).collect();
+    assert_eq!(ts, ["4", "8"]);
+    // The reported T̄ is the best of the search, with the same statistics.
+    let best = splits
+        .iter()
+        .max_by(|a, b| num(&a[2]).total_cmp(&num(&b[2])))
+        .unwrap();
+    assert_eq!(best[0], pd[8], "reported T̄ is the best one: {splits:?}");
+    for (i, name) in ["episodes", "c_total_mean", "c_total_std", "c_total_ci95"]
+        .iter()
+        .enumerate()
+    {
+        assert_close(
+            name,
+            num(&best[i + 1]),
+            num(&pd[col(EVAL_HEADER, name)]),
+            1e-12,
+        );
+    }
+}
+
+// ---------------------------------------------------------------- 5. shape refusal
+
+#[test]
+fn a_different_network_or_scenario_shape_is_refused() {
+    let tmp = tempfile::tempdir().unwrap();
+    let run = tmp.path().join("run");
+    train_tiny(&run, &[], &["--episodes", "1"]);
+    let rc = p(&run);
+    for (set, key) in [
+        ("sac.hidden=[32,32]", "sac.hidden"),
+        ("dqn.hidden=[16,16,16]", "dqn.hidden"),
+        ("scenario.wns=5", "scenario.wns"),
+        ("scenario.uavs=3", "scenario.uavs"),
+    ] {
+        let out = tmp.path().join(format!("e-{key}"));
+        let oc = p(&out);
+        let sets: Vec<&str> = TINY.iter().copied().chain([set]).collect();
+        let err = fails(&args(
+            None,
+            "eval",
+            &sets,
+            &["--checkpoint", &rc, "--out", &oc],
+        ));
+        assert!(err.contains(key), "{set}: {err}");
+        assert!(!out.join("eval.csv").exists(), "{set}: eval.csv written");
+        assert!(
+            !out.join("episodes.csv").exists(),
+            "{set}: episodes.csv written"
+        );
+        // Resuming under the other shape is refused too, leaving the run intact.
+        let before = bytes(&run.join("train.csv"));
+        let err = fails(&args(
+            None,
+            "train",
+            &sets,
+            &["--episodes", "1", "--out", &rc, "--resume"],
+        ));
+        assert!(err.contains(key), "resume {set}: {err}");
+        assert_eq!(bytes(&run.join("train.csv")), before);
+    }
+}
+
+// ---------------------------------------------------------------- 6. team with one UAV
+
+#[test]
+fn team_needs_two_uavs_and_train_all_skips_it() {
+    let tmp = tempfile::tempdir().unwrap();
+    let one = tmp.path().join("team");
+    let oc = p(&one);
+    let sets: Vec<&str> = TINY.iter().copied().chain(["scenario.uavs=1"]).collect();
+    let err = fails(&args(
+        None,
+        "train",
+        &sets,
+        &["--scheme", "team", "--episodes", "1", "--out", &oc],
+    ));
+    assert!(err.contains("team") && err.contains("2 UAVs"), "{err}");
+    assert!(!one.join("train.csv").exists());
+
+    let all = tmp.path().join("all");
+    let e = train_tiny(
+        &all,
+        &["scenario.uavs=1"],
+        &["--scheme", "all", "--episodes", "1"],
+    );
+    assert!(
+        e.lines()
+            .any(|l| l.starts_with("note:") && l.contains("team")),
+        "a note says team is skipped: {e}"
+    );
+    assert!(!all.join("team").exists(), "team trained with one UAV");
+    for (folder, scheme) in ALL_RUNS.iter().filter(|(_, s)| *s != "team") {
+        let (h, rows) = csv(&all.join(folder).join("train.csv"));
+        assert_eq!(h, TRAIN_HEADER);
+        assert_eq!(rows.len(), 1, "{folder}");
+        assert_eq!(rows[0][0], *scheme);
+        let ck = latest(&all.join(folder));
+        assert!(ck.join("uav1_tier1.safetensors").is_file());
+        assert!(
+            !ck.join("uav2_tier1.safetensors").exists(),
+            "{folder}: one UAV only"
+        );
+    }
+}
+
+// ---------------------------------------------------------------- 7. non-finite losses
+
+/// ξ = 1e38 overflows the f32 tier-1 rewards, so the first SAC update's loss is ∞.
+const HUGE_XI: &str = "reward.xi=[1e38,1e38,1e38,1e38]";
+
+#[test]
+fn non_finite_loss_in_the_first_episode_stops_before_any_checkpoint() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("nf");
+    let oc = p(&out);
+    let sets: Vec<&str> = TINY.iter().copied().chain([HUGE_XI]).collect();
+    let err = fails(&args(
+        None,
+        "train",
+        &sets,
+        &["--episodes", "3", "--out", &oc],
+    ));
+    // batch 8: the first update is at slot 8 of episode 1.
+    assert!(err.contains("non-finite"), "{err}");
+    assert!(err.contains("episode 1, slot 8"), "{err}");
+    assert!(err.contains("training stopped"), "{err}");
+    let (h, rows) = csv(&out.join("train.csv"));
+    assert_eq!(h, TRAIN_HEADER);
+    assert!(rows.is_empty(), "no episode completed: {rows:?}");
+    assert!(
+        !out.join("checkpoints/LATEST").exists(),
+        "no checkpoint yet"
+    );
+}
+
+/// When no checkpoint was ever written, the error should not say one was kept.
+#[test]
+fn non_finite_error_does_not_claim_a_checkpoint_that_does_not_exist() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("nf");
+    let oc = p(&out);
+    let sets: Vec<&str> = TINY.iter().copied().chain([HUGE_XI]).collect();
+    let err = fails(&args(
+        None,
+        "train",
+        &sets,
+        &["--episodes", "3", "--out", &oc],
+    ));
+    assert!(!out.join("checkpoints").exists());
+    assert!(
+        !err.contains("checkpoint kept"),
+        "claims a checkpoint although none was written: {err}"
+    );
+}
+
+#[test]
+fn non_finite_loss_later_keeps_the_last_good_checkpoint_loadable() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("nf");
+    let oc = p(&out);
+    // batch 16 > 12 slots: the first update, and the overflow, come in episode 2.
+    let sets: Vec<&str> = TINY
+        .iter()
+        .copied()
+        .chain([HUGE_XI, "sac.batch=16", "dqn.batch=16"])
+        .collect();
+    let err = fails(&args(
+        None,
+        "train",
+        &sets,
+        &["--episodes", "3", "--out", &oc],
+    ));
+    assert!(err.contains("non-finite"), "{err}");
+    assert!(err.contains("episode 2"), "{err}");
+    assert!(
+        err.contains(&p(&out.join("checkpoints"))),
+        "names the checkpoints: {err}"
+    );
+    let (_, rows) = csv(&out.join("train.csv"));
+    let episodes: Vec<&str> = rows.iter().map(|r| r[1].as_str()).collect();
+    assert_eq!(episodes, ["1"], "only the completed episode");
+    let ck = latest(&out);
+    assert_eq!(ck.file_name().unwrap(), "ep000001");
+    assert_eq!(state(&ck)["episodes_done"], 1);
+    // The checkpoint loads: eval runs it.
+    let e = tmp.path().join("e");
+    let (ec, nc) = (p(&e), p(&out));
+    ok(&args(
+        None,
+        "eval",
+        &sets,
+        &[
+            "--checkpoint",
+            &nc,
+            "--schemes",
+            "mahdrl",
+            "--episodes",
+            "1",
+            "--out",
+            &ec,
+        ],
+    ));
+    let (_, ev) = csv(&e.join("eval.csv"));
+    assert_eq!(ev.len(), 1);
+    assert_eq!(ev[0][0], "mahdrl");
+    finite("c_total_mean", &ev[0][2]);
+}
+
+// ---------------------------------------------------------------- 8. bad arguments
+
+#[test]
+fn bad_arguments_are_clear_errors() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("out");
+    let oc = p(&out);
+    let train = |extra: &[&str]| {
+        let mut x = vec!["--out", oc.as_str()];
+        x.extend(extra);
+        fails(&args(None, "train", &TINY, &x))
+    };
+    let err = train(&["--scheme", "greedy"]);
+    assert!(
+        err.contains("greedy") && err.contains("simulate") && err.contains("eval"),
+        "{err}"
+    );
+    let err = train(&["--scheme", "random"]);
+    assert!(err.contains("simulate"), "{err}");
+    let err = train(&["--scheme", "nope"]);
+    assert!(err.contains("nope"), "{err}");
+    for s in [
+        "mahdrl",
+        "no-hoe",
+        "phase-division",
+        "team",
+        "random-wdc",
+        "ddpg-dqn",
+    ] {
+        assert!(err.contains(s), "known schemes listed: {err}");
+    }
+    let err = train(&["--episodes", "0"]);
+    assert!(err.contains("--episodes"), "{err}");
+    let err = fails(&args(Some(0), "train", &TINY, &["--out", &oc]));
+    assert!(err.contains("--threads"), "{err}");
+    assert!(!out.exists(), "a refused train created its --out");
+
+    // eval: a missing checkpoint folder, zero episodes, an unknown scheme.
+    let missing = tmp.path().join("no-such-run");
+    let mc = p(&missing);
+    let err = fails(&args(
+        None,
+        "eval",
+        &TINY,
+        &["--checkpoint", &mc, "--out", &oc],
+    ));
+    assert!(err.contains(&mc), "{err}");
+    let run = tmp.path().join("run");
+    train_tiny(&run, &[], &["--episodes", "1"]);
+    let rc = p(&run);
+    let err = fails(&args(
+        None,
+        "eval",
+        &TINY,
+        &["--checkpoint", &rc, "--episodes", "0", "--out", &oc],
+    ));
+    assert!(err.contains("--episodes"), "{err}");
+    let err = fails(&args(
+        None,
+        "eval",
+        &TINY,
+        &[
+            "--checkpoint",
+            &rc,
+            "--schemes",
+            "greedy,nope",
+            "--out",
+            &oc,
+        ],
+    ));
+    assert!(err.contains("nope") && err.contains("known"), "{err}");
+    assert!(!out.exists(), "a refused eval created its --out");
+}
+
+// ---------------------------------------------------------------- 9. clean stderr
+
+#[test]
+fn stderr_of_a_non_tty_run_has_no_escape_sequences() {
+    let tmp = tempfile::tempdir().unwrap();
+    let run = tmp.path().join("run");
+    // SLOW runs for over a second, after which the progress bar would appear on a terminal.
+    let rc = p(&run);
+    let o = mahdrl(&args(
+        None,
+        "train",
+        &SLOW,
+        &["--episodes", "8", "--out", &rc],
+    ));
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(!o.stderr.contains(&0x1b), "train stderr: {:?}", stderr(&o));
+    assert!(o.stdout.is_empty() || !o.stdout.contains(&0x1b));
+    let e = tmp.path().join("e");
+    let ec = p(&e);
+    let o = mahdrl(&args(
+        None,
+        "eval",
+        &SLOW,
+        &["--checkpoint", &rc, "--episodes", "2", "--out", &ec],
+    ));
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(!o.stderr.contains(&0x1b), "eval stderr: {:?}", stderr(&o));
+}
