@@ -1043,4 +1043,25 @@ impl Config {
         }
         Ok(())
     }
+
+    /// The `section.key`s whose values differ between two configurations, in file order
+    /// (`ignore` lists keys not to compare).
+    pub fn differing_keys(&self, other: &Config, ignore: &[&str]) -> Vec<String> {
+        let table = |c: &Config| toml::Table::try_from(c).unwrap_or_default();
+        let (a, b) = (table(self), table(other));
+        let mut out = Vec::new();
+        for (section, av) in &a {
+            let empty = toml::Table::new();
+            let at = av.as_table().unwrap_or(&empty);
+            let bt = b.get(section).and_then(|v| v.as_table()).unwrap_or(&empty);
+            let keys: std::collections::BTreeSet<&String> = at.keys().chain(bt.keys()).collect();
+            for k in keys {
+                let name = format!("{section}.{k}");
+                if !ignore.contains(&name.as_str()) && at.get(k) != bt.get(k) {
+                    out.push(name);
+                }
+            }
+        }
+        out
+    }
 }

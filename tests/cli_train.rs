@@ -950,8 +950,11 @@ fn team_needs_two_uavs_and_train_all_skips_it() {
 
 // ---------------------------------------------------------------- 7. non-finite losses
 
-/// ξ = 1e38 overflows the f32 tier-1 rewards, so the first SAC update's loss is ∞.
+/// ξ = 1e38 overflows the f32 tier-1 rewards: caught when the first reward is stored.
 const HUGE_XI: &str = "reward.xi=[1e38,1e38,1e38,1e38]";
+/// ξ = 1e30 keeps the rewards finite in f32 (b_ES ≈ 3.7e5·1e30) but their squares are not:
+/// the first SAC update's loss is ∞.
+const OVERFLOWING_LOSS_XI: &str = "reward.xi=[1e30,1e30,1e30,1e30]";
 
 #[test]
 fn non_finite_loss_in_the_first_episode_stops_before_any_checkpoint() {
@@ -965,10 +968,11 @@ fn non_finite_loss_in_the_first_episode_stops_before_any_checkpoint() {
         &sets,
         &["--episodes", "3", "--out", &oc],
     ));
-    // batch 8: the first update is at slot 8 of episode 1.
-    assert!(err.contains("non-finite"), "{err}");
-    assert!(err.contains("episode 1, slot 8"), "{err}");
+    // The first slot's reward already overflows f32.
+    assert!(err.contains("non-finite tier-1 reward"), "{err}");
+    assert!(err.contains("episode 1, slot 1"), "{err}");
     assert!(err.contains("training stopped"), "{err}");
+    assert!(err.contains("no checkpoint had been written yet"), "{err}");
     let (h, rows) = csv(&out.join("train.csv"));
     assert_eq!(h, TRAIN_HEADER);
     assert!(rows.is_empty(), "no episode completed: {rows:?}");
@@ -1007,7 +1011,7 @@ fn non_finite_loss_later_keeps_the_last_good_checkpoint_loadable() {
     let sets: Vec<&str> = TINY
         .iter()
         .copied()
-        .chain([HUGE_XI, "sac.batch=16", "dqn.batch=16"])
+        .chain([OVERFLOWING_LOSS_XI, "sac.batch=16", "dqn.batch=16"])
         .collect();
     let err = fails(&args(
         None,
@@ -1015,7 +1019,7 @@ fn non_finite_loss_later_keeps_the_last_good_checkpoint_loadable() {
         &sets,
         &["--episodes", "3", "--out", &oc],
     ));
-    assert!(err.contains("non-finite"), "{err}");
+    assert!(err.contains("non-finite loss"), "{err}");
     assert!(err.contains("episode 2"), "{err}");
     assert!(
         err.contains(&p(&out.join("checkpoints"))),
@@ -1152,4 +1156,97 @@ fn stderr_of_a_non_tty_run_has_no_escape_sequences() {
     ));
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(!o.stderr.contains(&0x1b), "eval stderr: {:?}", stderr(&o));
+}
+
+// ------------------------------------------------------- 10. resume and eval guards
+
+#[test]
+fn resume_with_a_changed_configuration_is_refused_naming_the_keys() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("run");
+    train_tiny(&out, &[], &["--episodes", "2"]);
+    let before = read(&out.join("train.csv"));
+    let all: Vec<&str> = TINY
+        .iter()
+        .copied()
+        .chain(["sac.lr=0.01", "reward.xi=[1.0,1.0,1.0,1.0]"])
+        .collect();
+    let err = fails(&args(
+        None,
+        "train",
+        &all,
+        &["--episodes", "3", "--out", &p(&out), "--resume"],
+    ));
+    assert!(err.contains("sac.lr") && err.contains("reward.xi"), "{err}");
+    assert_eq!(read(&out.join("train.csv")), before, "train.csv untouched");
+    // A different seed is refused too; more episodes and the run's own config are fine.
+    let err = fails(&args(
+        None,
+        "train",
+        &TINY,
+        &["--seed", "9", "--out", &p(&out), "--resume"],
+    ));
+    assert!(err.contains("--seed"), "{err}");
+}
+
+#[test]
+fn eval_of_a_folder_without_runs_is_an_error_and_duplicates_are_dropped() {
+    let tmp = tempfile::tempdir().unwrap();
+    let empty = tmp.path().join("empty");
+    std::fs::create_dir_all(&empty).unwrap();
+    let e = tmp.path().join("e");
+    let err = fails(&args(
+        None,
+        "eval",
+        &TINY,
+        &["--checkpoint", &p(&empty), "--out", &p(&e)],
+    ));
+    assert!(err.contains("no trained run found"), "{err}");
+    assert!(!e.join("eval.csv").exists());
+    // Only the references, named explicitly, and a repeated name counts once.
+    ok(&args(
+        None,
+        "eval",
+        &TINY,
+        &[
+            "--checkpoint",
+            &p(&empty),
+            "--schemes",
+            "greedy,random,greedy",
+            "--episodes",
+            "2",
+            "--out",
+            &p(&e),
+        ],
+    ));
+    let (_, rows) = csv(&e.join("eval.csv"));
+    let names: Vec<&str> = rows.iter().map(|r| r[0].as_str()).collect();
+    assert_eq!(names, ["greedy", "random"]);
+}
+
+#[test]
+fn eval_finds_runs_one_folder_above_a_train_all_folder() {
+    let tmp = tempfile::tempdir().unwrap();
+    let all = tmp.path().join("sweep").join("all");
+    train_tiny(
+        &all,
+        &["schemes.phase_split_grid=[4,8]"],
+        &["--scheme", "phase-division", "--episodes", "1"],
+    );
+    let e = tmp.path().join("e");
+    ok(&args(
+        None,
+        "eval",
+        &TINY,
+        &[
+            "--checkpoint",
+            &p(&tmp.path().join("sweep")),
+            "--episodes",
+            "1",
+            "--out",
+            &p(&e),
+        ],
+    ));
+    let (_, rows) = csv(&e.join("eval.csv"));
+    assert_eq!(rows[0][0], "phase-division", "{rows:?}");
 }

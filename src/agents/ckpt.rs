@@ -5,11 +5,11 @@
 //! Writes go to `<path>.tmp` first and are renamed into place, so a crash mid-write never
 //! leaves a truncated checkpoint behind.
 
-use std::collections::{BTreeMap, HashMap};
+use std::collections::BTreeMap;
 use std::path::Path;
 
 use anyhow::{anyhow, bail, Context};
-use safetensors::tensor::{Dtype, SafeTensors, TensorView};
+use safetensors::tensor::{Dtype, SafeTensors};
 
 use super::Result;
 
@@ -136,32 +136,51 @@ impl TensorFile {
         }
     }
 
-    /// Serialises to safetensors bytes.
+    /// Serialises to safetensors bytes, deterministically: the header is written by hand
+    /// with the metadata and the arrays in name order (`safetensors::serialize` takes the
+    /// metadata as a `HashMap`, whose order changes from process to process, so identical
+    /// checkpoints would differ byte for byte).
     pub fn to_bytes(&self) -> Result<Vec<u8>> {
-        let bytes: Vec<(String, Dtype, Vec<usize>, Vec<u8>)> = self
-            .arrays
+        let mut header = serde_json::Map::new();
+        let meta: serde_json::Map<String, serde_json::Value> = self
+            .metadata
             .iter()
-            .map(|(name, a)| match a {
-                Array::F32 { shape, data } => (
-                    name.clone(),
-                    Dtype::F32,
-                    shape.clone(),
-                    data.iter().flat_map(|x| x.to_le_bytes()).collect(),
-                ),
-                Array::U32 { shape, data } => (
-                    name.clone(),
-                    Dtype::U32,
-                    shape.clone(),
-                    data.iter().flat_map(|x| x.to_le_bytes()).collect(),
-                ),
-            })
+            .map(|(k, v)| (k.clone(), serde_json::Value::String(v.clone())))
             .collect();
-        let mut views = Vec::with_capacity(bytes.len());
-        for (name, dtype, shape, data) in &bytes {
-            views.push((name.as_str(), TensorView::new(*dtype, shape.clone(), data)?));
+        if !meta.is_empty() {
+            header.insert("__metadata__".into(), serde_json::Value::Object(meta));
         }
-        let meta: HashMap<String, String> = self.metadata.clone().into_iter().collect();
-        Ok(safetensors::serialize(views, Some(meta))?)
+        let mut data: Vec<u8> = Vec::new();
+        for (name, a) in &self.arrays {
+            let (dtype, shape, start) = match a {
+                Array::F32 { shape, data: d } => {
+                    let start = data.len();
+                    data.extend(d.iter().flat_map(|x| x.to_le_bytes()));
+                    ("F32", shape, start)
+                }
+                Array::U32 { shape, data: d } => {
+                    let start = data.len();
+                    data.extend(d.iter().flat_map(|x| x.to_le_bytes()));
+                    ("U32", shape, start)
+                }
+            };
+            header.insert(
+                name.clone(),
+                serde_json::json!({"dtype": dtype, "shape": shape, "data_offsets": [start, data.len()]}),
+            );
+        }
+        // serde_json's default map is ordered by key, so the header is reproducible.
+        let mut head = serde_json::to_vec(&serde_json::Value::Object(header))?;
+        while head.len() % 8 != 0 {
+            head.push(b' ');
+        }
+        let mut out = Vec::with_capacity(8 + head.len() + data.len());
+        out.extend_from_slice(&(head.len() as u64).to_le_bytes());
+        out.extend_from_slice(&head);
+        out.extend_from_slice(&data);
+        // Round-trip through the safetensors parser so a malformed header never reaches disk.
+        SafeTensors::deserialize(&out)?;
+        Ok(out)
     }
 
     /// Parses safetensors bytes (only `F32` and `U32` arrays are accepted).

@@ -16,6 +16,7 @@ pub mod adam;
 pub mod ckpt;
 pub mod ddpg;
 pub mod dqn;
+pub mod flops;
 pub mod mlp;
 pub mod replay;
 pub mod sac;

@@ -100,11 +100,23 @@ pub fn run(
     }
     let runs = find_runs(checkpoint)?;
     let wanted: Vec<Scheme> = match schemes {
-        Some(list) => list
-            .split(',')
-            .map(|s| s.trim().parse())
-            .collect::<Result<_>>()?,
+        Some(list) => {
+            let mut v: Vec<Scheme> = Vec::new();
+            for name in list.split(',') {
+                let s: Scheme = name.trim().parse()?;
+                if !v.contains(&s) {
+                    v.push(s);
+                }
+            }
+            v
+        }
         None => {
+            if runs.is_empty() {
+                bail!(
+                    "{}: no trained run found (looked for checkpoints/LATEST up to 3 folders down); name --schemes greedy,random to evaluate only the references",
+                    checkpoint.display()
+                );
+            }
             let mut v: Vec<Scheme> = Vec::new();
             for r in &runs {
                 if !v.contains(&r.scheme) {
@@ -140,7 +152,17 @@ pub fn run(
     let play_run = |run: &TrainedRun, record: bool| {
         let make =
             || -> Result<Box<dyn EvalController>> { Ok(Box::new(load_controller(run, cfg)?)) };
-        play_episodes(cfg, make, run.scheme.name(), episodes, seed, record, tick)
+        // The scheme's own environment (no-hoe: rewards without HoE in the trace files).
+        let env_cfg = run.scheme.adjust_config(cfg);
+        play_episodes(
+            &env_cfg,
+            make,
+            run.scheme.name(),
+            episodes,
+            seed,
+            record,
+            tick,
+        )
     };
     for s in &wanted {
         progress.set_message(s.to_string());

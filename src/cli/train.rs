@@ -39,11 +39,9 @@ pub fn run(
 ) -> Result<()> {
     let schemes = schemes_to_train(scheme)?;
     let all = schemes.len() > 1;
-    let episodes = episodes.unwrap_or(cfg.train.episodes);
-    if episodes == 0 {
+    if episodes == Some(0) {
         bail!("--episodes must be at least 1");
     }
-    let seed = seed.unwrap_or(cfg.train.seed);
     for s in schemes {
         if let Err(e) = s.check(cfg) {
             if all {
@@ -109,12 +107,13 @@ fn truncate_train_csv(path: &Path, done: usize) -> Result<()> {
     write_atomic(path, kept.as_bytes())
 }
 
-/// One training run in `dir`.
+/// One training run in `dir`. `episodes`/`seed` default to `train.episodes`/`train.seed`
+/// for a new run and to the run's own values on `--resume`.
 pub fn train_one(
     cfg: &Config,
     mask: Mask,
-    episodes: usize,
-    seed: u64,
+    episodes: Option<usize>,
+    seed: Option<u64>,
     dir: &Path,
     resume: bool,
 ) -> Result<()> {
@@ -127,7 +126,14 @@ pub fn train_one(
     let csv_path = dir.join("train.csv");
     let mut trainer = if resume && has_checkpoint {
         let t = Trainer::resume(dir, cfg, mask)?;
-        if t.total_episodes != episodes {
+        if let Some(s) = seed.filter(|&s| s != t.seed) {
+            bail!(
+                "{}: the run was started with --seed {}, not {s}; leave --seed out to resume it",
+                dir.display(),
+                t.seed
+            );
+        }
+        if episodes.is_some_and(|e| e != t.total_episodes) {
             bail!(
                 "{}: the run was started for {} episodes; resume it with --episodes {} (or leave --episodes out)",
                 dir.display(),
@@ -152,7 +158,12 @@ pub fn train_one(
             );
         }
         write_atomic(&csv_path, format!("{TRAIN_HEADER}\n").as_bytes())?;
-        Trainer::new(cfg, mask, episodes, seed)?
+        Trainer::new(
+            cfg,
+            mask,
+            episodes.unwrap_or(cfg.train.episodes),
+            seed.unwrap_or(cfg.train.seed),
+        )?
     };
     write_atomic(&dir.join("config.toml"), cfg.to_toml_string().as_bytes())?;
     if trainer.episodes_done >= trainer.total_episodes {
@@ -176,12 +187,14 @@ pub fn train_one(
     let mut recent: VecDeque<f64> = VecDeque::new();
     let every = cfg.train.checkpoint_every.max(1);
     while trainer.episodes_done < trainer.total_episodes {
-        let row = trainer.train_episode().with_context(|| {
-            format!(
-                "{label}: last good checkpoint kept in {}",
-                dir.join("checkpoints").display()
-            )
-        })?;
+        let row = trainer
+            .train_episode()
+            .with_context(|| match latest_checkpoint(dir) {
+                Ok(p) if p.is_dir() => {
+                    format!("{label}: last good checkpoint kept in {}", p.display())
+                }
+                _ => format!("{label}: no checkpoint had been written yet"),
+            })?;
         let elapsed = trainer.elapsed_before_s + started.elapsed().as_secs_f64();
         writeln!(csv, "{}", fmt_row(mask.scheme.name(), &row, elapsed))?;
         csv.flush()?;

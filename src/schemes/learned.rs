@@ -583,6 +583,12 @@ impl Trainer {
         env.central_state(&mut sc.next_state);
         for u in 0..u_n {
             let r = env.record().reward[u];
+            if !(r as f32).is_finite() {
+                bail!(
+                    "non-finite tier-1 reward ({r}) at episode {e}, slot {t}, UAV {}: check reward.xi; training stopped",
+                    u + 1
+                );
+            }
             sc.ret_sac += r;
             self.sac_replay[u].push(ContinuousTransition {
                 state: &sc.state,
@@ -779,6 +785,21 @@ impl Trainer {
                 dir.display()
             );
         }
+        let stored_path = dir.join("config.toml");
+        let stored = std::fs::read_to_string(&stored_path)
+            .with_context(|| format!("{}: cannot read", stored_path.display()))?;
+        let stored = Config::from_toml_str(&stored, &stored_path.display().to_string())?;
+        let changed = stored.differing_keys(
+            &mask.scheme.adjust_config(cfg),
+            &["train.episodes", "train.checkpoint_every", "train.seed"],
+        );
+        if !changed.is_empty() {
+            bail!(
+                "{}: the configuration differs from the one the run was started with ({}); resume with the run's own config.toml",
+                dir.display(),
+                changed.join(", ")
+            );
+        }
         let mut t = Trainer::new(cfg, mask, state.total_episodes, state.seed)?;
         t.learners.load(&dir)?;
         for (u, r) in t.sac_replay.iter_mut().enumerate() {
@@ -832,7 +853,8 @@ pub fn inspect_run(run_dir: &Path) -> Result<TrainedRun> {
     })
 }
 
-/// Every trained run at or below `dir` (depth ≤ 2: `DIR`, `DIR/<scheme>`, `DIR/<scheme>/T<n>`).
+/// Every trained run at or below `dir`, up to three folders down (`DIR`, `DIR/<scheme>`,
+/// `DIR/<scheme>/T<n>`, and one level above such a folder).
 pub fn find_runs(dir: &Path) -> Result<Vec<TrainedRun>> {
     fn walk(dir: &Path, depth: usize, out: &mut Vec<TrainedRun>) -> Result<()> {
         if dir.join("checkpoints").join("LATEST").is_file() {
@@ -854,7 +876,7 @@ pub fn find_runs(dir: &Path) -> Result<Vec<TrainedRun>> {
         Ok(())
     }
     let mut out = Vec::new();
-    walk(dir, 2, &mut out)?;
+    walk(dir, 3, &mut out)?;
     Ok(out)
 }
 

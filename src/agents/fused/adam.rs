@@ -1,0 +1,212 @@
+//! [`FusedAdam`]: the candle backend's [`crate::agents::adam::Adam`] over plain slices.
+//! Same hyper-parameters ([`AdamConfig`]: β1 0.9, β2 0.999, ε 1e−8, no weight decay),
+//! the same per-step scalars computed in `f64` and rounded to `f32`, and the same
+//! per-element expression in the same order, so both give bit-identical updates:
+//! `m ← β1·m + (1−β1)·g`, `v ← β2·v + (1−β2)·g·g`,
+//! `p ← p − (lr/(1−β1ᵗ))·m / (sqrt(v)·(1/sqrt(1−β2ᵗ)) + ε)`.
+//!
+//! The moments of all parameters live in two flat vectors; parameters are described by
+//! `(name, shape)` for checkpoints (`{prefix}.m.{name}`, `{prefix}.v.{name}`, metadata
+//! `{prefix}.step` and `{prefix}.lr`, exactly the candle optimiser's keys).
+
+use anyhow::{anyhow, bail};
+
+use crate::agents::adam::AdamConfig;
+use crate::agents::ckpt::TensorFile;
+use crate::agents::Result;
+
+/// The per-step scalars of the update (as the candle optimiser computes them).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AdamCoeffs {
+    pub b1: f32,
+    pub one_m_b1: f32,
+    pub b2: f32,
+    pub one_m_b2: f32,
+    pub step_size: f32,
+    pub inv_sqrt_bc2: f32,
+    pub eps: f32,
+}
+
+impl AdamCoeffs {
+    /// Scalars of step `t` (1-based) under `cfg`.
+    pub fn new(cfg: &AdamConfig, t: u64) -> Self {
+        let t = t as i32;
+        let bc1 = 1.0 - cfg.beta1.powi(t);
+        let bc2 = 1.0 - cfg.beta2.powi(t);
+        Self {
+            b1: cfg.beta1 as f32,
+            one_m_b1: (1.0 - cfg.beta1) as f32,
+            b2: cfg.beta2 as f32,
+            one_m_b2: (1.0 - cfg.beta2) as f32,
+            step_size: (cfg.lr / bc1) as f32,
+            inv_sqrt_bc2: (1.0 / bc2.sqrt()) as f32,
+            eps: cfg.eps as f32,
+        }
+    }
+}
+
+/// One fused Adam pass over equal-length slices (parameters, gradients, moments).
+#[inline]
+pub fn adam_update(p: &mut [f32], g: &[f32], m: &mut [f32], v: &mut [f32], c: AdamCoeffs) {
+    assert!(p.len() == g.len() && p.len() == m.len() && p.len() == v.len());
+    for (((p, &g), m), v) in p.iter_mut().zip(g).zip(m.iter_mut()).zip(v.iter_mut()) {
+        let mi = c.b1 * *m + c.one_m_b1 * g;
+        let vi = c.b2 * *v + c.one_m_b2 * g * g;
+        *m = mi;
+        *v = vi;
+        *p -= c.step_size * mi / (vi.sqrt() * c.inv_sqrt_bc2 + c.eps);
+    }
+}
+
+/// Adam over a fixed list of named parameters stored back to back.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FusedAdam {
+    cfg: AdamConfig,
+    names: Vec<String>,
+    shapes: Vec<Vec<usize>>,
+    offsets: Vec<usize>,
+    m: Vec<f32>,
+    v: Vec<f32>,
+    step: u64,
+}
+
+impl FusedAdam {
+    /// Optimiser for parameters `(name, shape)` laid out back to back in this order (one
+    /// network's flat vector, or several networks' vectors passed as consecutive groups
+    /// to [`FusedAdam::step_groups`]); default betas and ε.
+    pub fn new(layout: Vec<(String, Vec<usize>)>, lr: f64) -> Self {
+        Self::with_config(layout, AdamConfig::new(lr))
+    }
+
+    pub fn with_config(layout: Vec<(String, Vec<usize>)>, cfg: AdamConfig) -> Self {
+        let mut offsets = Vec::with_capacity(layout.len());
+        let mut n = 0;
+        let (names, shapes): (Vec<String>, Vec<Vec<usize>>) = layout.into_iter().unzip();
+        for s in &shapes {
+            offsets.push(n);
+            n += s.iter().product::<usize>();
+        }
+        Self {
+            cfg,
+            names,
+            shapes,
+            offsets,
+            m: vec![0.0; n],
+            v: vec![0.0; n],
+            step: 0,
+        }
+    }
+
+    pub fn config(&self) -> AdamConfig {
+        self.cfg
+    }
+
+    pub fn lr(&self) -> f64 {
+        self.cfg.lr
+    }
+
+    /// Changes the learning rate (moments and step counter are kept).
+    pub fn set_lr(&mut self, lr: f64) {
+        self.cfg.lr = lr;
+    }
+
+    /// Steps taken (the `t` of the bias correction).
+    pub fn step_count(&self) -> u64 {
+        self.step
+    }
+
+    pub fn names(&self) -> &[String] {
+        &self.names
+    }
+
+    /// Total number of scalars optimised.
+    pub fn len(&self) -> usize {
+        self.m.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.m.is_empty()
+    }
+
+    /// First moments, flat (parameter `i` at its offset).
+    pub fn first_moments(&self) -> &[f32] {
+        &self.m
+    }
+
+    /// Second moments, flat.
+    pub fn second_moments(&self) -> &[f32] {
+        &self.v
+    }
+
+    /// One step over one flat parameter vector and its gradient.
+    pub fn step(&mut self, params: &mut [f32], grads: &[f32]) -> Result<()> {
+        self.step_groups([(params, grads)])
+    }
+
+    /// One step over consecutive parameter groups (e.g. Q1's and Q2's vectors for one
+    /// optimiser over both); the group lengths must add up to [`FusedAdam::len`]. The step
+    /// counter advances once.
+    pub fn step_groups<const N: usize>(&mut self, groups: [(&mut [f32], &[f32]); N]) -> Result<()> {
+        let total: usize = groups.iter().map(|(p, _)| p.len()).sum();
+        if total != self.m.len() || groups.iter().any(|(p, g)| p.len() != g.len()) {
+            bail!(
+                "adam: parameter groups of {total} values for an optimiser of {}",
+                self.m.len()
+            );
+        }
+        self.step += 1;
+        let c = AdamCoeffs::new(&self.cfg, self.step);
+        let mut off = 0;
+        for (p, g) in groups {
+            let n = p.len();
+            adam_update(
+                p,
+                g,
+                &mut self.m[off..off + n],
+                &mut self.v[off..off + n],
+                c,
+            );
+            off += n;
+        }
+        Ok(())
+    }
+
+    fn span(&self, i: usize) -> std::ops::Range<usize> {
+        let n: usize = self.shapes[i].iter().product();
+        self.offsets[i]..self.offsets[i] + n
+    }
+
+    /// Stores moments, step counter and learning rate under the candle optimiser's keys.
+    pub fn export(&self, prefix: &str, file: &mut TensorFile) -> Result<()> {
+        for (i, n) in self.names.iter().enumerate() {
+            let r = self.span(i);
+            file.put_f32(
+                format!("{prefix}.m.{n}"),
+                &self.shapes[i],
+                self.m[r.clone()].to_vec(),
+            )?;
+            file.put_f32(format!("{prefix}.v.{n}"), &self.shapes[i], self.v[r].to_vec())?;
+        }
+        file.set_meta(format!("{prefix}.step"), self.step.to_string());
+        file.set_meta(format!("{prefix}.lr"), format!("{:?}", self.cfg.lr));
+        Ok(())
+    }
+
+    /// Restores what [`FusedAdam::export`] (or the candle `Adam::export`) stored.
+    pub fn import(&mut self, prefix: &str, file: &TensorFile) -> Result<()> {
+        for i in 0..self.names.len() {
+            let n = &self.names[i];
+            let r = self.span(i);
+            let m = file.f32_shaped(&format!("{prefix}.m.{n}"), &self.shapes[i])?;
+            let v = file.f32_shaped(&format!("{prefix}.v.{n}"), &self.shapes[i])?;
+            self.m[r.clone()].copy_from_slice(m);
+            self.v[r].copy_from_slice(v);
+        }
+        self.step = file.meta_parse(&format!("{prefix}.step"))?;
+        self.cfg.lr = file
+            .meta(&format!("{prefix}.lr"))?
+            .parse()
+            .map_err(|e| anyhow!("adam {prefix}.lr: {e}"))?;
+        Ok(())
+    }
+}

@@ -1,0 +1,276 @@
+//! [`FusedDqn`]: the tier-2 DQN of [`crate::agents::dqn::DqnAgent`] on the fused backend.
+//! Same construction (ChaCha8 stream, evaluate net `q_eval` then `q_target`, the target a
+//! copy), same loss `½·mean((Q(o,a) − sg[r + γ(1−done)·maxₐ' Q̄(o',a')])²)`, same Adam
+//! step and hard target copy after every `target_sync`-th step, same checkpoint keys.
+
+use std::path::Path;
+
+use anyhow::{bail, Context};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+
+use super::adam::FusedAdam;
+use super::linear::{BackScratch, FusedMlp, MlpCache};
+use super::{check_rows, contiguous, half_mse_grad_scale, half_mse_value, td_target, view};
+use crate::agents::ckpt::{get_rng, put_rng, TensorFile};
+use crate::agents::dqn::DqnParams;
+use crate::agents::replay::DqnBatch;
+use crate::agents::Result;
+
+/// Preallocated buffers of one update.
+#[derive(Debug, Clone, Default)]
+struct Work {
+    batch: usize,
+    next: MlpCache,
+    cur: MlpCache,
+    /// `Q(o, a) − y` per row.
+    diff: Vec<f32>,
+    /// `∂L/∂Q(o, ·)`, `[B, n_actions]`.
+    gout: Vec<f32>,
+    scratch: BackScratch,
+}
+
+/// The evaluate/target Q-network pair of one UAV (fused backend).
+#[derive(Debug, Clone)]
+pub struct FusedDqn {
+    params: DqnParams,
+    eval: FusedMlp,
+    target: FusedMlp,
+    opt: FusedAdam,
+    rng: ChaCha8Rng,
+    grad_steps: u64,
+    grads: Vec<f32>,
+    work: Work,
+}
+
+impl FusedDqn {
+    /// Same networks as `DqnAgent::new(params, seed)` (bit-identical initial weights).
+    pub fn new(params: DqnParams, seed: u64) -> Result<Self> {
+        if params.n_actions == 0 || params.obs_dim == 0 {
+            bail!("dqn: zero dimension in {params:?}");
+        }
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let eval = FusedMlp::new(
+            "q_eval",
+            params.obs_dim,
+            &params.hidden,
+            params.n_actions,
+            &mut rng,
+        )?;
+        let mut target = FusedMlp::new(
+            "q_target",
+            params.obs_dim,
+            &params.hidden,
+            params.n_actions,
+            &mut rng,
+        )?;
+        target.copy_from(&eval)?;
+        let opt = FusedAdam::new(eval.named_shapes(), params.lr);
+        let grads = vec![0.0; eval.num_params()];
+        let mut agent = Self {
+            params,
+            eval,
+            target,
+            opt,
+            rng,
+            grad_steps: 0,
+            grads,
+            work: Work::default(),
+        };
+        agent.ensure_work(agent.params.batch.max(1));
+        Ok(agent)
+    }
+
+    fn ensure_work(&mut self, b: usize) {
+        if self.work.batch == b {
+            return;
+        }
+        let na = self.params.n_actions;
+        self.work = Work {
+            batch: b,
+            next: self.target.cache(b),
+            cur: self.eval.cache(b),
+            diff: vec![0.0; b],
+            gout: vec![0.0; b * na],
+            scratch: self.eval.back_scratch(b),
+        };
+    }
+
+    pub fn params(&self) -> &DqnParams {
+        &self.params
+    }
+    pub fn eval_net(&self) -> &FusedMlp {
+        &self.eval
+    }
+    pub fn target_net(&self) -> &FusedMlp {
+        &self.target
+    }
+    /// Mutable access to the evaluate net (tests, tools).
+    pub fn eval_net_mut(&mut self) -> &mut FusedMlp {
+        &mut self.eval
+    }
+    /// Gradient steps taken so far.
+    pub fn grad_steps(&self) -> u64 {
+        self.grad_steps
+    }
+    pub fn lr(&self) -> f64 {
+        self.opt.lr()
+    }
+    /// Sets the Adam learning rate (Adam moments are kept).
+    pub fn set_lr(&mut self, lr: f64) {
+        self.opt.set_lr(lr);
+    }
+    /// The agent's RNG (for ε-greedy exploration by the caller).
+    pub fn rng_mut(&mut self) -> &mut ChaCha8Rng {
+        &mut self.rng
+    }
+    pub fn optimizer(&self) -> &FusedAdam {
+        &self.opt
+    }
+
+    /// Gradients of the last update per parameter name (zeros before the first one).
+    pub fn last_grads(&self) -> Vec<(String, &[f32])> {
+        self.eval.split_named(&self.grads)
+    }
+
+    /// Evaluate-net Q-vector for one observation.
+    pub fn q_values(&self, obs: &[f32]) -> Result<Vec<f32>> {
+        self.eval.forward_vec(obs)
+    }
+
+    /// [`FusedDqn::q_values`] into `out` (length `n_actions`), without allocating.
+    pub fn q_values_into(&self, obs: &[f32], out: &mut [f32]) -> Result<()> {
+        self.eval.forward_into(obs, out)
+    }
+
+    /// Index of the largest Q-value (first one on ties).
+    pub fn greedy(&self, obs: &[f32]) -> Result<usize> {
+        let q = self.q_values(obs)?;
+        let mut best = 0;
+        for (i, &v) in q.iter().enumerate() {
+            if v > q[best] {
+                best = i;
+            }
+        }
+        Ok(best)
+    }
+
+    /// One gradient step on a replay batch; returns the loss before the step.
+    pub fn update(&mut self, batch: &DqnBatch) -> Result<f64> {
+        let (o, a, r, no, d) = (
+            contiguous(&batch.obs)?,
+            contiguous(&batch.action)?,
+            contiguous(&batch.reward)?,
+            contiguous(&batch.next_obs)?,
+            contiguous(&batch.done)?,
+        );
+        let (o, a, r, no, d) = (view(&o)?, view(&a)?, view(&r)?, view(&no)?, view(&d)?);
+        self.update_slices(o.f32()?, a.u32()?, r.f32()?, no.f32()?, d.f32()?)
+    }
+
+    /// [`FusedDqn::update`] on plain row-major slices: `obs [B, O]`, `action [B]`,
+    /// `reward [B]`, `next_obs [B, O]`, `done [B]` (1.0 = terminal). Same result.
+    pub fn update_slices(
+        &mut self,
+        obs: &[f32],
+        action: &[u32],
+        reward: &[f32],
+        next_obs: &[f32],
+        done: &[f32],
+    ) -> Result<f64> {
+        let b = reward.len();
+        let (od, na) = (self.params.obs_dim, self.params.n_actions);
+        if b == 0 {
+            bail!("dqn: empty batch");
+        }
+        check_rows("obs", obs.len(), b, od)?;
+        check_rows("next_obs", next_obs.len(), b, od)?;
+        check_rows("action", action.len(), b, 1)?;
+        check_rows("done", done.len(), b, 1)?;
+        if let Some(&bad) = action.iter().find(|&&a| a as usize >= na) {
+            bail!("dqn: action index {bad} out of range ({na} actions)");
+        }
+        self.ensure_work(b);
+        let gamma = self.params.gamma as f32;
+        let w = &mut self.work;
+
+        // target: r + γ(1−done)·max Q̄(o', ·)
+        self.target.forward_batch(next_obs, b, &mut w.next);
+        self.eval.forward_batch(obs, b, &mut w.cur);
+        let (qn, q) = (w.next.output(), w.cur.output());
+        for i in 0..b {
+            let row = &qn[i * na..(i + 1) * na];
+            let mut m = row[0];
+            for &v in row {
+                if m < v {
+                    m = v;
+                }
+            }
+            let y = td_target(reward[i], done[i], m, gamma);
+            w.diff[i] = q[i * na + action[i] as usize] - y;
+        }
+        let loss = half_mse_value(&w.diff);
+
+        // ∂L/∂Q(o, a) = ((Q − y)·c)·2, scattered into the taken actions' columns
+        let c = half_mse_grad_scale(b);
+        w.gout.fill(0.0);
+        for i in 0..b {
+            w.gout[i * na + action[i] as usize] = (w.diff[i] * c) * 2.0 + 0.0;
+        }
+        self.eval.backward(
+            obs,
+            &w.cur,
+            &w.gout,
+            &mut w.scratch,
+            Some(&mut self.grads),
+            None,
+        );
+        self.opt.step(self.eval.params_mut(), &self.grads)?;
+        self.grad_steps += 1;
+        if self.params.target_sync > 0 && self.grad_steps % self.params.target_sync == 0 {
+            self.target.copy_from(&self.eval)?;
+        }
+        Ok(loss)
+    }
+
+    /// Same keys and metadata as `DqnAgent::export`.
+    pub fn export(&self, file: &mut TensorFile) -> Result<()> {
+        file.set_meta("kind", "dqn");
+        file.set_meta("params", serde_json::to_string(&self.params)?);
+        self.eval.export(file)?;
+        self.target.export(file)?;
+        self.opt.export("opt.q", file)?;
+        put_rng(file, "rng", &self.rng)?;
+        file.set_meta("grad_steps", self.grad_steps.to_string());
+        Ok(())
+    }
+
+    /// Restores a checkpoint written by either backend.
+    pub fn import(&mut self, file: &TensorFile) -> Result<()> {
+        if file.meta("kind")? != "dqn" {
+            bail!("not a DQN checkpoint (kind {})", file.meta("kind")?);
+        }
+        let theirs: DqnParams = serde_json::from_str(file.meta("params")?).context("dqn params")?;
+        let p = &self.params;
+        if (theirs.obs_dim, theirs.n_actions, &theirs.hidden) != (p.obs_dim, p.n_actions, &p.hidden)
+        {
+            bail!("DQN checkpoint shapes {theirs:?} differ from {p:?}");
+        }
+        self.eval.import(file)?;
+        self.target.import(file)?;
+        self.opt.import("opt.q", file)?;
+        self.rng = get_rng(file, "rng")?;
+        self.grad_steps = file.meta_parse("grad_steps")?;
+        Ok(())
+    }
+
+    pub fn save(&self, path: &Path) -> Result<()> {
+        let mut f = TensorFile::new();
+        self.export(&mut f)?;
+        f.save(path)
+    }
+
+    pub fn load(&mut self, path: &Path) -> Result<()> {
+        self.import(&TensorFile::load(path)?)
+    }
+}
