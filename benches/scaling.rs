@@ -1,12 +1,12 @@
 //! `train_slot` at U ∈ {1, 2, 4, 8, 16, 30} UAVs with W = 2U WNs (the paper's scalability
 //! setting), paper networks and batch. Throughput is reported in FLOP/s of useful work
 //! (`agents::flops`: U SAC + U DQN updates per slot). The replay memories hold 256
-//! transitions (filled with noise): an update's cost does not depend on the memory size, and
+//! transitions (filled with noise); both backends are measured at every size: an update's cost does not depend on the memory size, and
 //! 131 072 transitions of a 30-UAV central state would need ≈ 170 GB.
 
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use mahdrl::agents::flops;
-use mahdrl::config::Config;
+use mahdrl::config::{Backend, Config};
 use mahdrl::env::observe;
 use mahdrl::schemes::kind::{Mask, Scheme};
 use mahdrl::schemes::learned::Trainer;
@@ -19,8 +19,13 @@ fn scaling(c: &mut Criterion) {
         .sample_size(10)
         .warm_up_time(Duration::from_secs(1))
         .measurement_time(Duration::from_secs(5));
-    for uavs in [1usize, 2, 4, 8, 16, 30] {
+    let backends = [(Backend::Fused, "fused"), (Backend::Candle, "candle")];
+    for (uavs, &(backend, name)) in [1usize, 2, 4, 8, 16, 30]
+        .iter()
+        .flat_map(|&u| backends.iter().map(move |b| (u, b)))
+    {
         let mut cfg = Config::default();
+        cfg.train.backend = backend;
         cfg.scenario.uavs = uavs;
         cfg.scenario.wns = 2 * uavs;
         cfg.sac.buffer = 256;
@@ -34,7 +39,7 @@ fn scaling(c: &mut Criterion) {
             Trainer::new(&cfg, Mask::new(Scheme::Mahdrl, None), 2000, 1).expect("trainer");
         trainer.fill_replay_with_noise(7).expect("fill replay");
         trainer.begin_episode();
-        group.bench_function(format!("candle_u{uavs}_w{w}"), |b| {
+        group.bench_function(format!("{name}_u{uavs}_w{w}"), |b| {
             b.iter(|| {
                 if trainer.episode_over() {
                     trainer.finish_episode();

@@ -353,6 +353,17 @@ impl Default for DqnConfig {
     }
 }
 
+/// Which implementation trains the networks (issue 4). Both compute the same updates and
+/// read each other's checkpoints.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Backend {
+    /// candle autograd: the reference.
+    Candle,
+    /// Hand-written forward/backward on preallocated buffers with gemm (src/agents/fused).
+    Fused,
+}
+
 /// `[train]`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -361,6 +372,8 @@ pub struct TrainConfig {
     pub seed: u64,
     pub updates_per_slot: usize,
     pub checkpoint_every: usize,
+    /// Our addition: the training backend.
+    pub backend: Backend,
 }
 
 impl Default for TrainConfig {
@@ -370,6 +383,7 @@ impl Default for TrainConfig {
             seed: 1,
             updates_per_slot: 1,
             checkpoint_every: 50,
+            backend: Backend::Fused,
         }
     }
 }

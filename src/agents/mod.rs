@@ -17,6 +17,7 @@ pub mod ckpt;
 pub mod ddpg;
 pub mod dqn;
 pub mod flops;
+pub mod fused;
 pub mod mlp;
 pub mod replay;
 pub mod sac;

@@ -7,9 +7,10 @@ use crate::agents::ckpt::TensorFile;
 use crate::agents::ddpg::{DdpgAgent, DdpgParams};
 use crate::agents::dqn::{DqnAgent, DqnParams};
 use crate::agents::exp_decay;
+use crate::agents::fused::{FusedDdpg, FusedDqn, FusedSac};
 use crate::agents::replay::{ContinuousReplay, ContinuousTransition, DqnReplay};
 use crate::agents::sac::{SacAgent, SacParams};
-use crate::config::{Config, NextObs};
+use crate::config::{Backend, Config, NextObs};
 use crate::env::{Env, PreferenceOrders, Tier1Action};
 use crate::output::write_atomic;
 use anyhow::{bail, Context, Result};
@@ -19,13 +20,15 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
-/// Tier-1 learner of one UAV.
+/// Tier-1 learner of one UAV, on either backend (`train.backend`).
 pub enum Tier1Agent {
     Sac(Box<SacAgent>),
     Ddpg(Box<DdpgAgent>),
+    FusedSac(Box<FusedSac>),
+    FusedDdpg(Box<FusedDdpg>),
 }
 
-/// Losses of one tier-1 update (`loss_v`, `alpha` are NaN for DDPG).
+/// Losses of one tier-1 update (`loss_v` is NaN for DDPG).
 #[derive(Debug, Clone, Copy)]
 pub struct Tier1Losses {
     pub loss_q: f64,
@@ -33,15 +36,38 @@ pub struct Tier1Losses {
     pub loss_actor: f64,
 }
 
+impl From<crate::agents::sac::SacLosses> for Tier1Losses {
+    fn from(l: crate::agents::sac::SacLosses) -> Self {
+        Self {
+            loss_q: l.loss_q,
+            loss_v: l.loss_v,
+            loss_actor: l.loss_actor,
+        }
+    }
+}
+
+impl From<crate::agents::ddpg::DdpgLosses> for Tier1Losses {
+    fn from(l: crate::agents::ddpg::DdpgLosses) -> Self {
+        Self {
+            loss_q: l.loss_q,
+            loss_v: f64::NAN,
+            loss_actor: l.loss_actor,
+        }
+    }
+}
+
 impl Tier1Agent {
     /// Squashed action in (−1, 1)³: stochastic/noisy when `explore`, else the test-stage
     /// action (SAC: tanh(mean); DDPG: μ(o)).
     pub fn act(&mut self, obs: &[f32], explore: bool) -> Result<[f32; 3]> {
-        let a = match self {
-            Tier1Agent::Sac(s) => s.act(obs, !explore)?,
-            Tier1Agent::Ddpg(d) => d.act(obs, explore)?,
-        };
-        Ok([a[0], a[1], a[2]])
+        let mut a = [0f32; 3];
+        match self {
+            Tier1Agent::Sac(s) => a.copy_from_slice(&s.act(obs, !explore)?),
+            Tier1Agent::Ddpg(d) => a.copy_from_slice(&d.act(obs, explore)?),
+            Tier1Agent::FusedSac(s) => s.act_into(obs, !explore, &mut a)?,
+            Tier1Agent::FusedDdpg(d) => d.act_into(obs, explore, &mut a)?,
+        }
+        Ok(a)
     }
 
     pub fn update(
@@ -49,30 +75,24 @@ impl Tier1Agent {
         batch: &crate::agents::replay::ContinuousBatch,
     ) -> Result<Tier1Losses> {
         Ok(match self {
-            Tier1Agent::Sac(s) => {
-                let l = s.update(batch)?;
-                Tier1Losses {
-                    loss_q: l.loss_q,
-                    loss_v: l.loss_v,
-                    loss_actor: l.loss_actor,
-                }
-            }
-            Tier1Agent::Ddpg(d) => {
-                let l = d.update(batch)?;
-                Tier1Losses {
-                    loss_q: l.loss_q,
-                    loss_v: f64::NAN,
-                    loss_actor: l.loss_actor,
-                }
-            }
+            Tier1Agent::Sac(s) => s.update(batch)?.into(),
+            Tier1Agent::FusedSac(s) => s.update(batch)?.into(),
+            Tier1Agent::Ddpg(d) => d.update(batch)?.into(),
+            Tier1Agent::FusedDdpg(d) => d.update(batch)?.into(),
         })
+    }
+
+    /// Whether the learner has a V network (SAC) whose loss is reported.
+    pub fn has_v(&self) -> bool {
+        matches!(self, Tier1Agent::Sac(_) | Tier1Agent::FusedSac(_))
     }
 
     /// The SAC temperature α (NaN for DDPG).
     pub fn alpha(&self) -> f64 {
         match self {
             Tier1Agent::Sac(s) => s.alpha(),
-            Tier1Agent::Ddpg(_) => f64::NAN,
+            Tier1Agent::FusedSac(s) => s.alpha(),
+            Tier1Agent::Ddpg(_) | Tier1Agent::FusedDdpg(_) => f64::NAN,
         }
     }
 
@@ -80,6 +100,8 @@ impl Tier1Agent {
         match self {
             Tier1Agent::Sac(s) => s.export(f),
             Tier1Agent::Ddpg(d) => d.export(f),
+            Tier1Agent::FusedSac(s) => s.export(f),
+            Tier1Agent::FusedDdpg(d) => d.export(f),
         }
     }
 
@@ -87,6 +109,55 @@ impl Tier1Agent {
         match self {
             Tier1Agent::Sac(s) => s.import(f),
             Tier1Agent::Ddpg(d) => d.import(f),
+            Tier1Agent::FusedSac(s) => s.import(f),
+            Tier1Agent::FusedDdpg(d) => d.import(f),
+        }
+    }
+}
+
+/// Tier-2 learner of one UAV, on either backend.
+pub enum DqnLearner {
+    Candle(Box<DqnAgent>),
+    Fused(Box<FusedDqn>),
+}
+
+impl DqnLearner {
+    /// Q-values of one observation into `out` (length W).
+    pub fn q_values_into(&self, obs: &[f32], out: &mut [f32]) -> Result<()> {
+        match self {
+            DqnLearner::Candle(d) => {
+                out.copy_from_slice(&d.q_values(obs)?);
+                Ok(())
+            }
+            DqnLearner::Fused(d) => d.q_values_into(obs, out),
+        }
+    }
+
+    pub fn update(&mut self, batch: &crate::agents::replay::DqnBatch) -> Result<f64> {
+        match self {
+            DqnLearner::Candle(d) => d.update(batch),
+            DqnLearner::Fused(d) => d.update(batch),
+        }
+    }
+
+    pub fn set_lr(&mut self, lr: f64) {
+        match self {
+            DqnLearner::Candle(d) => d.set_lr(lr),
+            DqnLearner::Fused(d) => d.set_lr(lr),
+        }
+    }
+
+    fn save(&self, path: &Path) -> Result<()> {
+        match self {
+            DqnLearner::Candle(d) => d.save(path),
+            DqnLearner::Fused(d) => d.save(path),
+        }
+    }
+
+    fn load(&mut self, path: &Path) -> Result<()> {
+        match self {
+            DqnLearner::Candle(d) => d.load(path),
+            DqnLearner::Fused(d) => d.load(path),
         }
     }
 }
@@ -147,7 +218,7 @@ impl Shape {
 pub struct Learners {
     pub mask: Mask,
     pub tier1: Vec<Tier1Agent>,
-    pub dqn: Vec<DqnAgent>,
+    pub dqn: Vec<DqnLearner>,
 }
 
 fn sac_params(cfg: &Config, obs: usize, state: usize) -> SacParams {
@@ -175,9 +246,14 @@ impl Learners {
         let state = u_n * obs;
         let mut tier1 = Vec::with_capacity(u_n);
         let mut dqn = Vec::new();
+        let fused = cfg.train.backend == Backend::Fused;
         for u in 0..u_n as u64 {
             let agent_seed = seed.wrapping_mul(1_000_003).wrapping_add(2 * u);
             tier1.push(match mask.scheme.tier1() {
+                Tier1Kind::Sac if fused => Tier1Agent::FusedSac(Box::new(FusedSac::new(
+                    sac_params(cfg, obs, state),
+                    agent_seed,
+                )?)),
                 Tier1Kind::Sac => Tier1Agent::Sac(Box::new(SacAgent::new(
                     sac_params(cfg, obs, state),
                     agent_seed,
@@ -195,7 +271,11 @@ impl Learners {
                         batch: s.batch,
                         noise_std: 0.1,
                     };
-                    Tier1Agent::Ddpg(Box::new(DdpgAgent::new(p, agent_seed)?))
+                    if fused {
+                        Tier1Agent::FusedDdpg(Box::new(FusedDdpg::new(p, agent_seed)?))
+                    } else {
+                        Tier1Agent::Ddpg(Box::new(DdpgAgent::new(p, agent_seed)?))
+                    }
                 }
             });
             if mask.scheme.uses_dqn() {
@@ -209,7 +289,11 @@ impl Learners {
                     batch: d.batch,
                     lr: d.lr_start,
                 };
-                dqn.push(DqnAgent::new(p, agent_seed + 1)?);
+                dqn.push(if fused {
+                    DqnLearner::Fused(Box::new(FusedDqn::new(p, agent_seed + 1)?))
+                } else {
+                    DqnLearner::Candle(Box::new(DqnAgent::new(p, agent_seed + 1)?))
+                });
             }
         }
         Ok(Self { mask, tier1, dqn })
@@ -245,6 +329,7 @@ impl Learners {
 pub struct LearnedController {
     pub learners: Learners,
     obs: Vec<f32>,
+    q: Vec<f32>,
     rng: ChaCha8Rng,
     error: Option<anyhow::Error>,
 }
@@ -254,6 +339,7 @@ impl LearnedController {
         Self {
             learners,
             obs: Vec::new(),
+            q: Vec::new(),
             rng: ChaCha8Rng::seed_from_u64(0),
             error: None,
         }
@@ -296,8 +382,9 @@ impl Controller for LearnedController {
                 continue;
             }
             env.tier2_obs(u, k, &mut self.obs);
-            match self.learners.dqn[u].q_values(&self.obs) {
-                Ok(q) => prefs.set_by_scores(u, &q),
+            self.q.resize(env.p.wns, 0.0);
+            match self.learners.dqn[u].q_values_into(&self.obs, &mut self.q) {
+                Ok(()) => prefs.set_by_scores(u, &self.q),
                 Err(e) => {
                     self.error.get_or_insert(e);
                     prefs.clear(u);
@@ -327,7 +414,7 @@ pub struct TrainRow {
 struct UpdateWork<'a> {
     tier1: &'a mut Tier1Agent,
     sac: Option<crate::agents::replay::ContinuousBatch>,
-    dqn: Option<(&'a mut DqnAgent, crate::agents::replay::DqnBatch)>,
+    dqn: Option<(&'a mut DqnLearner, crate::agents::replay::DqnBatch)>,
 }
 
 impl UpdateWork<'_> {
@@ -385,6 +472,8 @@ struct Scratch {
     /// o_u^{D,t}[k] at `((k−1)·U + u)·(W+3)`.
     obs2: Vec<f32>,
     next2: Vec<f32>,
+    /// Q-values of one tier-2 observation.
+    q: Vec<f32>,
     squashed: Vec<[f32; 3]>,
     actions: Vec<Tier1Action>,
     prefs: PreferenceOrders,
@@ -407,6 +496,7 @@ impl Scratch {
             next_state: vec![0.0; env.state_len()],
             obs2: vec![0.0; k_n * u_n * env.tier2_obs_len()],
             next2: vec![0.0; env.tier2_obs_len()],
+            q: vec![0.0; env.p.wns],
             squashed: vec![[0.0; 3]; u_n],
             actions: vec![Tier1Action::default(); u_n],
             prefs: PreferenceOrders::new(u_n, env.p.wns),
@@ -564,8 +654,8 @@ impl Trainer {
                 if self.learners.dqn.is_empty() || self.rng.random::<f64>() < sc.epsilon {
                     sc.prefs.set_random(u, &mut self.rng);
                 } else {
-                    let q = self.learners.dqn[u].q_values(o)?;
-                    sc.prefs.set_by_scores(u, &q);
+                    self.learners.dqn[u].q_values_into(o, &mut sc.q)?;
+                    sc.prefs.set_by_scores(u, &sc.q);
                 }
             }
             mask.tier2(env, &mut sc.prefs);
@@ -642,7 +732,7 @@ impl Trainer {
                     check_finite("loss_actor", l.loss_actor, e, t, u)?;
                     sc.loss_q.add(l.loss_q);
                     sc.loss_actor.add(l.loss_actor);
-                    if matches!(self.learners.tier1[u], Tier1Agent::Sac(_)) {
+                    if self.learners.tier1[u].has_v() {
                         check_finite("loss_v", l.loss_v, e, t, u)?;
                         sc.loss_v.add(l.loss_v);
                     }
@@ -791,7 +881,12 @@ impl Trainer {
         let stored = Config::from_toml_str(&stored, &stored_path.display().to_string())?;
         let changed = stored.differing_keys(
             &mask.scheme.adjust_config(cfg),
-            &["train.episodes", "train.checkpoint_every", "train.seed"],
+            &[
+                "train.episodes",
+                "train.checkpoint_every",
+                "train.seed",
+                "train.backend",
+            ],
         );
         if !changed.is_empty() {
             bail!(

@@ -185,7 +185,11 @@ impl FusedAdam {
                 &self.shapes[i],
                 self.m[r.clone()].to_vec(),
             )?;
-            file.put_f32(format!("{prefix}.v.{n}"), &self.shapes[i], self.v[r].to_vec())?;
+            file.put_f32(
+                format!("{prefix}.v.{n}"),
+                &self.shapes[i],
+                self.v[r].to_vec(),
+            )?;
         }
         file.set_meta(format!("{prefix}.step"), self.step.to_string());
         file.set_meta(format!("{prefix}.lr"), format!("{:?}", self.cfg.lr));

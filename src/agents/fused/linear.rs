@@ -70,9 +70,34 @@ pub struct BackScratch {
     ga: Vec<f32>,
     gb: Vec<f32>,
     ones: Vec<f32>,
+    /// A transposed copy of the first layer's weight rows for an input-gradient block.
+    wt: Vec<f32>,
+    /// A full-width first-layer input gradient (single-column blocks of small batches).
+    dx_full: Vec<f32>,
+    /// Transposed weights of the network [`FusedMlp::backward`] was last called on.
+    wts: WeightsT,
+}
+
+/// Transposed hidden-layer weights `W_lᵀ` (`[out, in]` row-major, layers `l ≥ 1`) of one
+/// network's current parameters (filled by [`FusedMlp::transpose_weights`]); lets the
+/// input-gradient products of a backward pass run on `gemm`'s fastest layout and lets two
+/// backward passes through the same parameters share one transposition.
+#[derive(Debug, Clone, Default)]
+pub struct WeightsT {
+    sizes: Vec<usize>,
+    layers: Vec<Vec<f32>>,
 }
 
 impl BackScratch {
+    /// A scratch large enough for a backward pass of any of `nets` on `batch` rows.
+    pub fn for_nets(nets: &[&FusedMlp], batch: usize) -> Self {
+        let mut s = Self::default();
+        for n in nets {
+            s.ensure(&n.sizes, batch);
+        }
+        s
+    }
+
     fn ensure(&mut self, sizes: &[usize], batch: usize) {
         let w = sizes[1..sizes.len() - 1].iter().copied().max().unwrap_or(0);
         for g in [&mut self.ga, &mut self.gb] {
@@ -82,6 +107,12 @@ impl BackScratch {
         }
         if self.ones.len() != batch {
             self.ones = vec![1.0; batch];
+        }
+        if self.wt.len() < sizes[0] * sizes[1] {
+            self.wt.resize(sizes[0] * sizes[1], 0.0);
+        }
+        if self.dx_full.len() < batch * sizes[0] {
+            self.dx_full.resize(batch * sizes[0], 0.0);
         }
     }
 }
@@ -274,10 +305,7 @@ impl FusedMlp {
             .ok_or_else(|| anyhow!("mlp {} has no parameter {local_name}", self.prefix))?;
         let len: usize = shape.iter().product();
         if data.len() != len {
-            bail!(
-                "parameter {full}: {} values, expected {len}",
-                data.len()
-            );
+            bail!("parameter {full}: {} values, expected {len}", data.len());
         }
         self.params[off..off + len].copy_from_slice(data);
         Ok(())
@@ -346,7 +374,12 @@ impl FusedMlp {
     /// Batch forward of `x [batch, in]` (row-major) into `cache`: per layer one gemm
     /// `x·W` (candle's call), then one pass adding the bias and applying the ReLU.
     pub fn forward_batch(&self, x: &[f32], batch: usize, cache: &mut MlpCache) {
-        assert_eq!(x.len(), batch * self.sizes[0], "mlp {}: input size", self.prefix);
+        assert_eq!(
+            x.len(),
+            batch * self.sizes[0],
+            "mlp {}: input size",
+            self.prefix
+        );
         cache.ensure(&self.sizes, batch);
         let nl = self.num_layers();
         for l in 0..nl {
@@ -394,25 +427,99 @@ impl FusedMlp {
     /// * `dx`: when given, receives the gradient w.r.t. a block of input columns only.
     ///
     /// Nothing else is computed: no parameter gradients for a frozen network (`None`),
-    /// and the first layer's input gradient only for the columns asked for.
+    /// and the first layer's input gradient only for the columns asked for. The hidden
+    /// weights are transposed into the scratch first (see [`WeightsT`]); use
+    /// [`FusedMlp::backward_transposed`] to share one transposition between passes.
     pub fn backward(
         &self,
         x: &[f32],
         cache: &MlpCache,
         gout: &[f32],
         scratch: &mut BackScratch,
+        grads: Option<&mut [f32]>,
+        dx: Option<InputGrad<'_>>,
+    ) {
+        let mut wts = std::mem::take(&mut scratch.wts);
+        self.transpose_weights(&mut wts);
+        self.backward_transposed(x, cache, gout, scratch, &wts, grads, dx);
+        scratch.wts = wts;
+    }
+
+    /// Fills `t` with the transposed hidden-layer weights `W_lᵀ` (`[out, in]` row-major,
+    /// layers `l ≥ 1`) of the current parameters, for [`FusedMlp::backward_transposed`].
+    pub fn transpose_weights(&self, t: &mut WeightsT) {
+        let nl = self.num_layers();
+        if t.layers.len() != nl {
+            t.layers = vec![Vec::new(); nl];
+        }
+        for l in 1..nl {
+            let (fin, fout) = (self.sizes[l], self.sizes[l + 1]);
+            let dst = &mut t.layers[l];
+            if dst.len() != fin * fout {
+                dst.resize(fin * fout, 0.0);
+            }
+            transpose(self.weight(l), fin, fout, dst);
+        }
+        t.sizes.clone_from(&self.sizes);
+    }
+
+    /// [`FusedMlp::backward`] with the transposed weights `wts` already computed (by
+    /// [`FusedMlp::transpose_weights`], for the current parameters).
+    ///
+    /// The products `gz·W_lᵀ` then read `W_lᵀ` row-major (the layout of the forward
+    /// products, so `gemm` needs no repacking); for each output element `gemm`'s regular
+    /// kernels accumulate the same sequential FMA chain over `k` whatever the operand
+    /// strides, so the result is bit-identical to candle's strided `grad.matmul(w.t())`.
+    /// Where candle's call would take one of `gemm`'s special paths (horizontal kernels
+    /// for at most 16×16 outputs, matrix-vector or `k ≤ 2` paths), the strided call is
+    /// made instead.
+    #[allow(clippy::too_many_arguments)]
+    pub fn backward_transposed(
+        &self,
+        x: &[f32],
+        cache: &MlpCache,
+        gout: &[f32],
+        scratch: &mut BackScratch,
+        wts: &WeightsT,
         mut grads: Option<&mut [f32]>,
         dx: Option<InputGrad<'_>>,
     ) {
         let b = cache.batch;
         let nl = self.num_layers();
-        assert_eq!(x.len(), b * self.sizes[0], "mlp {}: input size", self.prefix);
-        assert_eq!(gout.len(), b * self.output_dim(), "mlp {}: gout size", self.prefix);
+        assert_eq!(
+            x.len(),
+            b * self.sizes[0],
+            "mlp {}: input size",
+            self.prefix
+        );
+        assert_eq!(
+            gout.len(),
+            b * self.output_dim(),
+            "mlp {}: gout size",
+            self.prefix
+        );
+        assert_eq!(
+            wts.sizes, self.sizes,
+            "mlp {}: transposed weights",
+            self.prefix
+        );
         if let Some(g) = grads.as_deref() {
-            assert_eq!(g.len(), self.params.len(), "mlp {}: grads size", self.prefix);
+            assert_eq!(
+                g.len(),
+                self.params.len(),
+                "mlp {}: grads size",
+                self.prefix
+            );
         }
         scratch.ensure(&self.sizes, b);
-        let BackScratch { ga, gb, ones } = scratch;
+        let BackScratch {
+            ga,
+            gb,
+            ones,
+            wt,
+            dx_full,
+            ..
+        } = scratch;
         let mut cur_is_a = true;
         let mut dx = dx;
         for l in (0..nl).rev() {
@@ -462,24 +569,41 @@ impl FusedMlp {
             if l > 0 {
                 // dh = gz·Wᵀ (candle's `grad.matmul(rhs.t())`), then the ReLU mask
                 let dh = &mut other[..b * fin];
-                matmul(
-                    b,
-                    fin,
-                    fout,
-                    dh,
-                    fin,
-                    1,
-                    gz,
-                    fout,
-                    1,
-                    self.weight(l),
-                    1,
-                    fout,
-                    false,
-                );
-                for (g, &y) in dh.iter_mut().zip(input) {
-                    *g = if y > 0.0 { *g } else { 0.0 };
+                let regular = b >= 2 && fin >= 2 && fout > 2 && b * fin > 16 * 16;
+                if regular {
+                    matmul(
+                        b,
+                        fin,
+                        fout,
+                        dh,
+                        fin,
+                        1,
+                        gz,
+                        fout,
+                        1,
+                        &wts.layers[l],
+                        fin,
+                        1,
+                        false,
+                    );
+                } else {
+                    matmul(
+                        b,
+                        fin,
+                        fout,
+                        dh,
+                        fin,
+                        1,
+                        gz,
+                        fout,
+                        1,
+                        self.weight(l),
+                        1,
+                        fout,
+                        false,
+                    );
                 }
+                relu_mask(dh, input);
                 cur_is_a = !cur_is_a;
             } else if let Some(d) = dx.take() {
                 let ncols = d.out.len() / b.max(1);
@@ -488,21 +612,16 @@ impl FusedMlp {
                     "mlp {}: input-gradient block out of range",
                     self.prefix
                 );
-                let w = self.weight(0);
-                matmul(
-                    b,
-                    ncols,
+                input_grad_block(
+                    self.weight(0),
+                    fin,
                     fout,
-                    d.out,
-                    ncols,
-                    1,
                     gz,
-                    fout,
-                    1,
-                    &w[d.first_col * fout..],
-                    1,
-                    fout,
-                    false,
+                    b,
+                    d.first_col,
+                    d.out,
+                    wt,
+                    dx_full,
                 );
             }
         }
@@ -578,6 +697,93 @@ impl FusedMlp {
         let mut out = vec![0.0; self.output_dim()];
         self.forward_into(x, &mut out)?;
         Ok(out)
+    }
+}
+
+/// `out [b, ncols] = gz [b, fout] · W[first_col .. first_col+ncols, :]ᵀ`, bit-identical to
+/// the same columns of candle's full `gz·Wᵀ` (`[b, fin]`).
+///
+/// For one output `gemm`'s regular kernels accumulate `Σ_k` as one sequential FMA chain,
+/// whatever the shape, so a column block of the product equals the same columns of the
+/// full product — except when the destination has at most 16×16 elements and both
+/// operands are unit-stride along `k`: then `gemm` switches to its "horizontal" kernels,
+/// which sum in another order. Candle's full-width call is never that small where ours
+/// is, so for small blocks the weight rows are first copied `k`-major (`wt [fout, ncols]`,
+/// a few hundred values), which keeps `gemm` on its regular kernels. A single-column
+/// block (or a single row), where `gemm` would take its matrix-vector paths, falls back
+/// to the full-width product.
+#[allow(clippy::too_many_arguments)]
+fn input_grad_block(
+    w: &[f32],
+    fin: usize,
+    fout: usize,
+    gz: &[f32],
+    b: usize,
+    first_col: usize,
+    out: &mut [f32],
+    wt: &mut [f32],
+    dx_full: &mut [f32],
+) {
+    let ncols = out.len() / b.max(1);
+    let horizontal = |m: usize, n: usize| m * n <= 16 * 16;
+    if ncols >= 2 && b >= 2 && (!horizontal(b, ncols) || horizontal(b, fin)) {
+        // same kernel family as candle's call: compute the block directly
+        matmul(
+            b,
+            ncols,
+            fout,
+            out,
+            ncols,
+            1,
+            gz,
+            fout,
+            1,
+            &w[first_col * fout..],
+            1,
+            fout,
+            false,
+        );
+    } else if ncols >= 2 && b >= 2 {
+        let wt = &mut wt[..fout * ncols];
+        for j in 0..ncols {
+            let row = &w[(first_col + j) * fout..(first_col + j + 1) * fout];
+            for (k, &v) in row.iter().enumerate() {
+                wt[k * ncols + j] = v;
+            }
+        }
+        matmul(
+            b, ncols, fout, out, ncols, 1, gz, fout, 1, wt, ncols, 1, false,
+        );
+    } else {
+        let full = &mut dx_full[..b * fin];
+        matmul(b, fin, fout, full, fin, 1, gz, fout, 1, w, 1, fout, false);
+        for (o, row) in out.chunks_exact_mut(ncols).zip(full.chunks_exact(fin)) {
+            o.copy_from_slice(&row[first_col..first_col + ncols]);
+        }
+    }
+}
+
+/// `dst [cols, rows] = srcᵀ` for `src [rows, cols]` row-major, in cache-sized tiles.
+fn transpose(src: &[f32], rows: usize, cols: usize, dst: &mut [f32]) {
+    const T: usize = 32;
+    for r0 in (0..rows).step_by(T) {
+        let r1 = (r0 + T).min(rows);
+        for c0 in (0..cols).step_by(T) {
+            let c1 = (c0 + T).min(cols);
+            for r in r0..r1 {
+                let row = &src[r * cols..(r + 1) * cols];
+                for c in c0..c1 {
+                    dst[c * rows + r] = row[c];
+                }
+            }
+        }
+    }
+}
+
+/// `g ← g·[y > 0]` (candle's fused ReLU backward: `if y > 0 { g } else { 0 }`).
+fn relu_mask(g: &mut [f32], y: &[f32]) {
+    for (g, &y) in g.iter_mut().zip(y) {
+        *g = if y > 0.0 { *g } else { 0.0 };
     }
 }
 

@@ -39,7 +39,7 @@ pub mod sac;
 pub use adam::FusedAdam;
 pub use ddpg::FusedDdpg;
 pub use dqn::FusedDqn;
-pub use linear::{BackScratch, FusedMlp, MlpCache};
+pub use linear::{BackScratch, FusedMlp, InputGrad, MlpCache, WeightsT};
 pub use sac::FusedSac;
 
 use anyhow::{anyhow, bail};
@@ -72,15 +72,24 @@ pub fn matmul(
         return;
     }
     let span = |r: usize, c: usize, rs: usize, cs: usize| (r - 1) * rs + (c - 1) * cs + 1;
-    assert!(span(m, n, dst_rs, dst_cs) <= dst.len(), "matmul: dst too short");
+    assert!(
+        span(m, n, dst_rs, dst_cs) <= dst.len(),
+        "matmul: dst too short"
+    );
     assert!(
         (dst_cs >= 1 && (m == 1 || dst_rs >= (n - 1) * dst_cs + 1))
             || (dst_rs >= 1 && (n == 1 || dst_cs >= (m - 1) * dst_rs + 1)),
         "matmul: overlapping destination strides"
     );
     if k > 0 {
-        assert!(span(m, k, lhs_rs, lhs_cs) <= lhs.len(), "matmul: lhs too short");
-        assert!(span(k, n, rhs_rs, rhs_cs) <= rhs.len(), "matmul: rhs too short");
+        assert!(
+            span(m, k, lhs_rs, lhs_cs) <= lhs.len(),
+            "matmul: lhs too short"
+        );
+        assert!(
+            span(k, n, rhs_rs, rhs_cs) <= rhs.len(),
+            "matmul: rhs too short"
+        );
     }
     // SAFETY: every element gemm touches lies inside the slices (checked above); `dst` is
     // an exclusive borrow, so it overlaps neither operand, and its strides do not alias.

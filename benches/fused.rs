@@ -1,0 +1,153 @@
+//! `fused`: one SAC update and one DQN update at paper scale (SAC obs 33, state 132,
+//! hidden [256, 256, 256], batch 128; DQN obs 13 → 10 actions), the candle backend and
+//! the fused backend side by side, single-threaded (candle's matmuls on one thread, fused
+//! `gemm` with `Parallelism::None`). Throughput is in FLOP/s of useful work
+//! (`agents::flops`).
+
+use criterion::{criterion_group, criterion_main, Criterion, Throughput};
+use mahdrl::agents::dqn::{DqnAgent, DqnParams};
+use mahdrl::agents::flops;
+use mahdrl::agents::fused::{ContinuousSlices, FusedDqn, FusedSac};
+use mahdrl::agents::replay::{ContinuousBatch, DqnBatch};
+use mahdrl::agents::sac::{SacAgent, SacParams};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use std::time::Duration;
+
+const B: usize = 128;
+const NBATCH: usize = 8;
+
+struct Cont {
+    state: Vec<f32>,
+    obs: Vec<f32>,
+    action: Vec<f32>,
+    reward: Vec<f32>,
+    next_state: Vec<f32>,
+    next_obs: Vec<f32>,
+    done: Vec<f32>,
+}
+
+fn v(r: &mut ChaCha8Rng, n: usize) -> Vec<f32> {
+    (0..n).map(|_| r.random_range(-1.0..1.0)).collect()
+}
+
+fn cont(seed: u64, s: usize, o: usize) -> Cont {
+    let mut r = ChaCha8Rng::seed_from_u64(seed);
+    Cont {
+        state: v(&mut r, B * s),
+        obs: v(&mut r, B * o),
+        action: v(&mut r, B * 3),
+        reward: v(&mut r, B),
+        next_state: v(&mut r, B * s),
+        next_obs: v(&mut r, B * o),
+        done: vec![0.0; B],
+    }
+}
+
+fn sac(c: &mut Criterion) {
+    mahdrl::parallel::init(Some(1));
+    let (o, s) = (33, 132);
+    let p = SacParams::paper(o, s);
+    let data: Vec<Cont> = (0..NBATCH as u64).map(|i| cont(i, s, o)).collect();
+    let batches: Vec<ContinuousBatch> = data
+        .iter()
+        .map(|d| {
+            ContinuousBatch::from_slices(
+                B,
+                &d.state,
+                &d.obs,
+                &d.action,
+                &d.reward,
+                &d.next_state,
+                &d.next_obs,
+                &d.done,
+            )
+            .unwrap()
+        })
+        .collect();
+    let mut group = c.benchmark_group("sac_update_paper");
+    group
+        .sample_size(30)
+        .warm_up_time(Duration::from_secs(2))
+        .measurement_time(Duration::from_secs(8))
+        .throughput(Throughput::Elements(
+            flops::sac_update(o, s, 3, &p.hidden, B) as u64,
+        ));
+    let mut candle = SacAgent::new(p.clone(), 1).unwrap();
+    let mut i = 0;
+    group.bench_function("candle", |bch| {
+        bch.iter(|| {
+            i = (i + 1) % NBATCH;
+            candle.update(&batches[i]).unwrap()
+        })
+    });
+    let mut fused = FusedSac::new(p.clone(), 1).unwrap();
+    group.bench_function("fused", |bch| {
+        bch.iter(|| {
+            i = (i + 1) % NBATCH;
+            fused.update(&batches[i]).unwrap()
+        })
+    });
+    let mut fused_s = FusedSac::new(p.clone(), 1).unwrap();
+    group.bench_function("fused_slices", |bch| {
+        bch.iter(|| {
+            i = (i + 1) % NBATCH;
+            let d = &data[i];
+            fused_s
+                .update_slices(&ContinuousSlices {
+                    state: &d.state,
+                    obs: &d.obs,
+                    action: &d.action,
+                    reward: &d.reward,
+                    next_state: &d.next_state,
+                    next_obs: &d.next_obs,
+                    done: &d.done,
+                })
+                .unwrap()
+        })
+    });
+    group.finish();
+}
+
+fn dqn(c: &mut Criterion) {
+    mahdrl::parallel::init(Some(1));
+    let (o, na) = (13, 10);
+    let p = DqnParams::paper(o, na);
+    let batches: Vec<DqnBatch> = (0..NBATCH as u64)
+        .map(|i| {
+            let mut r = ChaCha8Rng::seed_from_u64(100 + i);
+            let obs = v(&mut r, B * o);
+            let act: Vec<u32> = (0..B).map(|_| r.random_range(0..na as u32)).collect();
+            let rew = v(&mut r, B);
+            let next = v(&mut r, B * o);
+            DqnBatch::from_slices(B, &obs, &act, &rew, &next, &vec![0.0; B]).unwrap()
+        })
+        .collect();
+    let mut group = c.benchmark_group("dqn_update_paper");
+    group
+        .sample_size(50)
+        .warm_up_time(Duration::from_secs(2))
+        .measurement_time(Duration::from_secs(5))
+        .throughput(Throughput::Elements(
+            flops::dqn_update(o, na, &p.hidden, B) as u64
+        ));
+    let mut candle = DqnAgent::new(p.clone(), 1).unwrap();
+    let mut i = 0;
+    group.bench_function("candle", |bch| {
+        bch.iter(|| {
+            i = (i + 1) % NBATCH;
+            candle.update(&batches[i]).unwrap()
+        })
+    });
+    let mut fused = FusedDqn::new(p.clone(), 1).unwrap();
+    group.bench_function("fused", |bch| {
+        bch.iter(|| {
+            i = (i + 1) % NBATCH;
+            fused.update(&batches[i]).unwrap()
+        })
+    });
+    group.finish();
+}
+
+criterion_group!(benches, sac, dqn);
+criterion_main!(benches);

@@ -1,0 +1,143 @@
+//! Issue 4's run-level gate: a short training run with each backend writes the same
+//! `train.csv` within tolerance, and a checkpoint written by one backend evaluates
+//! identically in the other.
+
+use std::path::Path;
+use std::process::Command;
+
+const SETS: [&str; 9] = [
+    "scenario.slots=12",
+    "scenario.area_m=[30.0,30.0]",
+    "sac.hidden=[32,32]",
+    "dqn.hidden=[32,32]",
+    "sac.batch=8",
+    "dqn.batch=8",
+    "sac.buffer=500",
+    "dqn.buffer=500",
+    "train.checkpoint_every=1",
+];
+
+fn mahdrl(args: &[String]) {
+    let out = Command::new(env!("CARGO_BIN_EXE_mahdrl"))
+        .args(args)
+        .output()
+        .expect("run mahdrl");
+    assert!(
+        out.status.success(),
+        "{args:?}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+fn args(cmd: &str, backend: &str, extra: &[&str]) -> Vec<String> {
+    let cfg = concat!(env!("CARGO_MANIFEST_DIR"), "/configs/example.toml");
+    let mut a: Vec<String> = vec![cmd.into(), "--config".into(), cfg.into()];
+    for s in SETS
+        .iter()
+        .copied()
+        .chain([format!("train.backend={backend}").as_str()])
+    {
+        a.extend(["--set".to_string(), s.to_string()]);
+    }
+    a.extend(extra.iter().map(|s| s.to_string()));
+    a
+}
+
+/// Numeric columns 2..=10 of train.csv (c_total … epsilon), per episode.
+fn numbers(path: &Path) -> Vec<Vec<f64>> {
+    std::fs::read_to_string(path)
+        .unwrap()
+        .lines()
+        .skip(1)
+        .map(|l| {
+            l.split(',')
+                .skip(2)
+                .take(9)
+                .map(|v| v.parse().unwrap())
+                .collect()
+        })
+        .collect()
+}
+
+fn close(a: f64, b: f64, rel: f64) -> bool {
+    (a.is_nan() && b.is_nan()) || (a - b).abs() <= rel * a.abs().max(b.abs()).max(1e-6)
+}
+
+#[test]
+fn both_backends_write_the_same_train_csv() {
+    let dir = tempfile::tempdir().unwrap();
+    let (c, f) = (dir.path().join("candle"), dir.path().join("fused"));
+    mahdrl(&args(
+        "train",
+        "candle",
+        &["--episodes", "3", "--out", c.to_str().unwrap()],
+    ));
+    mahdrl(&args(
+        "train",
+        "fused",
+        &["--episodes", "3", "--out", f.to_str().unwrap()],
+    ));
+    let (a, b) = (numbers(&c.join("train.csv")), numbers(&f.join("train.csv")));
+    assert_eq!(a.len(), 3);
+    let mut updated = false;
+    for (ra, rb) in a.iter().zip(&b) {
+        for (i, (x, y)) in ra.iter().zip(rb).enumerate() {
+            assert!(
+                close(*x, *y, 1e-4),
+                "column {} differs: candle {x} vs fused {y}",
+                i + 2
+            );
+        }
+        updated |= ra[4].is_finite() && ra[7].is_finite(); // loss_q and loss_dqn present
+    }
+    assert!(updated, "no episode had both SAC and DQN updates: {a:?}");
+}
+
+#[test]
+fn a_checkpoint_of_either_backend_evaluates_identically_in_the_other() {
+    let dir = tempfile::tempdir().unwrap();
+    for trained in ["candle", "fused"] {
+        let run = dir.path().join(format!("{trained}-run"));
+        mahdrl(&args(
+            "train",
+            trained,
+            &["--episodes", "2", "--out", run.to_str().unwrap()],
+        ));
+        let mut evals = Vec::new();
+        for evaluated in ["candle", "fused"] {
+            let out = dir.path().join(format!("{trained}-by-{evaluated}"));
+            mahdrl(&args(
+                "eval",
+                evaluated,
+                &[
+                    "--checkpoint",
+                    run.to_str().unwrap(),
+                    "--schemes",
+                    "mahdrl",
+                    "--episodes",
+                    "2",
+                    "--out",
+                    out.to_str().unwrap(),
+                ],
+            ));
+            evals.push(std::fs::read_to_string(out.join("uav_trace.csv")).unwrap());
+        }
+        // Test-stage actions agree to ~1e-6 relative; positions and rewards follow them.
+        let rows = |t: &str| -> Vec<Vec<f64>> {
+            t.lines()
+                .skip(1)
+                .map(|l| l.split(',').skip(4).map(|v| v.parse().unwrap()).collect())
+                .collect()
+        };
+        let (a, b) = (rows(&evals[0]), rows(&evals[1]));
+        assert_eq!(a.len(), b.len());
+        for (ra, rb) in a.iter().zip(&b) {
+            for (x, y) in ra.iter().zip(rb) {
+                assert!(
+                    close(*x, *y, 1e-4),
+                    "{trained} checkpoint: candle {x} vs fused {y}"
+                );
+            }
+        }
+    }
+}
