@@ -6,8 +6,15 @@
 //!
 //! Criterion: every compared value agrees within 1e-5 relative, or 1e-6 absolute for
 //! values near 0. The reported figure is the largest `|a−b| / max(|a|, |b|)` over all
-//! values with `|a−b| > 1e-6·1e-3` (pure relative difference, printed for information)
-//! and the number of values that differ at all.
+//! values with `|a−b| > 1e-9` (pure relative difference, printed for information) and
+//! the number of values that differ at all; `FUSED_GATE_EXACT=1` additionally requires
+//! bit-identical results (what the fused backend gives today on x86-64), and
+//! `FUSED_GATE_VERBOSE=1` prints the first differing values.
+//!
+//! Gradients are compared through the first Adam moments after the first update
+//! (`m = 0.1·g`, written by both backends into their checkpoints) and against the fused
+//! backend's own `last_grads()`; later moments, parameters, targets, counters and RNG
+//! states through the full checkpoint contents after every update.
 
 #![allow(clippy::needless_range_loop)]
 
@@ -103,6 +110,13 @@ impl Diff {
             "{label}: values out of tolerance: {:#?}",
             self.failures
         );
+        if std::env::var("FUSED_GATE_EXACT").is_ok() {
+            assert_eq!(
+                self.differing, 0,
+                "{label}: not bit-identical ({})",
+                self.worst
+            );
+        }
     }
 }
 
@@ -268,6 +282,8 @@ impl DqnData {
 
 struct Size {
     label: &'static str,
+    /// DQN observation size (10 actions when above 10, else 5).
+    dqn_obs: usize,
     obs: usize,
     state: usize,
     hidden: Vec<usize>,
@@ -278,6 +294,7 @@ fn sizes() -> Vec<Size> {
     vec![
         Size {
             label: "small (obs 7, state 21, [16,16])",
+            dqn_obs: 7,
             obs: 7,
             state: 21,
             hidden: vec![16, 16],
@@ -285,12 +302,31 @@ fn sizes() -> Vec<Size> {
         },
         Size {
             label: "mid (obs 33, state 132, [64,64,64])",
+            dqn_obs: 33,
             obs: 33,
             state: 132,
             hidden: vec![64, 64, 64],
             batch: 32,
         },
     ]
+}
+
+/// The paper's networks and batch (MODEL.md §9); DQN 13 → 10 actions.
+fn paper_size() -> Size {
+    Size {
+        label: "paper (obs 33 / DQN 13, state 132, [256,256,256], batch 128)",
+        dqn_obs: 13,
+        obs: 33,
+        state: 132,
+        hidden: vec![256, 256, 256],
+        batch: 128,
+    }
+}
+
+fn all_sizes() -> Vec<Size> {
+    let mut v = sizes();
+    v.push(paper_size());
+    v
 }
 
 fn sac_params(z: &Size) -> SacParams {
@@ -311,8 +347,8 @@ fn sac_params(z: &Size) -> SacParams {
 
 fn dqn_params(z: &Size) -> DqnParams {
     DqnParams {
-        obs_dim: z.obs,
-        n_actions: if z.obs > 10 { 10 } else { 5 },
+        obs_dim: z.dqn_obs,
+        n_actions: if z.dqn_obs > 10 { 10 } else { 5 },
         hidden: z.hidden.clone(),
         gamma: 0.99,
         target_sync: 2,
@@ -415,7 +451,7 @@ fn mlp_init_forward_and_batch1_match_candle() {
 #[test]
 fn dqn_matches_candle_over_three_updates() {
     init();
-    for z in sizes() {
+    for z in all_sizes() {
         let p = dqn_params(&z);
         let mut c = DqnAgent::new(p.clone(), 11).unwrap();
         let mut f = FusedDqn::new(p.clone(), 11).unwrap();
@@ -609,7 +645,7 @@ fn run_sac_case(label: &str, p: &SacParams, seed: u64, tweak: Option<&dyn Fn(&Sa
 #[test]
 fn sac_matches_candle_over_three_updates() {
     init();
-    for z in sizes() {
+    for z in all_sizes() {
         run_sac_case(z.label, &sac_params(&z), 21, None);
     }
 }
@@ -727,7 +763,7 @@ fn ddpg_opt_of(name: &str) -> String {
 #[test]
 fn ddpg_matches_candle_over_three_updates() {
     init();
-    for z in sizes() {
+    for z in all_sizes() {
         let p = ddpg_params(&z);
         let mut c = DdpgAgent::new(p.clone(), 31).unwrap();
         let mut f = FusedDdpg::new(p.clone(), 31).unwrap();
@@ -803,4 +839,14 @@ fn ddpg_checkpoints_cross_load_both_ways() {
     ));
     d.merge(&diff_files(&export_ddpg(&c2), &export_fddpg(&f2)));
     d.assert_ok("ddpg checkpoint cross-load, next update");
+}
+
+#[test]
+fn agents_are_send_and_sync() {
+    // the trainer runs the per-UAV agents on a thread pool
+    fn check<T: Send + Sync>() {}
+    check::<FusedSac>();
+    check::<FusedDqn>();
+    check::<FusedDdpg>();
+    check::<FusedMlp>();
 }

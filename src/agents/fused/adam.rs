@@ -45,8 +45,8 @@ impl AdamCoeffs {
     }
 }
 
+super::simd_fn! {
 /// One fused Adam pass over equal-length slices (parameters, gradients, moments).
-#[inline]
 pub fn adam_update(p: &mut [f32], g: &[f32], m: &mut [f32], v: &mut [f32], c: AdamCoeffs) {
     assert!(p.len() == g.len() && p.len() == m.len() && p.len() == v.len());
     for (((p, &g), m), v) in p.iter_mut().zip(g).zip(m.iter_mut()).zip(v.iter_mut()) {
@@ -56,6 +56,7 @@ pub fn adam_update(p: &mut [f32], g: &[f32], m: &mut [f32], v: &mut [f32], c: Ad
         *v = vi;
         *p -= c.step_size * mi / (vi.sqrt() * c.inv_sqrt_bc2 + c.eps);
     }
+}
 }
 
 /// Adam over a fixed list of named parameters stored back to back.
@@ -212,5 +213,76 @@ impl FusedAdam {
             .parse()
             .map_err(|e| anyhow!("adam {prefix}.lr: {e}"))?;
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::agents::adam::Adam;
+    use crate::agents::mlp::to_flat;
+    use crate::agents::DEVICE;
+    use candle_core::{Tensor, Var};
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    #[test]
+    fn bit_identical_to_candle_adam() {
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let shapes: [&[usize]; 3] = [&[7, 5], &[5], &[1]];
+        let mut vars = Vec::new();
+        let mut flat = Vec::new();
+        for (k, s) in shapes.iter().enumerate() {
+            let n: usize = s.iter().product();
+            let p: Vec<f32> = (0..n).map(|_| rng.random_range(-1.0..1.0)).collect();
+            flat.extend_from_slice(&p);
+            vars.push((format!("p{k}"), Var::from_vec(p, *s, &DEVICE).unwrap()));
+        }
+        let layout = shapes
+            .iter()
+            .enumerate()
+            .map(|(k, s)| (format!("p{k}"), s.to_vec()))
+            .collect();
+        let mut reference = Adam::new(vars.clone(), 1e-2);
+        let mut fused = FusedAdam::new(layout, 1e-2);
+        for step in 0..6 {
+            let lr = if step < 3 { 1e-2 } else { 3e-4 };
+            reference.set_lr(lr);
+            fused.set_lr(lr);
+            let g: Vec<f32> = (0..flat.len())
+                .map(|_| rng.random_range(-1.0f32..1.0) * 10f32.powi(rng.random_range(-6..2)))
+                .collect();
+            let mut off = 0;
+            let gt: Vec<Tensor> = shapes
+                .iter()
+                .map(|s| {
+                    let n: usize = s.iter().product();
+                    off += n;
+                    Tensor::from_slice(&g[off - n..off], *s, &DEVICE).unwrap()
+                })
+                .collect();
+            reference.step_with(&gt).unwrap();
+            // two groups, split anywhere
+            let (p1, p2) = flat.split_at_mut(10);
+            let (g1, g2) = g.split_at(10);
+            fused.step_groups([(p1, g1), (p2, g2)]).unwrap();
+            let want: Vec<f32> = vars
+                .iter()
+                .flat_map(|(_, v)| to_flat(v.as_tensor()).unwrap())
+                .collect();
+            assert_eq!(flat, want, "step {step}");
+            let m: Vec<f32> = reference.first_moments().concat();
+            let v: Vec<f32> = reference.second_moments().concat();
+            assert_eq!(fused.first_moments(), &m[..]);
+            assert_eq!(fused.second_moments(), &v[..]);
+        }
+        assert_eq!(fused.step_count(), 6);
+        let mut wrong = vec![0.0; 3];
+        assert!(fused.step(&mut wrong, &[0.0; 3]).is_err());
+        // checkpoints: same keys as the candle optimiser
+        let (mut a, mut b) = (TensorFile::new(), TensorFile::new());
+        reference.export("opt", &mut a).unwrap();
+        fused.export("opt", &mut b).unwrap();
+        assert_eq!(a, b);
     }
 }

@@ -5,6 +5,8 @@
 //! inputs is formed) at the pre-step parameters, then the critic and actor Adam steps and
 //! the two soft target updates. Checkpoints use the candle agent's keys.
 
+#![allow(clippy::needless_range_loop)] // row/column index arithmetic mirrors the formulas
+
 use std::path::Path;
 
 use anyhow::{bail, Context};

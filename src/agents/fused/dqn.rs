@@ -3,6 +3,8 @@
 //! copy), same loss `½·mean((Q(o,a) − sg[r + γ(1−done)·maxₐ' Q̄(o',a')])²)`, same Adam
 //! step and hard target copy after every `target_sync`-th step, same checkpoint keys.
 
+#![allow(clippy::needless_range_loop)] // row/column index arithmetic mirrors the formulas
+
 use std::path::Path;
 
 use anyhow::{bail, Context};

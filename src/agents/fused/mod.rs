@@ -24,11 +24,54 @@
 //! ## Allocation
 //! Every buffer an update needs is allocated when the agent is built (for `params.batch`
 //! rows) and reused; an update with a different batch size resizes the buffers once. The
-//! only allocations left inside an update are the small packing buffers `gemm` itself
-//! takes for its larger products.
+//! only allocations left inside an update are the packing buffers `gemm` itself takes
+//! for its larger products (its public API offers no way to pass them in).
+//!
+//! ## Speed
+//! One SAC update at paper scale (obs 33, state 132, 256³, batch 128; ≈ 656 MFLOP of
+//! useful work) takes ≈ 7.5–8 ms single-threaded on the 2-core AMD EPYC (Zen 4) build
+//! machine against ≈ 12.5–13.5 ms for candle; one DQN update (13 → 256³ → 10, ≈ 139 MFLOP)
+//! ≈ 1.5–1.8 ms against ≈ 2.0–2.3 ms (`benches/fused.rs`). About 70 % of the time is
+//! `gemm`'s microkernel running near the core's measured FMA peak (≈ 115 GFLOP/s); the
+//! rest is `gemm`'s operand packing, the Adam passes (memory- and `sqrt`/`÷`-bound), the
+//! weight transposes and the elementwise passes. What the update does beyond the matmuls
+//! candle also does; the savings come from not building a graph, not allocating tensors,
+//! skipping the unused gradients (frozen and target nets, first-layer inputs, the state
+//! columns of `[s, a]`), fusing the elementwise passes and vectorising them with AVX2.
 //!
 //! [`Mlp`]: crate::agents::mlp::Mlp
 //! [`Adam`]: crate::agents::adam::Adam
+
+/// Defines a function whose body is compiled twice, for the baseline target and with
+/// AVX2 enabled, and runs the AVX2 build when the CPU supports it (a cached atomic load
+/// per call). The elementwise kernels (Adam, bias+ReLU, ReLU masks, soft updates) are
+/// otherwise vectorised for SSE2 only. (AVX2 rather than AVX-512: `avx512f` as a
+/// `target_feature` needs Rust 1.89, above this crate's MSRV, and on Zen 4 the two run
+/// these memory-bound loops at the same speed.) Only the instruction set changes: Rust
+/// never contracts `a·b + c` into an FMA, and vector `sqrt`, `÷`, `max` are exactly
+/// rounded like their scalar forms, so both builds give bit-identical results.
+macro_rules! simd_fn {
+    ($(#[$m:meta])* $vis:vis fn $name:ident($($arg:ident : $ty:ty),* $(,)?) $body:block) => {
+        $(#[$m])*
+        $vis fn $name($($arg: $ty),*) {
+            #[inline(always)]
+            fn imp($($arg: $ty),*) $body
+            #[cfg(target_arch = "x86_64")]
+            {
+                #[target_feature(enable = "avx2")]
+                unsafe fn fast($($arg: $ty),*) {
+                    imp($($arg),*)
+                }
+                if std::arch::is_x86_feature_detected!("avx2") {
+                    // SAFETY: the CPU supports the feature `fast` is compiled for.
+                    return unsafe { fast($($arg),*) };
+                }
+            }
+            imp($($arg),*)
+        }
+    };
+}
+pub(crate) use simd_fn;
 
 pub mod adam;
 pub mod ddpg;
@@ -77,8 +120,8 @@ pub fn matmul(
         "matmul: dst too short"
     );
     assert!(
-        (dst_cs >= 1 && (m == 1 || dst_rs >= (n - 1) * dst_cs + 1))
-            || (dst_rs >= 1 && (n == 1 || dst_cs >= (m - 1) * dst_rs + 1)),
+        (dst_cs >= 1 && (m == 1 || dst_rs > (n - 1) * dst_cs))
+            || (dst_rs >= 1 && (n == 1 || dst_cs > (m - 1) * dst_rs)),
         "matmul: overlapping destination strides"
     );
     if k > 0 {

@@ -10,6 +10,8 @@
 //! columns of `[s, a]` is formed (no parameter gradients, no state columns); the scalar
 //! gradient of log α. The target V̄ is forward-only.
 
+#![allow(clippy::needless_range_loop)] // row/column index arithmetic mirrors the formulas
+
 use std::path::Path;
 
 use anyhow::{bail, Context};
