@@ -16,6 +16,7 @@ use candle_core::Tensor;
 use rand::Rng;
 
 use super::ckpt::TensorFile;
+use super::fused::ContinuousSlices;
 use super::{Result, DEVICE};
 
 /// Ring-buffer bookkeeping shared by the buffers.
@@ -81,11 +82,15 @@ fn write_row(col: &mut Vec<f32>, dim: usize, slot: usize, append: bool, row: &[f
     }
 }
 
-fn gather_col(col: &[f32], dim: usize, idx: &[usize], scratch: &mut Vec<f32>) -> Result<Tensor> {
+fn gather_rows(col: &[f32], dim: usize, idx: &[usize], scratch: &mut Vec<f32>) {
     scratch.clear();
     for &i in idx {
         scratch.extend_from_slice(&col[i * dim..(i + 1) * dim]);
     }
+}
+
+fn gather_col(col: &[f32], dim: usize, idx: &[usize], scratch: &mut Vec<f32>) -> Result<Tensor> {
+    gather_rows(col, dim, idx, scratch);
     Ok(Tensor::from_slice(
         scratch.as_slice(),
         (idx.len(), dim),
@@ -301,6 +306,43 @@ impl ContinuousReplay {
         out
     }
 
+    /// `batch` rows drawn like [`ContinuousReplay::sample`] (same RNG use, same rows),
+    /// gathered into the reused scratch memory and lent out as slices: no tensor and no
+    /// allocation once the scratch has grown to the batch size.
+    pub fn sample_slices<R: Rng + ?Sized>(
+        &mut self,
+        batch: usize,
+        rng: &mut R,
+    ) -> Result<ContinuousSlices<'_>> {
+        let mut idx = std::mem::take(&mut self.idx);
+        draw_indices(self.ring.len, batch, rng, &mut idx)?;
+        check_indices(&idx, self.ring.len)?;
+        let (sd, od, ad) = (self.state_dim, self.obs_dim, self.act_dim);
+        let cols: [(&[f32], usize); 7] = [
+            (&self.state, sd),
+            (&self.obs, od),
+            (&self.action, ad),
+            (&self.reward, 1),
+            (&self.next_state, sd),
+            (&self.next_obs, od),
+            (&self.done, 1),
+        ];
+        for ((col, dim), scratch) in cols.into_iter().zip(self.scratch.iter_mut()) {
+            gather_rows(col, dim, &idx, scratch);
+        }
+        self.idx = idx;
+        let s = &self.scratch;
+        Ok(ContinuousSlices {
+            state: &s[0],
+            obs: &s[1],
+            action: &s[2],
+            reward: &s[3],
+            next_state: &s[4],
+            next_obs: &s[5],
+            done: &s[6],
+        })
+    }
+
     /// The rows at storage slots `idx` (slot `i` holds the `i`-th push modulo capacity).
     pub fn gather(&mut self, idx: &[usize]) -> Result<ContinuousBatch> {
         check_indices(idx, self.ring.len)?;
@@ -393,6 +435,17 @@ impl ContinuousReplay {
 // ---------------------------------------------------------------------------------------
 // DQN
 // ---------------------------------------------------------------------------------------
+
+/// A sampled DQN batch as borrowed slices: `obs [B·O]`, `action [B]`, `reward [B]`,
+/// `next_obs [B·O]`, `done [B]`.
+#[derive(Debug, Clone, Copy)]
+pub struct DqnSlices<'a> {
+    pub obs: &'a [f32],
+    pub action: &'a [u32],
+    pub reward: &'a [f32],
+    pub next_obs: &'a [f32],
+    pub done: &'a [f32],
+}
 
 /// A sampled DQN batch: `obs [B,O]`, `action [B,1]` (u32 indices), `reward [B,1]`,
 /// `next_obs [B,O]`, `done [B,1]`.
@@ -530,6 +583,39 @@ impl DqnReplay {
         let out = self.gather(&idx);
         self.idx = idx;
         out
+    }
+
+    /// `batch` rows drawn like [`DqnReplay::sample`], lent out as slices of the reused
+    /// scratch memory (no tensor, no allocation once grown).
+    pub fn sample_slices<R: Rng + ?Sized>(
+        &mut self,
+        batch: usize,
+        rng: &mut R,
+    ) -> Result<DqnSlices<'_>> {
+        let mut idx = std::mem::take(&mut self.idx);
+        draw_indices(self.ring.len, batch, rng, &mut idx)?;
+        check_indices(&idx, self.ring.len)?;
+        let od = self.obs_dim;
+        self.scratch_a.clear();
+        self.scratch_a.extend(idx.iter().map(|&i| self.action[i]));
+        let cols: [(&[f32], usize); 4] = [
+            (&self.obs, od),
+            (&self.reward, 1),
+            (&self.next_obs, od),
+            (&self.done, 1),
+        ];
+        for ((col, dim), scratch) in cols.into_iter().zip(self.scratch.iter_mut()) {
+            gather_rows(col, dim, &idx, scratch);
+        }
+        self.idx = idx;
+        let s = &self.scratch;
+        Ok(DqnSlices {
+            obs: &s[0],
+            action: &self.scratch_a,
+            reward: &s[1],
+            next_obs: &s[2],
+            done: &s[3],
+        })
     }
 
     /// The rows at storage slots `idx`.

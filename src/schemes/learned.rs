@@ -7,7 +7,8 @@ use crate::agents::ckpt::TensorFile;
 use crate::agents::ddpg::{DdpgAgent, DdpgParams};
 use crate::agents::dqn::{DqnAgent, DqnParams};
 use crate::agents::exp_decay;
-use crate::agents::fused::{FusedDdpg, FusedDqn, FusedSac};
+use crate::agents::fused::{ContinuousSlices, FusedDdpg, FusedDqn, FusedSac};
+use crate::agents::replay::{ContinuousBatch, DqnBatch, DqnSlices};
 use crate::agents::replay::{ContinuousReplay, ContinuousTransition, DqnReplay};
 use crate::agents::sac::{SacAgent, SacParams};
 use crate::config::{Backend, Config, NextObs};
@@ -82,6 +83,28 @@ impl Tier1Agent {
         })
     }
 
+    /// An update from borrowed slices (the fused agents read them directly; the candle ones
+    /// get tensors built from them).
+    pub fn update_slices(&mut self, b: &ContinuousSlices<'_>) -> Result<Tier1Losses> {
+        Ok(match self {
+            Tier1Agent::FusedSac(s) => s.update_slices(b)?.into(),
+            Tier1Agent::FusedDdpg(d) => d.update_slices(b)?.into(),
+            Tier1Agent::Sac(_) | Tier1Agent::Ddpg(_) => {
+                let t = ContinuousBatch::from_slices(
+                    b.len(),
+                    b.state,
+                    b.obs,
+                    b.action,
+                    b.reward,
+                    b.next_state,
+                    b.next_obs,
+                    b.done,
+                )?;
+                self.update(&t)?
+            }
+        })
+    }
+
     /// Whether the learner has a V network (SAC) whose loss is reported.
     pub fn has_v(&self) -> bool {
         matches!(self, Tier1Agent::Sac(_) | Tier1Agent::FusedSac(_))
@@ -137,6 +160,21 @@ impl DqnLearner {
         match self {
             DqnLearner::Candle(d) => d.update(batch),
             DqnLearner::Fused(d) => d.update(batch),
+        }
+    }
+
+    /// An update from borrowed slices.
+    pub fn update_slices(&mut self, b: &DqnSlices<'_>) -> Result<f64> {
+        match self {
+            DqnLearner::Fused(d) => d.update_slices(b.obs, b.action, b.reward, b.next_obs, b.done),
+            DqnLearner::Candle(d) => d.update(&DqnBatch::from_slices(
+                b.reward.len(),
+                b.obs,
+                b.action,
+                b.reward,
+                b.next_obs,
+                b.done,
+            )?),
         }
     }
 
@@ -413,18 +451,32 @@ pub struct TrainRow {
 /// One UAV's share of a slot's gradient steps.
 struct UpdateWork<'a> {
     tier1: &'a mut Tier1Agent,
-    sac: Option<crate::agents::replay::ContinuousBatch>,
-    dqn: Option<(&'a mut DqnLearner, crate::agents::replay::DqnBatch)>,
+    sac: Option<SacInput<'a>>,
+    dqn: Option<(&'a mut DqnLearner, DqnInput<'a>)>,
+}
+
+/// A tier-1 batch: tensors for candle, borrowed replay slices for the fused backend.
+enum SacInput<'a> {
+    Tensors(ContinuousBatch),
+    Slices(ContinuousSlices<'a>),
+}
+
+/// A tier-2 batch, likewise.
+enum DqnInput<'a> {
+    Tensors(DqnBatch),
+    Slices(DqnSlices<'a>),
 }
 
 impl UpdateWork<'_> {
     fn run(self) -> Result<(Option<Tier1Losses>, Option<f64>)> {
         let l1 = match &self.sac {
-            Some(b) => Some(self.tier1.update(b)?),
+            Some(SacInput::Tensors(b)) => Some(self.tier1.update(b)?),
+            Some(SacInput::Slices(b)) => Some(self.tier1.update_slices(b)?),
             None => None,
         };
         let l2 = match self.dqn {
-            Some((agent, b)) => Some(agent.update(&b)?),
+            Some((agent, DqnInput::Tensors(b))) => Some(agent.update(&b)?),
+            Some((agent, DqnInput::Slices(b))) => Some(agent.update_slices(&b)?),
             None => None,
         };
         Ok((l1, l2))
@@ -708,17 +760,29 @@ impl Trainer {
             // Batches are drawn in UAV order from the one trainer RNG, then the U
             // independent updates run in parallel: results do not depend on the thread count.
             let mut work: Vec<UpdateWork<'_>> = Vec::with_capacity(u_n);
-            let mut dqn_agents = self.learners.dqn.iter_mut();
-            for (u, tier1) in self.learners.tier1.iter_mut().enumerate() {
-                let sac = if self.sac_replay[u].len() >= sac_batch {
-                    Some(self.sac_replay[u].sample(sac_batch, &mut self.rng)?)
-                } else {
-                    None
+            let fused = self.cfg.train.backend == Backend::Fused;
+            let rng = &mut self.rng;
+            let mut dqn_agents = self.learners.dqn.iter_mut().zip(self.dqn_replay.iter_mut());
+            for (tier1, replay) in self
+                .learners
+                .tier1
+                .iter_mut()
+                .zip(self.sac_replay.iter_mut())
+            {
+                let sac = match replay.len() >= sac_batch {
+                    true if fused => Some(SacInput::Slices(replay.sample_slices(sac_batch, rng)?)),
+                    true => Some(SacInput::Tensors(replay.sample(sac_batch, rng)?)),
+                    false => None,
                 };
                 let dqn = match dqn_agents.next() {
-                    Some(agent) if self.dqn_replay[u].len() >= dqn_batch => {
-                        Some((agent, self.dqn_replay[u].sample(dqn_batch, &mut self.rng)?))
-                    }
+                    Some((agent, replay)) if replay.len() >= dqn_batch => Some((
+                        agent,
+                        if fused {
+                            DqnInput::Slices(replay.sample_slices(dqn_batch, rng)?)
+                        } else {
+                            DqnInput::Tensors(replay.sample(dqn_batch, rng)?)
+                        },
+                    )),
                     _ => None,
                 };
                 work.push(UpdateWork { tier1, sac, dqn });
