@@ -3,6 +3,7 @@
 
 #![allow(clippy::needless_range_loop)] // index arithmetic mirrors the formulas
 
+use mahdrl::agents::ckpt::Checkpoint;
 use mahdrl::agents::ddpg::{DdpgAgent, DdpgParams};
 use mahdrl::agents::mlp::Mlp;
 use mahdrl::agents::replay::ContinuousBatch;

@@ -3,6 +3,7 @@
 
 #![allow(clippy::needless_range_loop)] // index arithmetic mirrors the formulas
 
+use mahdrl::agents::ckpt::Checkpoint;
 use mahdrl::agents::dqn::{DqnAgent, DqnParams};
 use mahdrl::agents::replay::{DqnBatch, DqnReplay};
 use rand::{Rng, SeedableRng};

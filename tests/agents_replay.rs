@@ -2,6 +2,7 @@
 
 #![allow(clippy::needless_range_loop)] // index arithmetic mirrors the formulas
 
+use mahdrl::agents::ckpt::Checkpoint;
 use mahdrl::agents::replay::{ContinuousReplay, ContinuousTransition, DqnReplay};
 use proptest::prelude::*;
 use rand::SeedableRng;

@@ -5,6 +5,7 @@
 #![allow(clippy::needless_range_loop)] // index arithmetic mirrors the formulas
 
 use candle_core::{Device, Tensor};
+use mahdrl::agents::ckpt::Checkpoint;
 use mahdrl::agents::mlp::Mlp;
 use mahdrl::agents::replay::SacBatch;
 use mahdrl::agents::sac::{SacAgent, SacParams};

@@ -20,7 +20,7 @@
 
 use std::collections::BTreeSet;
 
-use mahdrl::agents::ckpt::{Array, TensorFile};
+use mahdrl::agents::ckpt::{Array, Checkpoint, TensorFile};
 use mahdrl::agents::ddpg::{DdpgAgent, DdpgLosses, DdpgParams};
 use mahdrl::agents::dqn::{DqnAgent, DqnParams};
 use mahdrl::agents::fused::{ContinuousSlices, FusedDdpg, FusedDqn, FusedMlp, FusedSac, MlpCache};

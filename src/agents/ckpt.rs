@@ -235,6 +235,28 @@ impl TensorFile {
 }
 
 /// Stores a ChaCha8 RNG state as JSON metadata under `key`.
+/// Anything stored in a [`TensorFile`]: agents (weights, optimiser moments, RNG, counters)
+/// and replay memories. Both backends write the same keys, so a file written by one loads
+/// in the other.
+pub trait Checkpoint {
+    /// Stores everything needed to resume exactly.
+    fn export(&self, file: &mut TensorFile) -> Result<()>;
+
+    /// Restores what [`Checkpoint::export`] stored (shapes must match).
+    fn import(&mut self, file: &TensorFile) -> Result<()>;
+
+    /// Writes a safetensors file atomically.
+    fn save(&self, path: &Path) -> Result<()> {
+        let mut f = TensorFile::new();
+        self.export(&mut f)?;
+        f.save(path)
+    }
+
+    fn load(&mut self, path: &Path) -> Result<()> {
+        self.import(&TensorFile::load(path)?)
+    }
+}
+
 pub fn put_rng(file: &mut TensorFile, key: &str, rng: &rand_chacha::ChaCha8Rng) -> Result<()> {
     file.set_meta(key, serde_json::to_string(rng)?);
     Ok(())

@@ -8,8 +8,6 @@
 //! the pre-step parameters; then Adam steps the critic and the actor, and finally both
 //! targets are soft-updated.
 
-use std::path::Path;
-
 use anyhow::{bail, Context};
 use candle_core::Tensor;
 use rand::SeedableRng;
@@ -17,7 +15,7 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use super::adam::Adam;
-use super::ckpt::{get_rng, put_rng, TensorFile};
+use super::ckpt::{get_rng, put_rng, Checkpoint, TensorFile};
 use super::mlp::Mlp;
 use super::replay::ContinuousBatch;
 use super::{half_mse, normals, scalar, Result};
@@ -206,8 +204,10 @@ impl DdpgAgent {
         self.opt_actor.backward_step(&l)?;
         scalar(&l)
     }
+}
 
-    pub fn export(&self, file: &mut TensorFile) -> Result<()> {
+impl Checkpoint for DdpgAgent {
+    fn export(&self, file: &mut TensorFile) -> Result<()> {
         file.set_meta("kind", "ddpg");
         file.set_meta("params", serde_json::to_string(&self.params)?);
         for net in [
@@ -224,8 +224,7 @@ impl DdpgAgent {
         file.set_meta("updates", self.updates.to_string());
         Ok(())
     }
-
-    pub fn import(&mut self, file: &TensorFile) -> Result<()> {
+    fn import(&mut self, file: &TensorFile) -> Result<()> {
         if file.meta("kind")? != "ddpg" {
             bail!("not a DDPG checkpoint (kind {})", file.meta("kind")?);
         }
@@ -254,15 +253,5 @@ impl DdpgAgent {
         self.rng = get_rng(file, "rng")?;
         self.updates = file.meta_parse("updates")?;
         Ok(())
-    }
-
-    pub fn save(&self, path: &Path) -> Result<()> {
-        let mut f = TensorFile::new();
-        self.export(&mut f)?;
-        f.save(path)
-    }
-
-    pub fn load(&mut self, path: &Path) -> Result<()> {
-        self.import(&TensorFile::load(path)?)
     }
 }

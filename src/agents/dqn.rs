@@ -5,15 +5,13 @@
 //! association procedure) is the caller's business; the agent's RNG is available for it
 //! through [`DqnAgent::rng_mut`] so that it is checkpointed with the agent.
 
-use std::path::Path;
-
 use anyhow::{bail, Context};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use super::adam::Adam;
-use super::ckpt::{get_rng, put_rng, TensorFile};
+use super::ckpt::{get_rng, put_rng, Checkpoint, TensorFile};
 use super::mlp::Mlp;
 use super::replay::DqnBatch;
 use super::{half_mse, scalar, Result};
@@ -152,8 +150,10 @@ impl DqnAgent {
         }
         scalar(&loss)
     }
+}
 
-    pub fn export(&self, file: &mut TensorFile) -> Result<()> {
+impl Checkpoint for DqnAgent {
+    fn export(&self, file: &mut TensorFile) -> Result<()> {
         file.set_meta("kind", "dqn");
         file.set_meta("params", serde_json::to_string(&self.params)?);
         self.eval.export(file)?;
@@ -163,8 +163,7 @@ impl DqnAgent {
         file.set_meta("grad_steps", self.grad_steps.to_string());
         Ok(())
     }
-
-    pub fn import(&mut self, file: &TensorFile) -> Result<()> {
+    fn import(&mut self, file: &TensorFile) -> Result<()> {
         if file.meta("kind")? != "dqn" {
             bail!("not a DQN checkpoint (kind {})", file.meta("kind")?);
         }
@@ -180,15 +179,5 @@ impl DqnAgent {
         self.rng = get_rng(file, "rng")?;
         self.grad_steps = file.meta_parse("grad_steps")?;
         Ok(())
-    }
-
-    pub fn save(&self, path: &Path) -> Result<()> {
-        let mut f = TensorFile::new();
-        self.export(&mut f)?;
-        f.save(path)
-    }
-
-    pub fn load(&mut self, path: &Path) -> Result<()> {
-        self.import(&TensorFile::load(path)?)
     }
 }

@@ -9,13 +9,11 @@
 //! [`DqnReplay`]: obs `[O]`, action index, reward, next_obs `[O]`, done.
 //! Both save/load their full contents (and ring position) to one safetensors file.
 
-use std::path::Path;
-
 use anyhow::bail;
 use candle_core::Tensor;
 use rand::Rng;
 
-use super::ckpt::TensorFile;
+use super::ckpt::{Checkpoint, TensorFile};
 use super::fused::ContinuousSlices;
 use super::{Result, DEVICE};
 
@@ -374,62 +372,6 @@ impl ContinuousReplay {
             c.clear();
         }
     }
-
-    /// Stores every field (`{name}: [len, dim]`) and the ring state in `file`.
-    pub fn export(&self, file: &mut TensorFile) -> Result<()> {
-        let n = self.ring.len;
-        file.set_meta("replay.kind", "continuous");
-        file.set_meta(
-            "replay.dims",
-            format!("{},{},{}", self.state_dim, self.obs_dim, self.act_dim),
-        );
-        self.ring.export(file);
-        file.put_f32("state", &[n, self.state_dim], self.state.clone())?;
-        file.put_f32("obs", &[n, self.obs_dim], self.obs.clone())?;
-        file.put_f32("action", &[n, self.act_dim], self.action.clone())?;
-        file.put_f32("reward", &[n], self.reward.clone())?;
-        file.put_f32("next_state", &[n, self.state_dim], self.next_state.clone())?;
-        file.put_f32("next_obs", &[n, self.obs_dim], self.next_obs.clone())?;
-        file.put_f32("done", &[n], self.done.clone())?;
-        Ok(())
-    }
-
-    /// Restores what [`ContinuousReplay::export`] stored (dims and capacity must match).
-    pub fn import(&mut self, file: &TensorFile) -> Result<()> {
-        if file.meta("replay.kind")? != "continuous" {
-            bail!("not a continuous replay file");
-        }
-        let dims = format!("{},{},{}", self.state_dim, self.obs_dim, self.act_dim);
-        if file.meta("replay.dims")? != dims {
-            bail!(
-                "replay file dims {} differ from {dims}",
-                file.meta("replay.dims")?
-            );
-        }
-        let mut ring = self.ring.clone();
-        ring.import(file)?;
-        let n = ring.len;
-        let (sd, od, ad) = (self.state_dim, self.obs_dim, self.act_dim);
-        self.state = file.f32_shaped("state", &[n, sd])?.to_vec();
-        self.obs = file.f32_shaped("obs", &[n, od])?.to_vec();
-        self.action = file.f32_shaped("action", &[n, ad])?.to_vec();
-        self.reward = file.f32_shaped("reward", &[n])?.to_vec();
-        self.next_state = file.f32_shaped("next_state", &[n, sd])?.to_vec();
-        self.next_obs = file.f32_shaped("next_obs", &[n, od])?.to_vec();
-        self.done = file.f32_shaped("done", &[n])?.to_vec();
-        self.ring = ring;
-        Ok(())
-    }
-
-    pub fn save(&self, path: &Path) -> Result<()> {
-        let mut f = TensorFile::new();
-        self.export(&mut f)?;
-        f.save(path)
-    }
-
-    pub fn load(&mut self, path: &Path) -> Result<()> {
-        self.import(&TensorFile::load(path)?)
-    }
 }
 
 // ---------------------------------------------------------------------------------------
@@ -643,8 +585,57 @@ impl DqnReplay {
         self.next_obs.clear();
         self.done.clear();
     }
+}
 
-    pub fn export(&self, file: &mut TensorFile) -> Result<()> {
+impl Checkpoint for ContinuousReplay {
+    /// Stores every field (`{name}: [len, dim]`) and the ring state in `file`.
+    fn export(&self, file: &mut TensorFile) -> Result<()> {
+        let n = self.ring.len;
+        file.set_meta("replay.kind", "continuous");
+        file.set_meta(
+            "replay.dims",
+            format!("{},{},{}", self.state_dim, self.obs_dim, self.act_dim),
+        );
+        self.ring.export(file);
+        file.put_f32("state", &[n, self.state_dim], self.state.clone())?;
+        file.put_f32("obs", &[n, self.obs_dim], self.obs.clone())?;
+        file.put_f32("action", &[n, self.act_dim], self.action.clone())?;
+        file.put_f32("reward", &[n], self.reward.clone())?;
+        file.put_f32("next_state", &[n, self.state_dim], self.next_state.clone())?;
+        file.put_f32("next_obs", &[n, self.obs_dim], self.next_obs.clone())?;
+        file.put_f32("done", &[n], self.done.clone())?;
+        Ok(())
+    }
+    /// Restores what [`ContinuousReplay::export`] stored (dims and capacity must match).
+    fn import(&mut self, file: &TensorFile) -> Result<()> {
+        if file.meta("replay.kind")? != "continuous" {
+            bail!("not a continuous replay file");
+        }
+        let dims = format!("{},{},{}", self.state_dim, self.obs_dim, self.act_dim);
+        if file.meta("replay.dims")? != dims {
+            bail!(
+                "replay file dims {} differ from {dims}",
+                file.meta("replay.dims")?
+            );
+        }
+        let mut ring = self.ring.clone();
+        ring.import(file)?;
+        let n = ring.len;
+        let (sd, od, ad) = (self.state_dim, self.obs_dim, self.act_dim);
+        self.state = file.f32_shaped("state", &[n, sd])?.to_vec();
+        self.obs = file.f32_shaped("obs", &[n, od])?.to_vec();
+        self.action = file.f32_shaped("action", &[n, ad])?.to_vec();
+        self.reward = file.f32_shaped("reward", &[n])?.to_vec();
+        self.next_state = file.f32_shaped("next_state", &[n, sd])?.to_vec();
+        self.next_obs = file.f32_shaped("next_obs", &[n, od])?.to_vec();
+        self.done = file.f32_shaped("done", &[n])?.to_vec();
+        self.ring = ring;
+        Ok(())
+    }
+}
+
+impl Checkpoint for DqnReplay {
+    fn export(&self, file: &mut TensorFile) -> Result<()> {
         let n = self.ring.len;
         file.set_meta("replay.kind", "dqn");
         file.set_meta("replay.dims", self.obs_dim.to_string());
@@ -656,8 +647,7 @@ impl DqnReplay {
         file.put_f32("done", &[n], self.done.clone())?;
         Ok(())
     }
-
-    pub fn import(&mut self, file: &TensorFile) -> Result<()> {
+    fn import(&mut self, file: &TensorFile) -> Result<()> {
         if file.meta("replay.kind")? != "dqn" {
             bail!("not a DQN replay file");
         }
@@ -683,15 +673,5 @@ impl DqnReplay {
         self.done = file.f32_shaped("done", &[n])?.to_vec();
         self.ring = ring;
         Ok(())
-    }
-
-    pub fn save(&self, path: &Path) -> Result<()> {
-        let mut f = TensorFile::new();
-        self.export(&mut f)?;
-        f.save(path)
-    }
-
-    pub fn load(&mut self, path: &Path) -> Result<()> {
-        self.import(&TensorFile::load(path)?)
     }
 }

@@ -25,8 +25,6 @@
 //! Log-probability of the tanh-squashed Gaussian (change of variables, stable form):
 //! `log π(a) = Σᵢ [log N(uᵢ; μᵢ, σᵢ) − 2(ln2 − uᵢ − softplus(−2uᵢ))]`, `a = tanh(u)`.
 
-use std::path::Path;
-
 use anyhow::{bail, Context};
 use candle_core::{Tensor, Var, D};
 use rand::SeedableRng;
@@ -34,7 +32,7 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use super::adam::Adam;
-use super::ckpt::{get_rng, put_rng, TensorFile};
+use super::ckpt::{get_rng, put_rng, Checkpoint, TensorFile};
 use super::mlp::{to_flat, write_var, Mlp};
 use super::replay::SacBatch;
 use super::{half_mse, normals, scalar, Result, DEVICE};
@@ -401,10 +399,12 @@ impl SacAgent {
         self.opt_alpha.backward_step(&l)?;
         scalar(&l)
     }
+}
 
+impl Checkpoint for SacAgent {
     /// Everything needed to resume exactly: the five networks, the four Adam states,
     /// log α, the RNG and the update counter.
-    pub fn export(&self, file: &mut TensorFile) -> Result<()> {
+    fn export(&self, file: &mut TensorFile) -> Result<()> {
         file.set_meta("kind", "sac");
         file.set_meta("params", serde_json::to_string(&self.params)?);
         for net in [&self.actor, &self.v, &self.v_target, &self.q1, &self.q2] {
@@ -419,9 +419,8 @@ impl SacAgent {
         file.set_meta("updates", self.updates.to_string());
         Ok(())
     }
-
     /// Restores [`SacAgent::export`]; the network shapes must match this agent's.
-    pub fn import(&mut self, file: &TensorFile) -> Result<()> {
+    fn import(&mut self, file: &TensorFile) -> Result<()> {
         if file.meta("kind")? != "sac" {
             bail!("not a SAC checkpoint (kind {})", file.meta("kind")?);
         }
@@ -447,15 +446,5 @@ impl SacAgent {
         self.rng = get_rng(file, "rng")?;
         self.updates = file.meta_parse("updates")?;
         Ok(())
-    }
-
-    pub fn save(&self, path: &Path) -> Result<()> {
-        let mut f = TensorFile::new();
-        self.export(&mut f)?;
-        f.save(path)
-    }
-
-    pub fn load(&mut self, path: &Path) -> Result<()> {
-        self.import(&TensorFile::load(path)?)
     }
 }

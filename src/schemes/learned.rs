@@ -3,7 +3,7 @@
 
 use super::kind::{Mask, Scheme, Tier1Kind};
 use super::{episode_seed, Controller};
-use crate::agents::ckpt::TensorFile;
+use crate::agents::ckpt::Checkpoint;
 use crate::agents::ddpg::{DdpgAgent, DdpgParams};
 use crate::agents::dqn::{DqnAgent, DqnParams};
 use crate::agents::exp_decay;
@@ -119,21 +119,22 @@ impl Tier1Agent {
         }
     }
 
-    fn export(&self, f: &mut TensorFile) -> Result<()> {
+    /// The agent as a checkpointable object (both backends write the same keys).
+    fn checkpoint(&self) -> &dyn Checkpoint {
         match self {
-            Tier1Agent::Sac(s) => s.export(f),
-            Tier1Agent::Ddpg(d) => d.export(f),
-            Tier1Agent::FusedSac(s) => s.export(f),
-            Tier1Agent::FusedDdpg(d) => d.export(f),
+            Tier1Agent::Sac(s) => s.as_ref(),
+            Tier1Agent::Ddpg(d) => d.as_ref(),
+            Tier1Agent::FusedSac(s) => s.as_ref(),
+            Tier1Agent::FusedDdpg(d) => d.as_ref(),
         }
     }
 
-    fn import(&mut self, f: &TensorFile) -> Result<()> {
+    fn checkpoint_mut(&mut self) -> &mut dyn Checkpoint {
         match self {
-            Tier1Agent::Sac(s) => s.import(f),
-            Tier1Agent::Ddpg(d) => d.import(f),
-            Tier1Agent::FusedSac(s) => s.import(f),
-            Tier1Agent::FusedDdpg(d) => d.import(f),
+            Tier1Agent::Sac(s) => s.as_mut(),
+            Tier1Agent::Ddpg(d) => d.as_mut(),
+            Tier1Agent::FusedSac(s) => s.as_mut(),
+            Tier1Agent::FusedDdpg(d) => d.as_mut(),
         }
     }
 }
@@ -185,17 +186,17 @@ impl DqnLearner {
         }
     }
 
-    fn save(&self, path: &Path) -> Result<()> {
+    fn checkpoint(&self) -> &dyn Checkpoint {
         match self {
-            DqnLearner::Candle(d) => d.save(path),
-            DqnLearner::Fused(d) => d.save(path),
+            DqnLearner::Candle(d) => d.as_ref(),
+            DqnLearner::Fused(d) => d.as_ref(),
         }
     }
 
-    fn load(&mut self, path: &Path) -> Result<()> {
+    fn checkpoint_mut(&mut self) -> &mut dyn Checkpoint {
         match self {
-            DqnLearner::Candle(d) => d.load(path),
-            DqnLearner::Fused(d) => d.load(path),
+            DqnLearner::Candle(d) => d.as_mut(),
+            DqnLearner::Fused(d) => d.as_mut(),
         }
     }
 }
@@ -337,27 +338,43 @@ impl Learners {
         Ok(Self { mask, tier1, dqn })
     }
 
+    /// Every agent of UAV u as `uav{u}_tier1.safetensors` / `uav{u}_dqn.safetensors`.
+    fn files(&self, dir: &Path) -> Vec<(PathBuf, &dyn Checkpoint)> {
+        let tier1 = self.tier1.iter().enumerate().map(|(u, a)| {
+            (
+                dir.join(format!("uav{}_tier1.safetensors", u + 1)),
+                a.checkpoint(),
+            )
+        });
+        let dqn = self.dqn.iter().enumerate().map(|(u, a)| {
+            (
+                dir.join(format!("uav{}_dqn.safetensors", u + 1)),
+                a.checkpoint(),
+            )
+        });
+        tier1.chain(dqn).collect()
+    }
+
     fn save(&self, dir: &Path) -> Result<()> {
-        for (u, a) in self.tier1.iter().enumerate() {
-            let mut f = TensorFile::new();
-            a.export(&mut f)?;
-            f.save(&dir.join(format!("uav{}_tier1.safetensors", u + 1)))?;
-        }
-        for (u, a) in self.dqn.iter().enumerate() {
-            a.save(&dir.join(format!("uav{}_dqn.safetensors", u + 1)))?;
+        for (path, agent) in self.files(dir) {
+            agent
+                .save(&path)
+                .with_context(|| path.display().to_string())?;
         }
         Ok(())
     }
 
     fn load(&mut self, dir: &Path) -> Result<()> {
-        for (u, a) in self.tier1.iter_mut().enumerate() {
-            let path = dir.join(format!("uav{}_tier1.safetensors", u + 1));
-            let f = TensorFile::load(&path).with_context(|| path.display().to_string())?;
-            a.import(&f).with_context(|| path.display().to_string())?;
-        }
-        for (u, a) in self.dqn.iter_mut().enumerate() {
-            let path = dir.join(format!("uav{}_dqn.safetensors", u + 1));
-            a.load(&path).with_context(|| path.display().to_string())?;
+        let paths: Vec<PathBuf> = self.files(dir).into_iter().map(|(p, _)| p).collect();
+        let agents = self
+            .tier1
+            .iter_mut()
+            .map(|a| a.checkpoint_mut())
+            .chain(self.dqn.iter_mut().map(|a| a.checkpoint_mut()));
+        for (path, agent) in paths.iter().zip(agents) {
+            agent
+                .load(path)
+                .with_context(|| path.display().to_string())?;
         }
         Ok(())
     }

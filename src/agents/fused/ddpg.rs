@@ -7,8 +7,6 @@
 
 #![allow(clippy::needless_range_loop)] // row/column index arithmetic mirrors the formulas
 
-use std::path::Path;
-
 use anyhow::{bail, Context};
 use rand_chacha::ChaCha8Rng;
 
@@ -20,7 +18,7 @@ use super::{
     concat_rows, fill_normals, half_mse_grad_scale, half_mse_value, mean_value, td_target,
     with_continuous, ContinuousSlices,
 };
-use crate::agents::ckpt::{get_rng, put_rng, TensorFile};
+use crate::agents::ckpt::{get_rng, put_rng, Checkpoint, TensorFile};
 use crate::agents::ddpg::{DdpgLosses, DdpgParams};
 use crate::agents::replay::ContinuousBatch;
 use crate::agents::Result;
@@ -297,9 +295,11 @@ impl FusedDdpg {
         self.updates += 1;
         Ok(DdpgLosses { loss_q, loss_actor })
     }
+}
 
+impl Checkpoint for FusedDdpg {
     /// Same keys and metadata as `DdpgAgent::export`.
-    pub fn export(&self, file: &mut TensorFile) -> Result<()> {
+    fn export(&self, file: &mut TensorFile) -> Result<()> {
         file.set_meta("kind", "ddpg");
         file.set_meta("params", serde_json::to_string(&self.params)?);
         for net in [
@@ -316,9 +316,8 @@ impl FusedDdpg {
         file.set_meta("updates", self.updates.to_string());
         Ok(())
     }
-
     /// Restores a checkpoint written by either backend.
-    pub fn import(&mut self, file: &TensorFile) -> Result<()> {
+    fn import(&mut self, file: &TensorFile) -> Result<()> {
         if file.meta("kind")? != "ddpg" {
             bail!("not a DDPG checkpoint (kind {})", file.meta("kind")?);
         }
@@ -347,15 +346,5 @@ impl FusedDdpg {
         self.rng = get_rng(file, "rng")?;
         self.updates = file.meta_parse("updates")?;
         Ok(())
-    }
-
-    pub fn save(&self, path: &Path) -> Result<()> {
-        let mut f = TensorFile::new();
-        self.export(&mut f)?;
-        f.save(path)
-    }
-
-    pub fn load(&mut self, path: &Path) -> Result<()> {
-        self.import(&TensorFile::load(path)?)
     }
 }

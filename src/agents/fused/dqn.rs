@@ -5,8 +5,6 @@
 
 #![allow(clippy::needless_range_loop)] // row/column index arithmetic mirrors the formulas
 
-use std::path::Path;
-
 use anyhow::{bail, Context};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -14,7 +12,7 @@ use rand_chacha::ChaCha8Rng;
 use super::adam::FusedAdam;
 use super::linear::{BackScratch, FusedMlp, MlpCache};
 use super::{check_rows, contiguous, half_mse_grad_scale, half_mse_value, td_target, view};
-use crate::agents::ckpt::{get_rng, put_rng, TensorFile};
+use crate::agents::ckpt::{get_rng, put_rng, Checkpoint, TensorFile};
 use crate::agents::dqn::DqnParams;
 use crate::agents::replay::DqnBatch;
 use crate::agents::Result;
@@ -234,9 +232,11 @@ impl FusedDqn {
         }
         Ok(loss)
     }
+}
 
+impl Checkpoint for FusedDqn {
     /// Same keys and metadata as `DqnAgent::export`.
-    pub fn export(&self, file: &mut TensorFile) -> Result<()> {
+    fn export(&self, file: &mut TensorFile) -> Result<()> {
         file.set_meta("kind", "dqn");
         file.set_meta("params", serde_json::to_string(&self.params)?);
         self.eval.export(file)?;
@@ -246,9 +246,8 @@ impl FusedDqn {
         file.set_meta("grad_steps", self.grad_steps.to_string());
         Ok(())
     }
-
     /// Restores a checkpoint written by either backend.
-    pub fn import(&mut self, file: &TensorFile) -> Result<()> {
+    fn import(&mut self, file: &TensorFile) -> Result<()> {
         if file.meta("kind")? != "dqn" {
             bail!("not a DQN checkpoint (kind {})", file.meta("kind")?);
         }
@@ -264,15 +263,5 @@ impl FusedDqn {
         self.rng = get_rng(file, "rng")?;
         self.grad_steps = file.meta_parse("grad_steps")?;
         Ok(())
-    }
-
-    pub fn save(&self, path: &Path) -> Result<()> {
-        let mut f = TensorFile::new();
-        self.export(&mut f)?;
-        f.save(path)
-    }
-
-    pub fn load(&mut self, path: &Path) -> Result<()> {
-        self.import(&TensorFile::load(path)?)
     }
 }

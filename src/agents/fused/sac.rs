@@ -12,8 +12,6 @@
 
 #![allow(clippy::needless_range_loop)] // row/column index arithmetic mirrors the formulas
 
-use std::path::Path;
-
 use anyhow::{bail, Context};
 use candle_core::Tensor;
 use rand::SeedableRng;
@@ -25,7 +23,7 @@ use super::{
     concat_rows, contiguous, fill_normals, half_mse_grad_scale, half_mse_value, mean_value,
     td_target, view, with_continuous, ContinuousSlices,
 };
-use crate::agents::ckpt::{get_rng, put_rng, TensorFile};
+use crate::agents::ckpt::{get_rng, put_rng, Checkpoint, TensorFile};
 use crate::agents::replay::SacBatch;
 use crate::agents::sac::{SacLosses, SacParams, LOG_STD_MAX, LOG_STD_MIN};
 use crate::agents::{Result, DEVICE};
@@ -610,9 +608,11 @@ impl FusedSac {
             log_prob,
         })
     }
+}
 
+impl Checkpoint for FusedSac {
     /// Same keys and metadata as `SacAgent::export`.
-    pub fn export(&self, file: &mut TensorFile) -> Result<()> {
+    fn export(&self, file: &mut TensorFile) -> Result<()> {
         file.set_meta("kind", "sac");
         file.set_meta("params", serde_json::to_string(&self.params)?);
         for net in [&self.actor, &self.v, &self.v_target, &self.q1, &self.q2] {
@@ -627,9 +627,8 @@ impl FusedSac {
         file.set_meta("updates", self.updates.to_string());
         Ok(())
     }
-
     /// Restores a checkpoint written by either backend (shapes must match).
-    pub fn import(&mut self, file: &TensorFile) -> Result<()> {
+    fn import(&mut self, file: &TensorFile) -> Result<()> {
         if file.meta("kind")? != "sac" {
             bail!("not a SAC checkpoint (kind {})", file.meta("kind")?);
         }
@@ -661,15 +660,5 @@ impl FusedSac {
         self.rng = get_rng(file, "rng")?;
         self.updates = file.meta_parse("updates")?;
         Ok(())
-    }
-
-    pub fn save(&self, path: &Path) -> Result<()> {
-        let mut f = TensorFile::new();
-        self.export(&mut f)?;
-        f.save(path)
-    }
-
-    pub fn load(&mut self, path: &Path) -> Result<()> {
-        self.import(&TensorFile::load(path)?)
     }
 }
