@@ -1,4 +1,4 @@
-//! `fused`: one SAC update and one DQN update at paper scale (SAC obs 33, state 132,
+//! `fused`: one SAC update, one DQN update and batch-1 inference at paper scale (SAC obs 33, state 132,
 //! hidden [256, 256, 256], batch 128; DQN obs 13 → 10 actions), the candle backend and
 //! the fused backend side by side, single-threaded (candle's matmuls on one thread, fused
 //! `gemm` with `Parallelism::None`). Throughput is in FLOP/s of useful work
@@ -149,5 +149,25 @@ fn dqn(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, sac, dqn);
+/// Batch-1 inference as the trainer and the test stage run it: the actor on one o_u^S
+/// (33 inputs) and the DQN on one o_u^D (13 inputs), both backends.
+fn inference(c: &mut Criterion) {
+    mahdrl::parallel::init(Some(1));
+    let mut r = ChaCha8Rng::seed_from_u64(3);
+    let (obs1, obs2) = (v(&mut r, 33), v(&mut r, 13));
+    let mut group = c.benchmark_group("inference_batch1");
+    let mut sac_c = SacAgent::new(SacParams::paper(33, 132), 1).unwrap();
+    group.bench_function("actor_candle", |b| b.iter(|| sac_c.act(&obs1, true).unwrap()));
+    let mut sac_f = FusedSac::new(SacParams::paper(33, 132), 1).unwrap();
+    let mut a = [0f32; 3];
+    group.bench_function("actor_fused", |b| b.iter(|| sac_f.act_into(&obs1, true, &mut a).unwrap()));
+    let dqn_c = DqnAgent::new(DqnParams::paper(13, 10), 1).unwrap();
+    group.bench_function("dqn_candle", |b| b.iter(|| dqn_c.q_values(&obs2).unwrap()));
+    let dqn_f = FusedDqn::new(DqnParams::paper(13, 10), 1).unwrap();
+    let mut q = [0f32; 10];
+    group.bench_function("dqn_fused", |b| b.iter(|| dqn_f.q_values_into(&obs2, &mut q).unwrap()));
+    group.finish();
+}
+
+criterion_group!(benches, sac, dqn, inference);
 criterion_main!(benches);
