@@ -18,20 +18,9 @@ pub fn init(threads: Option<usize>) -> usize {
         let _ = rayon::ThreadPoolBuilder::new()
             .num_threads(n)
             .build_global();
-        keep_freed_pages();
-        // candle reads RAYON_NUM_THREADS at every matmul to choose its parallelism.
-        // SAFETY-free in edition 2021; done once before any worker touches candle.
+        // candle reads RAYON_NUM_THREADS at every matmul to choose its parallelism; set once,
+        // before any worker runs a matmul.
         std::env::set_var("RAYON_NUM_THREADS", "1");
         n
     })
-}
-
-/// mimalloc's `purge_delay` option (index 15 of `mi_option_t` in both its v2 and v3
-/// headers): −1 never returns freed pages to the OS. gemm allocates its packing buffers on
-/// every larger product; with purging, each of those pages is faulted in and cleared again
-/// (≈ 7 % of a training slot).
-fn keep_freed_pages() {
-    const MI_OPTION_PURGE_DELAY: libmimalloc_sys::mi_option_t = 15;
-    // SAFETY: sets a plain integer option; mimalloc reads it when it next considers purging.
-    unsafe { libmimalloc_sys::mi_option_set(MI_OPTION_PURGE_DELAY, -1) };
 }
