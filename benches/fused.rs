@@ -157,15 +157,21 @@ fn inference(c: &mut Criterion) {
     let (obs1, obs2) = (v(&mut r, 33), v(&mut r, 13));
     let mut group = c.benchmark_group("inference_batch1");
     let mut sac_c = SacAgent::new(SacParams::paper(33, 132), 1).unwrap();
-    group.bench_function("actor_candle", |b| b.iter(|| sac_c.act(&obs1, true).unwrap()));
+    group.bench_function("actor_candle", |b| {
+        b.iter(|| sac_c.act(&obs1, true).unwrap())
+    });
     let mut sac_f = FusedSac::new(SacParams::paper(33, 132), 1).unwrap();
     let mut a = [0f32; 3];
-    group.bench_function("actor_fused", |b| b.iter(|| sac_f.act_into(&obs1, true, &mut a).unwrap()));
+    group.bench_function("actor_fused", |b| {
+        b.iter(|| sac_f.act_into(&obs1, true, &mut a).unwrap())
+    });
     let dqn_c = DqnAgent::new(DqnParams::paper(13, 10), 1).unwrap();
     group.bench_function("dqn_candle", |b| b.iter(|| dqn_c.q_values(&obs2).unwrap()));
     let dqn_f = FusedDqn::new(DqnParams::paper(13, 10), 1).unwrap();
     let mut q = [0f32; 10];
-    group.bench_function("dqn_fused", |b| b.iter(|| dqn_f.q_values_into(&obs2, &mut q).unwrap()));
+    group.bench_function("dqn_fused", |b| {
+        b.iter(|| dqn_f.q_values_into(&obs2, &mut q).unwrap())
+    });
     group.finish();
 }
 

@@ -136,6 +136,14 @@ impl TensorFile {
         }
     }
 
+    /// The first f32 array holding a NaN or an infinity, if any.
+    pub fn first_non_finite(&self) -> Option<&str> {
+        self.arrays.iter().find_map(|(name, a)| match a {
+            Array::F32 { data, .. } if data.iter().any(|v| !v.is_finite()) => Some(name.as_str()),
+            _ => None,
+        })
+    }
+
     /// Serialises to safetensors bytes, deterministically: the header is written by hand
     /// with the metadata and the arrays in name order (`safetensors::serialize` takes the
     /// metadata as a `HashMap`, whose order changes from process to process, so identical
@@ -245,10 +253,17 @@ pub trait Checkpoint {
     /// Restores what [`Checkpoint::export`] stored (shapes must match).
     fn import(&mut self, file: &TensorFile) -> Result<()>;
 
-    /// Writes a safetensors file atomically.
+    /// Writes a safetensors file atomically; refuses (and writes nothing) if any stored
+    /// value is NaN or infinite, so a diverged agent never replaces a good checkpoint.
     fn save(&self, path: &Path) -> Result<()> {
         let mut f = TensorFile::new();
         self.export(&mut f)?;
+        if let Some(name) = f.first_non_finite() {
+            bail!(
+                "{}: not written: `{name}` holds non-finite values",
+                path.display()
+            );
+        }
         f.save(path)
     }
 
@@ -294,5 +309,52 @@ mod tests {
         assert!(g.f32_shaped("a", &[3, 2]).is_err());
         assert!(g.u32("a").is_err());
         assert!(g.f32("nope").is_err());
+    }
+
+    struct One(Vec<f32>);
+
+    impl Checkpoint for One {
+        fn export(&self, file: &mut TensorFile) -> Result<()> {
+            file.put_f32("w", &[self.0.len()], self.0.clone())
+        }
+        fn import(&mut self, file: &TensorFile) -> Result<()> {
+            self.0 = file.f32("w")?.1.to_vec();
+            Ok(())
+        }
+    }
+
+    #[test]
+    fn identical_contents_give_identical_bytes() {
+        let mut a = TensorFile::new();
+        let mut b = TensorFile::new();
+        // Inserted in different orders: the bytes must not depend on it.
+        for (k, v) in [("z", "1"), ("a", "2"), ("m", "3")] {
+            a.set_meta(k, v);
+        }
+        for (k, v) in [("m", "3"), ("z", "1"), ("a", "2")] {
+            b.set_meta(k, v);
+        }
+        a.put_f32("x", &[2], vec![1.0, 2.0]).unwrap();
+        a.put_f32("b", &[1], vec![3.0]).unwrap();
+        b.put_f32("b", &[1], vec![3.0]).unwrap();
+        b.put_f32("x", &[2], vec![1.0, 2.0]).unwrap();
+        assert_eq!(a.to_bytes().unwrap(), b.to_bytes().unwrap());
+        assert_eq!(TensorFile::from_bytes(&a.to_bytes().unwrap()).unwrap(), a);
+    }
+
+    #[test]
+    fn non_finite_values_are_never_written() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("agent.safetensors");
+        One(vec![1.0, 2.0]).save(&p).unwrap();
+        let before = std::fs::read(&p).unwrap();
+        for bad in [f32::NAN, f32::INFINITY] {
+            let err = One(vec![1.0, bad]).save(&p).unwrap_err().to_string();
+            assert!(err.contains("`w` holds non-finite values"), "{err}");
+            assert_eq!(std::fs::read(&p).unwrap(), before, "the good file stays");
+        }
+        let mut back = One(vec![]);
+        back.load(&p).unwrap();
+        assert_eq!(back.0, vec![1.0, 2.0]);
     }
 }
