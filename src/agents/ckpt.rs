@@ -272,6 +272,26 @@ pub trait Checkpoint {
     }
 }
 
+/// Checks an agent file's `kind` and that its stored hyper-parameters (`params`) give the
+/// same network shapes as `mine` (both backends store the same header).
+pub fn check_agent_header<P: serde::de::DeserializeOwned + std::fmt::Debug>(
+    file: &TensorFile,
+    kind: &str,
+    mine: &P,
+    same_shape: impl Fn(&P, &P) -> bool,
+) -> Result<()> {
+    let found = file.meta("kind")?;
+    if found != kind {
+        bail!("not a {kind} checkpoint (kind {found})");
+    }
+    let theirs: P =
+        serde_json::from_str(file.meta("params")?).with_context(|| format!("{kind} params"))?;
+    if !same_shape(&theirs, mine) {
+        bail!("{kind} checkpoint shapes {theirs:?} differ from {mine:?}");
+    }
+    Ok(())
+}
+
 pub fn put_rng(file: &mut TensorFile, key: &str, rng: &rand_chacha::ChaCha8Rng) -> Result<()> {
     file.set_meta(key, serde_json::to_string(rng)?);
     Ok(())

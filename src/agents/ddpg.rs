@@ -8,7 +8,8 @@
 //! the pre-step parameters; then Adam steps the critic and the actor, and finally both
 //! targets are soft-updated.
 
-use anyhow::{bail, Context};
+use crate::agents::ckpt::check_agent_header;
+use anyhow::bail;
 use candle_core::Tensor;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -38,6 +39,12 @@ pub struct DdpgParams {
 }
 
 impl DdpgParams {
+    /// Same network shapes (what a checkpoint must match).
+    pub fn same_shape(&self, other: &Self) -> bool {
+        (self.obs_dim, self.state_dim, self.act_dim, &self.hidden)
+            == (other.obs_dim, other.state_dim, other.act_dim, &other.hidden)
+    }
+
     /// SAC's sizes and rates: act_dim 3, hidden [256, 256, 256], lr 3e−4, γ 0.99,
     /// τ 0.999, batch 128, σ 0.1.
     pub fn paper(obs_dim: usize, state_dim: usize) -> Self {
@@ -225,21 +232,7 @@ impl Checkpoint for DdpgAgent {
         Ok(())
     }
     fn import(&mut self, file: &TensorFile) -> Result<()> {
-        if file.meta("kind")? != "ddpg" {
-            bail!("not a DDPG checkpoint (kind {})", file.meta("kind")?);
-        }
-        let theirs: DdpgParams =
-            serde_json::from_str(file.meta("params")?).context("ddpg params")?;
-        let p = &self.params;
-        if (
-            theirs.obs_dim,
-            theirs.state_dim,
-            theirs.act_dim,
-            &theirs.hidden,
-        ) != (p.obs_dim, p.state_dim, p.act_dim, &p.hidden)
-        {
-            bail!("DDPG checkpoint shapes {theirs:?} differ from {p:?}");
-        }
+        check_agent_header(file, "ddpg", &self.params, DdpgParams::same_shape)?;
         for net in [
             &self.actor,
             &self.critic,

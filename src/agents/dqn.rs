@@ -5,7 +5,8 @@
 //! association procedure) is the caller's business; the agent's RNG is available for it
 //! through [`DqnAgent::rng_mut`] so that it is checkpointed with the agent.
 
-use anyhow::{bail, Context};
+use crate::agents::ckpt::check_agent_header;
+use anyhow::bail;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -31,6 +32,12 @@ pub struct DqnParams {
 }
 
 impl DqnParams {
+    /// Same network shapes (what a checkpoint must match).
+    pub fn same_shape(&self, other: &Self) -> bool {
+        (self.obs_dim, self.n_actions, &self.hidden)
+            == (other.obs_dim, other.n_actions, &other.hidden)
+    }
+
     /// MODEL.md §9 defaults: hidden [256, 256, 256], γ 0.99, sync 100, batch 128, lr 0.01.
     pub fn paper(obs_dim: usize, n_actions: usize) -> Self {
         Self {
@@ -164,15 +171,7 @@ impl Checkpoint for DqnAgent {
         Ok(())
     }
     fn import(&mut self, file: &TensorFile) -> Result<()> {
-        if file.meta("kind")? != "dqn" {
-            bail!("not a DQN checkpoint (kind {})", file.meta("kind")?);
-        }
-        let theirs: DqnParams = serde_json::from_str(file.meta("params")?).context("dqn params")?;
-        let p = &self.params;
-        if (theirs.obs_dim, theirs.n_actions, &theirs.hidden) != (p.obs_dim, p.n_actions, &p.hidden)
-        {
-            bail!("DQN checkpoint shapes {theirs:?} differ from {p:?}");
-        }
+        check_agent_header(file, "dqn", &self.params, DqnParams::same_shape)?;
         self.eval.import(file)?;
         self.target.import(file)?;
         self.opt.import("opt.q", file)?;

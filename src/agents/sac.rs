@@ -25,7 +25,8 @@
 //! Log-probability of the tanh-squashed Gaussian (change of variables, stable form):
 //! `log π(a) = Σᵢ [log N(uᵢ; μᵢ, σᵢ) − 2(ln2 − uᵢ − softplus(−2uᵢ))]`, `a = tanh(u)`.
 
-use anyhow::{bail, Context};
+use crate::agents::ckpt::check_agent_header;
+use anyhow::bail;
 use candle_core::{Tensor, Var, D};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -64,6 +65,12 @@ pub struct SacParams {
 }
 
 impl SacParams {
+    /// Same network shapes (what a checkpoint must match).
+    pub fn same_shape(&self, other: &Self) -> bool {
+        (self.obs_dim, self.state_dim, self.act_dim, &self.hidden)
+            == (other.obs_dim, other.state_dim, other.act_dim, &other.hidden)
+    }
+
     /// MODEL.md §9 defaults for the given input sizes: act_dim 3, hidden [256, 256, 256],
     /// lr 3e−4, α-lr 2e−4, α0 1, H̃ −3, γ 0.99, τ 0.999, batch 128.
     pub fn paper(obs_dim: usize, state_dim: usize) -> Self {
@@ -421,20 +428,7 @@ impl Checkpoint for SacAgent {
     }
     /// Restores [`SacAgent::export`]; the network shapes must match this agent's.
     fn import(&mut self, file: &TensorFile) -> Result<()> {
-        if file.meta("kind")? != "sac" {
-            bail!("not a SAC checkpoint (kind {})", file.meta("kind")?);
-        }
-        let theirs: SacParams = serde_json::from_str(file.meta("params")?).context("sac params")?;
-        let p = &self.params;
-        if (
-            theirs.obs_dim,
-            theirs.state_dim,
-            theirs.act_dim,
-            &theirs.hidden,
-        ) != (p.obs_dim, p.state_dim, p.act_dim, &p.hidden)
-        {
-            bail!("SAC checkpoint shapes {theirs:?} differ from {p:?}");
-        }
+        check_agent_header(file, "sac", &self.params, SacParams::same_shape)?;
         for net in [&self.actor, &self.v, &self.v_target, &self.q1, &self.q2] {
             net.import(file)?;
         }

@@ -7,7 +7,8 @@
 
 #![allow(clippy::needless_range_loop)] // row/column index arithmetic mirrors the formulas
 
-use anyhow::{bail, Context};
+use crate::agents::ckpt::check_agent_header;
+use anyhow::bail;
 use rand_chacha::ChaCha8Rng;
 
 use rand::SeedableRng;
@@ -318,21 +319,7 @@ impl Checkpoint for FusedDdpg {
     }
     /// Restores a checkpoint written by either backend.
     fn import(&mut self, file: &TensorFile) -> Result<()> {
-        if file.meta("kind")? != "ddpg" {
-            bail!("not a DDPG checkpoint (kind {})", file.meta("kind")?);
-        }
-        let theirs: DdpgParams =
-            serde_json::from_str(file.meta("params")?).context("ddpg params")?;
-        let p = &self.params;
-        if (
-            theirs.obs_dim,
-            theirs.state_dim,
-            theirs.act_dim,
-            &theirs.hidden,
-        ) != (p.obs_dim, p.state_dim, p.act_dim, &p.hidden)
-        {
-            bail!("DDPG checkpoint shapes {theirs:?} differ from {p:?}");
-        }
+        check_agent_header(file, "ddpg", &self.params, DdpgParams::same_shape)?;
         for net in [
             &mut self.actor,
             &mut self.critic,

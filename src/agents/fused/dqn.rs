@@ -5,7 +5,8 @@
 
 #![allow(clippy::needless_range_loop)] // row/column index arithmetic mirrors the formulas
 
-use anyhow::{bail, Context};
+use crate::agents::ckpt::check_agent_header;
+use anyhow::bail;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
@@ -248,15 +249,7 @@ impl Checkpoint for FusedDqn {
     }
     /// Restores a checkpoint written by either backend.
     fn import(&mut self, file: &TensorFile) -> Result<()> {
-        if file.meta("kind")? != "dqn" {
-            bail!("not a DQN checkpoint (kind {})", file.meta("kind")?);
-        }
-        let theirs: DqnParams = serde_json::from_str(file.meta("params")?).context("dqn params")?;
-        let p = &self.params;
-        if (theirs.obs_dim, theirs.n_actions, &theirs.hidden) != (p.obs_dim, p.n_actions, &p.hidden)
-        {
-            bail!("DQN checkpoint shapes {theirs:?} differ from {p:?}");
-        }
+        check_agent_header(file, "dqn", &self.params, DqnParams::same_shape)?;
         self.eval.import(file)?;
         self.target.import(file)?;
         self.opt.import("opt.q", file)?;

@@ -12,7 +12,8 @@
 
 #![allow(clippy::needless_range_loop)] // row/column index arithmetic mirrors the formulas
 
-use anyhow::{bail, Context};
+use crate::agents::ckpt::check_agent_header;
+use anyhow::bail;
 use candle_core::Tensor;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -629,20 +630,7 @@ impl Checkpoint for FusedSac {
     }
     /// Restores a checkpoint written by either backend (shapes must match).
     fn import(&mut self, file: &TensorFile) -> Result<()> {
-        if file.meta("kind")? != "sac" {
-            bail!("not a SAC checkpoint (kind {})", file.meta("kind")?);
-        }
-        let theirs: SacParams = serde_json::from_str(file.meta("params")?).context("sac params")?;
-        let p = &self.params;
-        if (
-            theirs.obs_dim,
-            theirs.state_dim,
-            theirs.act_dim,
-            &theirs.hidden,
-        ) != (p.obs_dim, p.state_dim, p.act_dim, &p.hidden)
-        {
-            bail!("SAC checkpoint shapes {theirs:?} differ from {p:?}");
-        }
+        check_agent_header(file, "sac", &self.params, SacParams::same_shape)?;
         for net in [
             &mut self.actor,
             &mut self.v,
