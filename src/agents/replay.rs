@@ -87,13 +87,8 @@ fn gather_rows(col: &[f32], dim: usize, idx: &[usize], scratch: &mut Vec<f32>) {
     }
 }
 
-fn gather_col(col: &[f32], dim: usize, idx: &[usize], scratch: &mut Vec<f32>) -> Result<Tensor> {
-    gather_rows(col, dim, idx, scratch);
-    Ok(Tensor::from_slice(
-        scratch.as_slice(),
-        (idx.len(), dim),
-        &DEVICE,
-    )?)
+fn rows_tensor(data: &[f32], rows: usize, dim: usize) -> Result<Tensor> {
+    Ok(Tensor::from_slice(data, (rows, dim), &DEVICE)?)
 }
 
 fn check_dim(what: &str, got: usize, want: usize) -> Result<()> {
@@ -314,7 +309,15 @@ impl ContinuousReplay {
     ) -> Result<ContinuousSlices<'_>> {
         let mut idx = std::mem::take(&mut self.idx);
         draw_indices(self.ring.len, batch, rng, &mut idx)?;
-        check_indices(&idx, self.ring.len)?;
+        let filled = self.fill_scratch(&idx);
+        self.idx = idx;
+        filled?;
+        Ok(self.scratch_slices())
+    }
+
+    /// Copies the rows at storage slots `idx` into the scratch memory, one field each.
+    fn fill_scratch(&mut self, idx: &[usize]) -> Result<()> {
+        check_indices(idx, self.ring.len)?;
         let (sd, od, ad) = (self.state_dim, self.obs_dim, self.act_dim);
         let cols: [(&[f32], usize); 7] = [
             (&self.state, sd),
@@ -326,11 +329,14 @@ impl ContinuousReplay {
             (&self.done, 1),
         ];
         for ((col, dim), scratch) in cols.into_iter().zip(self.scratch.iter_mut()) {
-            gather_rows(col, dim, &idx, scratch);
+            gather_rows(col, dim, idx, scratch);
         }
-        self.idx = idx;
+        Ok(())
+    }
+
+    fn scratch_slices(&self) -> ContinuousSlices<'_> {
         let s = &self.scratch;
-        Ok(ContinuousSlices {
+        ContinuousSlices {
             state: &s[0],
             obs: &s[1],
             action: &s[2],
@@ -338,22 +344,22 @@ impl ContinuousReplay {
             next_state: &s[4],
             next_obs: &s[5],
             done: &s[6],
-        })
+        }
     }
 
     /// The rows at storage slots `idx` (slot `i` holds the `i`-th push modulo capacity).
     pub fn gather(&mut self, idx: &[usize]) -> Result<ContinuousBatch> {
-        check_indices(idx, self.ring.len)?;
-        let s = &mut self.scratch;
-        let (sd, od, ad) = (self.state_dim, self.obs_dim, self.act_dim);
+        self.fill_scratch(idx)?;
+        let (n, sd, od, ad) = (idx.len(), self.state_dim, self.obs_dim, self.act_dim);
+        let s = &self.scratch;
         Ok(ContinuousBatch {
-            state: gather_col(&self.state, sd, idx, &mut s[0])?,
-            obs: gather_col(&self.obs, od, idx, &mut s[1])?,
-            action: gather_col(&self.action, ad, idx, &mut s[2])?,
-            reward: gather_col(&self.reward, 1, idx, &mut s[3])?,
-            next_state: gather_col(&self.next_state, sd, idx, &mut s[4])?,
-            next_obs: gather_col(&self.next_obs, od, idx, &mut s[5])?,
-            done: gather_col(&self.done, 1, idx, &mut s[6])?,
+            state: rows_tensor(&s[0], n, sd)?,
+            obs: rows_tensor(&s[1], n, od)?,
+            action: rows_tensor(&s[2], n, ad)?,
+            reward: rows_tensor(&s[3], n, 1)?,
+            next_state: rows_tensor(&s[4], n, sd)?,
+            next_obs: rows_tensor(&s[5], n, od)?,
+            done: rows_tensor(&s[6], n, 1)?,
         })
     }
 
@@ -536,20 +542,9 @@ impl DqnReplay {
     ) -> Result<DqnSlices<'_>> {
         let mut idx = std::mem::take(&mut self.idx);
         draw_indices(self.ring.len, batch, rng, &mut idx)?;
-        check_indices(&idx, self.ring.len)?;
-        let od = self.obs_dim;
-        self.scratch_a.clear();
-        self.scratch_a.extend(idx.iter().map(|&i| self.action[i]));
-        let cols: [(&[f32], usize); 4] = [
-            (&self.obs, od),
-            (&self.reward, 1),
-            (&self.next_obs, od),
-            (&self.done, 1),
-        ];
-        for ((col, dim), scratch) in cols.into_iter().zip(self.scratch.iter_mut()) {
-            gather_rows(col, dim, &idx, scratch);
-        }
+        let filled = self.fill_scratch(&idx);
         self.idx = idx;
+        filled?;
         let s = &self.scratch;
         Ok(DqnSlices {
             obs: &s[0],
@@ -560,19 +555,35 @@ impl DqnReplay {
         })
     }
 
-    /// The rows at storage slots `idx`.
-    pub fn gather(&mut self, idx: &[usize]) -> Result<DqnBatch> {
+    /// Copies the rows at storage slots `idx` into the scratch memory.
+    fn fill_scratch(&mut self, idx: &[usize]) -> Result<()> {
         check_indices(idx, self.ring.len)?;
-        let s = &mut self.scratch;
         let od = self.obs_dim;
         self.scratch_a.clear();
         self.scratch_a.extend(idx.iter().map(|&i| self.action[i]));
+        let cols: [(&[f32], usize); 4] = [
+            (&self.obs, od),
+            (&self.reward, 1),
+            (&self.next_obs, od),
+            (&self.done, 1),
+        ];
+        for ((col, dim), scratch) in cols.into_iter().zip(self.scratch.iter_mut()) {
+            gather_rows(col, dim, idx, scratch);
+        }
+        Ok(())
+    }
+
+    /// The rows at storage slots `idx`.
+    pub fn gather(&mut self, idx: &[usize]) -> Result<DqnBatch> {
+        self.fill_scratch(idx)?;
+        let (n, od) = (idx.len(), self.obs_dim);
+        let s = &self.scratch;
         Ok(DqnBatch {
-            obs: gather_col(&self.obs, od, idx, &mut s[0])?,
-            action: Tensor::from_slice(self.scratch_a.as_slice(), (idx.len(), 1), &DEVICE)?,
-            reward: gather_col(&self.reward, 1, idx, &mut s[1])?,
-            next_obs: gather_col(&self.next_obs, od, idx, &mut s[2])?,
-            done: gather_col(&self.done, 1, idx, &mut s[3])?,
+            obs: rows_tensor(&s[0], n, od)?,
+            action: Tensor::from_slice(self.scratch_a.as_slice(), (n, 1), &DEVICE)?,
+            reward: rows_tensor(&s[1], n, 1)?,
+            next_obs: rows_tensor(&s[2], n, od)?,
+            done: rows_tensor(&s[3], n, 1)?,
         })
     }
 
