@@ -39,6 +39,14 @@ pub struct DdpgParams {
 }
 
 impl DdpgParams {
+    /// Rejects sizes no agent can be built with (both backends).
+    pub fn validate(&self) -> Result<()> {
+        if self.act_dim == 0 || self.obs_dim == 0 || self.state_dim == 0 {
+            bail!("ddpg: zero dimension in {self:?}");
+        }
+        Ok(())
+    }
+
     /// Same network shapes (what a checkpoint must match).
     pub fn same_shape(&self, other: &Self) -> bool {
         (self.obs_dim, self.state_dim, self.act_dim, &self.hidden)
@@ -86,9 +94,7 @@ impl DdpgAgent {
     /// Networks drawn in the order actor, critic (targets start as copies) from a ChaCha8
     /// stream seeded with `seed`; the same stream drives the exploration noise.
     pub fn new(params: DdpgParams, seed: u64) -> Result<Self> {
-        if params.act_dim == 0 || params.obs_dim == 0 || params.state_dim == 0 {
-            bail!("ddpg: zero dimension in {params:?}");
-        }
+        params.validate()?;
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let (o, s, a, h) = (
             params.obs_dim,

@@ -32,6 +32,14 @@ pub struct DqnParams {
 }
 
 impl DqnParams {
+    /// Rejects sizes no agent can be built with (both backends).
+    pub fn validate(&self) -> Result<()> {
+        if self.n_actions == 0 || self.obs_dim == 0 {
+            bail!("dqn: zero dimension in {self:?}");
+        }
+        Ok(())
+    }
+
     /// Same network shapes (what a checkpoint must match).
     pub fn same_shape(&self, other: &Self) -> bool {
         (self.obs_dim, self.n_actions, &self.hidden)
@@ -67,9 +75,7 @@ impl DqnAgent {
     /// Builds the evaluate net from a ChaCha8 stream seeded with `seed`; the target starts
     /// as a copy of it.
     pub fn new(params: DqnParams, seed: u64) -> Result<Self> {
-        if params.n_actions == 0 || params.obs_dim == 0 {
-            bail!("dqn: zero dimension in {params:?}");
-        }
+        params.validate()?;
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let eval = Mlp::new(
             "q_eval",

@@ -65,6 +65,17 @@ pub struct SacParams {
 }
 
 impl SacParams {
+    /// Rejects sizes and a temperature no agent can be built with (both backends).
+    pub fn validate(&self) -> Result<()> {
+        if self.act_dim == 0 || self.obs_dim == 0 || self.state_dim == 0 {
+            bail!("sac: zero dimension in {self:?}");
+        }
+        if self.alpha0 <= 0.0 {
+            bail!("sac: alpha0 must be positive");
+        }
+        Ok(())
+    }
+
     /// Same network shapes (what a checkpoint must match).
     pub fn same_shape(&self, other: &Self) -> bool {
         (self.obs_dim, self.state_dim, self.act_dim, &self.hidden)
@@ -168,12 +179,7 @@ impl SacAgent {
     /// Builds the networks (actor, V, V̄, Q1, Q2, in that order, from a ChaCha8 stream seeded
     /// with `seed`; V̄ starts as a copy of V). The same stream then drives all policy noise.
     pub fn new(params: SacParams, seed: u64) -> Result<Self> {
-        if params.act_dim == 0 || params.obs_dim == 0 || params.state_dim == 0 {
-            bail!("sac: zero dimension in {params:?}");
-        }
-        if params.alpha0 <= 0.0 {
-            bail!("sac: alpha0 must be positive");
-        }
+        params.validate()?;
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let (o, s, a, h) = (
             params.obs_dim,

@@ -8,7 +8,6 @@
 #![allow(clippy::needless_range_loop)] // row/column index arithmetic mirrors the formulas
 
 use crate::agents::ckpt::check_agent_header;
-use anyhow::bail;
 use rand_chacha::ChaCha8Rng;
 
 use rand::SeedableRng;
@@ -65,9 +64,7 @@ pub struct FusedDdpg {
 impl FusedDdpg {
     /// Same networks and RNG stream as `DdpgAgent::new(params, seed)`.
     pub fn new(params: DdpgParams, seed: u64) -> Result<Self> {
-        if params.act_dim == 0 || params.obs_dim == 0 || params.state_dim == 0 {
-            bail!("ddpg: zero dimension in {params:?}");
-        }
+        params.validate()?;
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let (o, s, a, h) = (
             params.obs_dim,

@@ -47,9 +47,7 @@ pub struct FusedDqn {
 impl FusedDqn {
     /// Same networks as `DqnAgent::new(params, seed)` (bit-identical initial weights).
     pub fn new(params: DqnParams, seed: u64) -> Result<Self> {
-        if params.n_actions == 0 || params.obs_dim == 0 {
-            bail!("dqn: zero dimension in {params:?}");
-        }
+        params.validate()?;
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let eval = FusedMlp::new(
             "q_eval",

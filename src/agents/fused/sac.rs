@@ -108,12 +108,7 @@ pub struct FusedSac {
 impl FusedSac {
     /// Same networks and RNG stream as `SacAgent::new(params, seed)`.
     pub fn new(params: SacParams, seed: u64) -> Result<Self> {
-        if params.act_dim == 0 || params.obs_dim == 0 || params.state_dim == 0 {
-            bail!("sac: zero dimension in {params:?}");
-        }
-        if params.alpha0 <= 0.0 {
-            bail!("sac: alpha0 must be positive");
-        }
+        params.validate()?;
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let (o, s, a, h) = (
             params.obs_dim,
