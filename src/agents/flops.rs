@@ -27,6 +27,27 @@ pub fn sac_update(obs: usize, state: usize, act: usize, hidden: &[usize], batch:
     2.0 * batch as f64 * (forward + backward) as f64
 }
 
+/// What the fused backend's SAC update actually executes of [`sac_update`]: each Q net's
+/// first-layer product over the state columns once for its `[s, a]` and `[s, a_θ]`
+/// passes, and each frozen Q net's actor-loss backward on only the rows where it is the
+/// minimum (counted here as half the batch each, the expectation when neither net is
+/// systematically lower). The benchmarks report throughput on [`sac_update`], the same
+/// count for both backends; this one says how much of it the fused backend skips.
+pub fn sac_update_fused(
+    obs: usize,
+    state: usize,
+    act: usize,
+    hidden: &[usize],
+    batch: usize,
+) -> f64 {
+    let (_, q_inner) = macs(state + act, hidden, 1);
+    let h0 = hidden.first().copied().unwrap_or(1);
+    let shared_state = 2 * state * h0;
+    let half_frozen = q_inner + act * h0;
+    sac_update(obs, state, act, hidden, batch)
+        - 2.0 * batch as f64 * (shared_state + half_frozen) as f64
+}
+
 /// One DQN update: forward of the evaluate and target nets, backward of the evaluate net.
 pub fn dqn_update(obs: usize, actions: usize, hidden: &[usize], batch: usize) -> f64 {
     let (q, q_inner) = macs(obs, hidden, actions);
@@ -47,5 +68,9 @@ mod tests {
         // count that also includes the unused first-layer input gradients).
         let sac = sac_update(33, 132, 3, &[256, 256, 256], 128);
         assert!((640e6..680e6).contains(&sac), "{sac}");
+        // fused skips 2·128·(2·132·256 + (2·65 536 + 256 + 3·256)) = 256·(67 584 + 132 096)
+        // = 256·199 680 = 51 118 080 of it (≈ 7.8 %)
+        let fused = sac_update_fused(33, 132, 3, &[256, 256, 256], 128);
+        assert!((sac - fused - 51_118_080.0).abs() < 1.0, "{}", sac - fused);
     }
 }

@@ -105,8 +105,8 @@ impl BackScratch {
                 g.resize(batch * w, 0.0);
             }
         }
-        if self.ones.len() != batch {
-            self.ones = vec![1.0; batch];
+        if self.ones.len() < batch {
+            self.ones.resize(batch, 1.0);
         }
         if self.wt.len() < sizes[0] * sizes[1] {
             self.wt.resize(sizes[0] * sizes[1], 0.0);
@@ -123,6 +123,15 @@ impl BackScratch {
 pub struct InputGrad<'a> {
     pub first_col: usize,
     pub out: &'a mut [f32],
+}
+
+/// Buffers of [`FusedMlp::input_grad_rows`]: the gathered rows of a batch (grown once to
+/// the largest subset, then reused).
+#[derive(Debug, Clone, Default)]
+pub struct RowSubset {
+    cache: MlpCache,
+    gout: Vec<f32>,
+    dx: Vec<f32>,
 }
 
 thread_local! {
@@ -381,11 +390,103 @@ impl FusedMlp {
             self.prefix
         );
         cache.ensure(&self.sizes, batch);
+        let (fin, fout) = (self.sizes[0], self.sizes[1]);
+        matmul(
+            batch,
+            fout,
+            fin,
+            &mut cache.acts[0],
+            fout,
+            1,
+            x,
+            fin,
+            1,
+            self.weight(0),
+            fout,
+            1,
+            false,
+        );
+        self.forward_from_first_product(batch, cache);
+    }
+
+    /// Whether the first layer's product can be split at input column `cols`
+    /// ([`FusedMlp::first_layer_lead`], then [`FusedMlp::forward_batch_from_lead`])
+    /// bit-identically to [`FusedMlp::forward_batch`]: both products then run on `gemm`'s
+    /// regular kernels, which accumulate each output as one sequential FMA chain over the
+    /// input columns (its horizontal, matrix-vector and `k ≤ 2` paths are avoided).
+    pub fn first_layer_splits(&self, batch: usize, cols: usize) -> bool {
+        batch >= 2 && self.sizes[1] >= 2 && cols >= 3 && cols < self.sizes[0]
+    }
+
+    /// `lead [batch, h₁] = x[:, ..cols]·W₀[..cols, :]` for `x` row-major with row stride
+    /// `x_rs`: the part of the first layer's product that inputs agreeing in their
+    /// leading `cols` columns share (SAC's `[s, a]` and `[s, a_θ]` through one Q net).
+    pub fn first_layer_lead(
+        &self,
+        x: &[f32],
+        x_rs: usize,
+        cols: usize,
+        batch: usize,
+        lead: &mut [f32],
+    ) {
+        let fout = self.sizes[1];
+        assert!(
+            cols <= self.sizes[0] && cols <= x_rs && lead.len() == batch * fout,
+            "mlp {}: first-layer lead shape",
+            self.prefix
+        );
+        matmul(
+            batch,
+            fout,
+            cols,
+            lead,
+            fout,
+            1,
+            x,
+            x_rs,
+            1,
+            self.weight(0),
+            fout,
+            1,
+            false,
+        );
+    }
+
+    /// [`FusedMlp::forward_batch`] of the inputs `[lead columns, tail]` from their lead
+    /// product (`lead [batch, h₁]`, [`FusedMlp::first_layer_lead`]): each first-layer
+    /// output's FMA chain is continued over the columns of `tail [batch, in − cols]` in
+    /// order, so where [`FusedMlp::first_layer_splits`] holds the result is
+    /// bit-identical to the full forward pass.
+    pub fn forward_batch_from_lead(
+        &self,
+        lead: &[f32],
+        tail: &[f32],
+        batch: usize,
+        cache: &mut MlpCache,
+    ) {
+        let fout = self.sizes[1];
+        let ntail = tail.len() / batch.max(1);
+        assert!(
+            lead.len() == batch * fout && tail.len() == batch * ntail && ntail < self.sizes[0],
+            "mlp {}: lead/tail shape",
+            self.prefix
+        );
+        cache.ensure(&self.sizes, batch);
+        let z = &mut cache.acts[0];
+        z.copy_from_slice(lead);
+        let w0 = self.weight(0);
+        fma_rows(z, tail, &w0[(self.sizes[0] - ntail) * fout..], fout);
+        self.forward_from_first_product(batch, cache);
+    }
+
+    /// The rest of a batch forward pass once `cache.acts[0]` holds the first layer's
+    /// product: its bias and ReLU, then the other layers.
+    fn forward_from_first_product(&self, batch: usize, cache: &mut MlpCache) {
         let nl = self.num_layers();
-        for l in 0..nl {
+        add_bias(&mut cache.acts[0], self.bias(0), nl > 1);
+        for l in 1..nl {
             let (fin, fout) = (self.sizes[l], self.sizes[l + 1]);
             let (before, rest) = cache.acts.split_at_mut(l);
-            let input: &[f32] = if l == 0 { x } else { &before[l - 1] };
             let z = &mut rest[0];
             matmul(
                 batch,
@@ -394,7 +495,7 @@ impl FusedMlp {
                 z,
                 fout,
                 1,
-                input,
+                &before[l - 1],
                 fin,
                 1,
                 self.weight(l),
@@ -407,7 +508,8 @@ impl FusedMlp {
     }
 
     /// Backward pass of the forward pass held in `cache` (input `x`), from `gout`
-    /// (`∂L/∂output`, `[batch, out]`).
+    /// (`∂L/∂output`, `[batch, out]`). `x` is read for the weight gradients only and may
+    /// be empty when `grads` is `None`.
     ///
     /// * `grads`: when given (laid out like [`FusedMlp::params`]), receives every weight
     ///   and bias gradient (overwritten, not accumulated);
@@ -473,9 +575,8 @@ impl FusedMlp {
     ) {
         let b = cache.batch;
         let nl = self.num_layers();
-        assert_eq!(
-            x.len(),
-            b * self.sizes[0],
+        assert!(
+            x.len() == b * self.sizes[0] || (grads.is_none() && x.is_empty()),
             "mlp {}: input size",
             self.prefix
         );
@@ -611,6 +712,74 @@ impl FusedMlp {
                     dx_full,
                 );
             }
+        }
+    }
+
+    /// The input-gradient block of a frozen network (no parameter gradients, as
+    /// [`FusedMlp::backward_transposed`] with `grads = None`) computed on the rows `rows`
+    /// (ascending) of the batch in `cache` only; the other rows of `dx.out` are set to
+    /// zero, which is what the full pass gives rows whose `gout` is zero, up to the sign
+    /// of zero. SAC's actor loss is such a case: min(Q1, Q2) sends each row's gradient
+    /// through one of the two nets, so each net's pass needs about half the rows.
+    ///
+    /// Each row's input gradient depends on that row alone and the gathered products stay
+    /// on the kernels of the full pass (`tests/fused_gate.rs` compares the result with the
+    /// candle backend's full pass), so the rows computed are bit-identical to the full
+    /// pass's. Fewer than 2 rows, or all of them, run the full pass.
+    #[allow(clippy::too_many_arguments)]
+    pub fn input_grad_rows(
+        &self,
+        cache: &MlpCache,
+        gout: &[f32],
+        rows: &[usize],
+        scratch: &mut BackScratch,
+        wts: &WeightsT,
+        sub: &mut RowSubset,
+        dx: InputGrad<'_>,
+    ) {
+        let b = cache.batch;
+        let nout = self.output_dim();
+        let ncols = dx.out.len() / b.max(1);
+        assert!(
+            rows.windows(2).all(|w| w[0] < w[1]) && rows.last().is_none_or(|&r| r < b),
+            "mlp {}: rows must ascend inside the batch",
+            self.prefix
+        );
+        if rows.len() < 2 || rows.len() == b {
+            self.backward_transposed(&[], cache, gout, scratch, wts, None, Some(dx));
+            return;
+        }
+        let n = rows.len();
+        sub.cache.ensure(&self.sizes, n);
+        let nl = self.num_layers();
+        // the hidden activations the ReLU masks read (the output layer's are not needed)
+        for l in 0..nl - 1 {
+            let w = self.sizes[l + 1];
+            let (src, dst) = (&cache.acts[l], &mut sub.cache.acts[l]);
+            for (i, &r) in rows.iter().enumerate() {
+                dst[i * w..(i + 1) * w].copy_from_slice(&src[r * w..(r + 1) * w]);
+            }
+        }
+        sub.gout.resize(n * nout, 0.0);
+        sub.dx.resize(n * ncols, 0.0);
+        for (i, &r) in rows.iter().enumerate() {
+            sub.gout[i * nout..(i + 1) * nout].copy_from_slice(&gout[r * nout..(r + 1) * nout]);
+        }
+        self.backward_transposed(
+            &[],
+            &sub.cache,
+            &sub.gout,
+            scratch,
+            wts,
+            None,
+            Some(InputGrad {
+                first_col: dx.first_col,
+                out: &mut sub.dx,
+            }),
+        );
+        dx.out.fill(0.0);
+        for (i, &r) in rows.iter().enumerate() {
+            dx.out[r * ncols..(r + 1) * ncols].copy_from_slice(&sub.dx[i * ncols..(i + 1) * ncols]);
         }
     }
 
@@ -820,6 +989,37 @@ unsafe fn transpose_tiles_avx(
             st(7, _mm256_permute2f128_ps::<0x31>(u3, u7));
         }
     }
+}
+
+/// `z[r, :] ← fma(tail[r, t], W[t, :], z[r, :])` for the tail columns `t` in order, with
+/// `w_tail` the weight rows of those columns (`[ntail, width]`): the continuation of the
+/// sequential FMA chains `gemm`'s regular kernels accumulate. Hardware FMA when the CPU
+/// has it, else `f32::mul_add` (also exactly rounded once, so the same result).
+fn fma_rows(z: &mut [f32], tail: &[f32], w_tail: &[f32], width: usize) {
+    #[inline(always)]
+    fn imp(z: &mut [f32], tail: &[f32], w_tail: &[f32], width: usize) {
+        let ntail = w_tail.len() / width;
+        for (zr, tr) in z.chunks_exact_mut(width).zip(tail.chunks_exact(ntail)) {
+            for (&a, wr) in tr.iter().zip(w_tail.chunks_exact(width)) {
+                for (v, &w) in zr.iter_mut().zip(wr) {
+                    *v = a.mul_add(w, *v);
+                }
+            }
+        }
+    }
+    #[cfg(target_arch = "x86_64")]
+    {
+        #[target_feature(enable = "avx2,fma")]
+        unsafe fn fast(z: &mut [f32], tail: &[f32], w_tail: &[f32], width: usize) {
+            imp(z, tail, w_tail, width)
+        }
+        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
+        {
+            // SAFETY: the CPU supports the features `fast` is compiled for.
+            return unsafe { fast(z, tail, w_tail, width) };
+        }
+    }
+    imp(z, tail, w_tail, width)
 }
 
 /// `g ← g·[y > 0]` (candle's fused ReLU backward: `if y > 0 { g } else { 0 }`).

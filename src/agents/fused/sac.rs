@@ -7,8 +7,12 @@
 //!
 //! Gradients computed: Q1, Q2 and V parameter gradients from their MSE losses; the actor's
 //! from `L_π`, through the frozen Q nets, of which only the gradient w.r.t. the action
-//! columns of `[s, a]` is formed (no parameter gradients, no state columns); the scalar
-//! gradient of log α. The target V̄ is forward-only.
+//! columns of `[s, a]` is formed (no parameter gradients, no state columns), each net on
+//! only the rows where it is the minimum; the scalar gradient of log α. The target V̄ is
+//! forward-only. Each Q net's first-layer product over the state columns is computed
+//! once for its `[s, a]` and `[s, a_θ]` passes. Both savings leave every result
+//! bit-identical to the candle backend's full computation (see
+//! [`FusedMlp::first_layer_splits`], [`FusedMlp::input_grad_rows`]).
 
 #![allow(clippy::needless_range_loop)] // row/column index arithmetic mirrors the formulas
 
@@ -19,7 +23,7 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
 use super::adam::FusedAdam;
-use super::linear::{BackScratch, FusedMlp, InputGrad, MlpCache, WeightsT};
+use super::linear::{BackScratch, FusedMlp, InputGrad, MlpCache, RowSubset, WeightsT};
 use super::{
     concat_rows, contiguous, fill_normals, half_mse_grad_scale, half_mse_value, mean_value,
     td_target, view, with_continuous, ContinuousSlices,
@@ -36,9 +40,18 @@ const HALF_LN_2PI: f64 = 0.918_938_533_204_672_7;
 struct Work {
     batch: usize,
     eps: Vec<f32>,
-    /// `[s, a_θ]` and `[s, a]`, `[B, S+A]`.
+    /// `[s, a_θ]` and `[s, a]`, `[B, S+A]` (`sa_pi` only where the first layer does not
+    /// split, see [`FusedMlp::first_layer_splits`]).
     sa_pi: Vec<f32>,
     sa: Vec<f32>,
+    /// `s·W₀[..S]` of Q1 and Q2, `[B, h₁]`: shared by their `[s, a]` and `[s, a_θ]` passes.
+    q1_lead: Vec<f32>,
+    q2_lead: Vec<f32>,
+    /// Rows whose actor-loss gradient flows through Q1 (resp. Q2): min(Q1, Q2) picks one,
+    /// both on a tie.
+    rows1: Vec<usize>,
+    rows2: Vec<usize>,
+    sub: RowSubset,
     actor: MlpCache,
     q1_pi: MlpCache,
     q2_pi: MlpCache,
@@ -171,6 +184,11 @@ impl FusedSac {
             eps: ba.clone(),
             sa_pi: vec![0.0; b * (s + a)],
             sa: vec![0.0; b * (s + a)],
+            q1_lead: vec![0.0; b * self.q1.sizes()[1]],
+            q2_lead: vec![0.0; b * self.q2.sizes()[1]],
+            rows1: Vec::with_capacity(b),
+            rows2: Vec::with_capacity(b),
+            sub: RowSubset::default(),
             actor: self.actor.cache(b),
             q1_pi: self.q1.cache(b),
             q2_pi: self.q2.cache(b),
@@ -415,9 +433,20 @@ impl FusedSac {
             }
             w.logp[r] = logp;
         }
-        concat_rows(&mut w.sa_pi, bt.state, s, &w.act, a);
-        self.q1.forward_batch(&w.sa_pi, b, &mut w.q1_pi);
-        self.q2.forward_batch(&w.sa_pi, b, &mut w.q2_pi);
+        // Q(s, a_θ) and, below, Q(s, a) share their first layer's state part s·W₀[..S]
+        let split = self.q1.first_layer_splits(b, s);
+        if split {
+            self.q1.first_layer_lead(bt.state, s, s, b, &mut w.q1_lead);
+            self.q2.first_layer_lead(bt.state, s, s, b, &mut w.q2_lead);
+            self.q1
+                .forward_batch_from_lead(&w.q1_lead, &w.act, b, &mut w.q1_pi);
+            self.q2
+                .forward_batch_from_lead(&w.q2_lead, &w.act, b, &mut w.q2_pi);
+        } else {
+            concat_rows(&mut w.sa_pi, bt.state, s, &w.act, a);
+            self.q1.forward_batch(&w.sa_pi, b, &mut w.q1_pi);
+            self.q2.forward_batch(&w.sa_pi, b, &mut w.q2_pi);
+        }
         {
             let (q1p, q2p) = (w.q1_pi.output(), w.q2_pi.output());
             for r in 0..b {
@@ -428,8 +457,15 @@ impl FusedSac {
         // ---- L_Q1, L_Q2 against r + γ(1−done)·V̄(s')
         self.v_target.forward_batch(bt.next_state, b, &mut w.v_next);
         concat_rows(&mut w.sa, bt.state, s, bt.action, a);
-        self.q1.forward_batch(&w.sa, b, &mut w.q1);
-        self.q2.forward_batch(&w.sa, b, &mut w.q2);
+        if split {
+            self.q1
+                .forward_batch_from_lead(&w.q1_lead, bt.action, b, &mut w.q1);
+            self.q2
+                .forward_batch_from_lead(&w.q2_lead, bt.action, b, &mut w.q2);
+        } else {
+            self.q1.forward_batch(&w.sa, b, &mut w.q1);
+            self.q2.forward_batch(&w.sa, b, &mut w.q2);
+        }
         {
             let (vn, q1, q2) = (w.v_next.output(), w.q1.output(), w.q2.output());
             for r in 0..b {
@@ -500,38 +536,47 @@ impl FusedSac {
         let gm = 1.0f32 * inv_b + 0.0;
         {
             let (q1p, q2p) = (w.q1_pi.output(), w.q2_pi.output());
+            w.rows1.clear();
+            w.rows2.clear();
             for r in 0..b {
                 let m1 = if w.qmin[r] == q1p[r] { 1.0f32 } else { 0.0 };
                 let m2 = if w.qmin[r] == q2p[r] { 1.0f32 } else { 0.0 };
+                if m1 != 0.0 {
+                    w.rows1.push(r);
+                }
+                if m2 != 0.0 {
+                    w.rows2.push(r);
+                }
                 let dq = 0.0 - gm;
                 w.g_q1_pi[r] = (m1 * dq) / (m2 * 1.0 + 1.0);
                 w.g_q2_pi[r] = (m2 * dq) / (m1 * 1.0 + 1.0);
             }
         }
-        // the frozen Q nets: gradient w.r.t. the action columns of [s, a_θ] only
-        self.q2.backward_transposed(
-            &w.sa_pi,
+        // the frozen Q nets: gradient w.r.t. the action columns of [s, a_θ] only, each on
+        // the rows whose minimum it is (the others' gradient is zero)
+        self.q2.input_grad_rows(
             &w.q2_pi,
             &w.g_q2_pi,
+            &w.rows2,
             &mut w.scratch,
             &w.q2_t,
-            None,
-            Some(InputGrad {
+            &mut w.sub,
+            InputGrad {
                 first_col: s,
                 out: &mut w.da2,
-            }),
+            },
         );
-        self.q1.backward_transposed(
-            &w.sa_pi,
+        self.q1.input_grad_rows(
             &w.q1_pi,
             &w.g_q1_pi,
+            &w.rows1,
             &mut w.scratch,
             &w.q1_t,
-            None,
-            Some(InputGrad {
+            &mut w.sub,
+            InputGrad {
                 first_col: s,
                 out: &mut w.da1,
-            }),
+            },
         );
         // back through the sample to the actor head
         let dlogp_all = gm * alpha_f + 0.0;
