@@ -134,6 +134,7 @@ pub fn matmul(
             "matmul: rhs too short"
         );
     }
+    tune_gemm();
     // SAFETY: every element gemm touches lies inside the slices (checked above); `dst` is
     // an exclusive borrow, so it overlaps neither operand, and its strides do not alias.
     unsafe {
@@ -159,6 +160,16 @@ pub fn matmul(
             gemm::Parallelism::None,
         )
     }
+}
+
+/// Single-threaded `gemm` copies ("packs") a column-major left operand into panels once
+/// the product has more than 8·6 = 48 columns; at these sizes (a 256×256 weight matrix,
+/// 128–256 batch rows, all in L2) packing costs more than it saves, so it is raised to
+/// 64·6 = 384 columns, process-wide, on the first product. Packing only copies operands:
+/// the kernels, and so every result, are unchanged (candle's products included).
+fn tune_gemm() {
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    ONCE.call_once(|| gemm::set_lhs_packing_threshold_single_thread(64));
 }
 
 /// `½·mean((pred − target)²)` exactly as candle evaluates `half_mse` in `f32`
