@@ -125,6 +125,10 @@ pub struct InputGrad<'a> {
     pub out: &'a mut [f32],
 }
 
+/// Inner sizes up to which `gemm` accumulates each output in one block (its `kc` is at
+/// least 512, capped at `k`), i.e. as one sequential FMA chain.
+pub const GEMM_ONE_BLOCK_K: usize = 512;
+
 /// Buffers of [`FusedMlp::input_grad_rows`]: the gathered rows of a batch (grown once to
 /// the largest subset, then reused).
 #[derive(Debug, Clone, Default)]
@@ -413,9 +417,14 @@ impl FusedMlp {
     /// ([`FusedMlp::first_layer_lead`], then [`FusedMlp::forward_batch_from_lead`])
     /// bit-identically to [`FusedMlp::forward_batch`]: both products then run on `gemm`'s
     /// regular kernels, which accumulate each output as one sequential FMA chain over the
-    /// input columns (its horizontal, matrix-vector and `k ≤ 2` paths are avoided).
+    /// input columns (its horizontal, matrix-vector and `k ≤ 2` paths are avoided;
+    /// `gemm` sums inner sizes above 512 in blocks, so those are not split.)
     pub fn first_layer_splits(&self, batch: usize, cols: usize) -> bool {
-        batch >= 2 && self.sizes[1] >= 2 && cols >= 3 && cols < self.sizes[0]
+        batch >= 2
+            && self.sizes[1] >= 2
+            && cols >= 3
+            && cols < self.sizes[0]
+            && self.sizes[0] <= GEMM_ONE_BLOCK_K
     }
 
     /// `lead [batch, h₁] = x[:, ..cols]·W₀[..cols, :]` for `x` row-major with row stride
@@ -715,6 +724,28 @@ impl FusedMlp {
         }
     }
 
+    /// Whether [`FusedMlp::input_grad_rows`] on `n` of `b` rows (input-gradient block of
+    /// `ncols` columns) runs every product on the kernel family of the full pass, so each
+    /// computed row is bit-identical to it: `gemm`'s regular kernels (one sequential FMA
+    /// chain per output, over at most [`GEMM_ONE_BLOCK_K`] terms) for the hidden layers'
+    /// input gradients and the input block at both sizes, or its elementwise `k ≤ 2`
+    /// path where a layer has at most 2 outputs. Small subsets of small layers, where the
+    /// full pass would be on `gemm`'s horizontal kernels or the subset would, are not
+    /// split.
+    pub fn row_subset_exact(&self, b: usize, n: usize, ncols: usize) -> bool {
+        // products with at most 16×16 outputs may take gemm's horizontal kernels
+        let small = |rows: usize, cols: usize| rows * cols <= 16 * 16;
+        let nl = self.num_layers();
+        let widths_ok = self.sizes[1..nl].iter().all(|&w| w <= GEMM_ONE_BLOCK_K);
+        let hidden_ok = (1..nl).all(|l| {
+            let (fin, fout) = (self.sizes[l], self.sizes[l + 1]);
+            fout <= 2 || (fin >= 2 && !small(n, fin) && !small(b, fin))
+        });
+        let fin0 = self.sizes[0];
+        let input_ok = ncols >= 2 && !small(n, fin0) && !small(b, fin0);
+        n >= 2 && n <= b && widths_ok && hidden_ok && input_ok
+    }
+
     /// The input-gradient block of a frozen network (no parameter gradients, as
     /// [`FusedMlp::backward_transposed`] with `grads = None`) computed on the rows `rows`
     /// (ascending) of the batch in `cache` only; the other rows of `dx.out` are set to
@@ -725,7 +756,8 @@ impl FusedMlp {
     /// Each row's input gradient depends on that row alone and the gathered products stay
     /// on the kernels of the full pass (`tests/fused_gate.rs` compares the result with the
     /// candle backend's full pass), so the rows computed are bit-identical to the full
-    /// pass's. Fewer than 2 rows, or all of them, run the full pass.
+    /// pass's. Where that cannot be guaranteed ([`FusedMlp::row_subset_exact`]), or for
+    /// all rows, the full pass runs.
     #[allow(clippy::too_many_arguments)]
     pub fn input_grad_rows(
         &self,
@@ -745,7 +777,7 @@ impl FusedMlp {
             "mlp {}: rows must ascend inside the batch",
             self.prefix
         );
-        if rows.len() < 2 || rows.len() == b {
+        if rows.len() == b || !self.row_subset_exact(b, rows.len(), ncols) {
             self.backward_transposed(&[], cache, gout, scratch, wts, None, Some(dx));
             return;
         }
@@ -1085,6 +1117,133 @@ pub(crate) fn soft_update(t: &mut [f32], o: &[f32], keep: f64) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    use rand::SeedableRng;
+
+    fn uniform(r: &mut ChaCha8Rng, n: usize) -> Vec<f32> {
+        (0..n).map(|_| r.random_range(-1.0f32..1.0)).collect()
+    }
+
+    /// `input_grad_rows` on subsets of every size equals the full pass: bit for bit on
+    /// the rows computed (where `row_subset_exact` allows the split; the full pass runs
+    /// otherwise), and zero (as the full pass's ±0) on the others. Sizes include the
+    /// learning check's nets (15 → 64² → 1, batch 64), where small subsets must not split.
+    #[test]
+    fn row_subsets_match_the_full_input_gradient() {
+        let mut r = ChaCha8Rng::seed_from_u64(11);
+        for (inp, hidden, b, ncols) in [
+            (15, vec![64, 64], 64, 3),
+            (24, vec![16, 16], 32, 3),
+            (135, vec![256, 256, 256], 128, 3),
+            (9, vec![8], 6, 2),
+        ] {
+            let net = FusedMlp::new("q", inp, &hidden, 1, &mut r).unwrap();
+            let x = uniform(&mut r, b * inp);
+            let mut cache = net.cache(b);
+            net.forward_batch(&x, b, &mut cache);
+            let mut wts = WeightsT::default();
+            net.transpose_weights(&mut wts);
+            let mut scratch = BackScratch::for_nets(&[&net], b);
+            let mut sub = RowSubset::default();
+            let mut split_seen = false;
+            for n in 0..=b {
+                // n rows chosen at random carry −1/B, the rest −0 (SAC's min mask)
+                let mut rows: Vec<usize> = (0..b).collect();
+                for i in 0..b {
+                    rows.swap(i, r.random_range(i..b));
+                }
+                rows.truncate(n);
+                rows.sort_unstable();
+                let mut gout = vec![-0.0f32; b];
+                for &i in &rows {
+                    gout[i] = -1.0 / b as f32;
+                }
+                let first_col = inp - ncols;
+                let mut full = vec![0.0; b * ncols];
+                net.backward_transposed(
+                    &[],
+                    &cache,
+                    &gout,
+                    &mut scratch,
+                    &wts,
+                    None,
+                    Some(InputGrad {
+                        first_col,
+                        out: &mut full,
+                    }),
+                );
+                let mut part = vec![7.0; b * ncols];
+                net.input_grad_rows(
+                    &cache,
+                    &gout,
+                    &rows,
+                    &mut scratch,
+                    &wts,
+                    &mut sub,
+                    InputGrad {
+                        first_col,
+                        out: &mut part,
+                    },
+                );
+                split_seen |= n < b && net.row_subset_exact(b, n, ncols);
+                for i in 0..b * ncols {
+                    let row = i / ncols;
+                    if rows.binary_search(&row).is_ok() {
+                        assert_eq!(
+                            full[i].to_bits(),
+                            part[i].to_bits(),
+                            "{inp}→{hidden:?}, {n} of {b} rows: row {row}"
+                        );
+                    } else {
+                        assert!(full[i] == 0.0 && part[i] == 0.0, "row {row} not zero");
+                    }
+                }
+            }
+            if hidden[0] >= 16 {
+                assert!(split_seen, "{inp}→{hidden:?}: the subset path never ran");
+            }
+        }
+    }
+
+    /// The first layer split at the state columns (lead product, then the FMA chains
+    /// continued over the action columns) equals the full forward pass bit for bit where
+    /// `first_layer_splits` holds, and is refused where `gemm` would sum in blocks.
+    #[test]
+    fn split_first_layer_matches_the_full_forward() {
+        let mut r = ChaCha8Rng::seed_from_u64(12);
+        for (cols, tail, hidden, b) in [
+            (132, 3, vec![256, 256, 256], 128),
+            (12, 3, vec![64, 64], 64),
+            (21, 3, vec![16, 16], 32),
+            (3, 2, vec![4], 2),
+            (500, 12, vec![32], 16),
+        ] {
+            let net = FusedMlp::new("q", cols + tail, &hidden, 1, &mut r).unwrap();
+            assert!(net.first_layer_splits(b, cols));
+            let lead_x = uniform(&mut r, b * cols);
+            let tail_x = uniform(&mut r, b * tail);
+            let mut x = vec![0.0; b * (cols + tail)];
+            super::super::concat_rows(&mut x, &lead_x, cols, &tail_x, tail);
+            let mut full = net.cache(b);
+            net.forward_batch(&x, b, &mut full);
+            let mut lead = vec![0.0; b * hidden[0]];
+            net.first_layer_lead(&lead_x, cols, cols, b, &mut lead);
+            let mut split = net.cache(b);
+            net.forward_batch_from_lead(&lead, &tail_x, b, &mut split);
+            for l in 0..hidden.len() + 1 {
+                let (a, c) = (full.layer(l), split.layer(l));
+                assert!(
+                    a.iter().zip(c).all(|(p, q)| p.to_bits() == q.to_bits()),
+                    "{cols}+{tail} → {hidden:?}, batch {b}: layer {l} differs"
+                );
+            }
+        }
+        let big = FusedMlp::new("q", 600, &[8], 1, &mut r).unwrap();
+        assert!(!big.first_layer_splits(4, 590), "k > 512 must not split");
+        assert!(!big.first_layer_splits(1, 300), "batch 1 must not split");
+        let small = FusedMlp::new("q", 5, &[8], 1, &mut r).unwrap();
+        assert!(!small.first_layer_splits(4, 2), "k ≤ 2 must not split");
+    }
 
     #[test]
     fn transpose_any_shape() {
