@@ -144,35 +144,40 @@ fn a_checkpoint_of_either_backend_evaluates_identically_in_the_other() {
 
 /// Stricter than the tolerance: on this machine the two backends compute the same
 /// floating-point operations, so 30 episodes of the learning check (1 UAV, 64-wide nets,
-/// batch 64: ≈ 1 000 SAC and DQN updates, with the fused backend's row-subset and
-/// split-first-layer paths taken and refused many times) give byte-identical numbers.
+/// batch 64: ≈ 1 000 updates of each learner, with the fused backend's row-subset and
+/// split-first-layer paths taken and refused many times) give byte-identical numbers,
+/// for the SAC (mahdrl) and the DDPG (ddpg-dqn) learners.
 #[test]
 fn learning_check_runs_are_bit_identical_across_backends() {
     let dir = tempfile::tempdir().unwrap();
     let cfg = concat!(env!("CARGO_MANIFEST_DIR"), "/configs/learning_check.toml");
-    let run = |backend: &str| {
-        let out = dir.path().join(backend);
-        mahdrl(&[
-            "train".into(),
-            "--config".into(),
-            cfg.into(),
-            "--episodes".into(),
-            "30".into(),
-            "--set".into(),
-            format!("train.backend={backend}"),
-            "--out".into(),
-            out.to_str().unwrap().into(),
-        ]);
-        // every column but the last (elapsed_s)
-        std::fs::read_to_string(out.join("train.csv"))
-            .unwrap()
-            .lines()
-            .map(|l| l.rsplit_once(',').unwrap().0.to_string())
-            .collect::<Vec<_>>()
-    };
-    let (c, f) = (run("candle"), run("fused"));
-    assert_eq!(c.len(), 31);
-    for (i, (a, b)) in c.iter().zip(&f).enumerate() {
-        assert_eq!(a, b, "train.csv line {} differs", i + 1);
+    for scheme in ["mahdrl", "ddpg-dqn"] {
+        let run = |backend: &str| {
+            let out = dir.path().join(format!("{scheme}-{backend}"));
+            mahdrl(&[
+                "train".into(),
+                "--config".into(),
+                cfg.into(),
+                "--scheme".into(),
+                scheme.into(),
+                "--episodes".into(),
+                "30".into(),
+                "--set".into(),
+                format!("train.backend={backend}"),
+                "--out".into(),
+                out.to_str().unwrap().into(),
+            ]);
+            // every column but the last (elapsed_s)
+            std::fs::read_to_string(out.join("train.csv"))
+                .unwrap()
+                .lines()
+                .map(|l| l.rsplit_once(',').unwrap().0.to_string())
+                .collect::<Vec<_>>()
+        };
+        let (c, f) = (run("candle"), run("fused"));
+        assert_eq!(c.len(), 31);
+        for (i, (a, b)) in c.iter().zip(&f).enumerate() {
+            assert_eq!(a, b, "{scheme}: train.csv line {} differs", i + 1);
+        }
     }
 }

@@ -3,7 +3,10 @@
 //! order; targets copies), critic loss `½·mean((Q(s,a) − sg[r + γ(1−done)·Q̄(s', μ̄(o'))])²)`
 //! and actor loss `−mean(Q(s, μ(o)))` (critic frozen: only the gradient w.r.t. its action
 //! inputs is formed) at the pre-step parameters, then the critic and actor Adam steps and
-//! the two soft target updates. Checkpoints use the candle agent's keys.
+//! the two soft target updates. The critic's first-layer product over the state columns
+//! is computed once for its `[s, a]` and `[s, μ(o)]` passes and its weights transposed
+//! once for both backward passes (bit-identical, see [`FusedMlp::first_layer_splits`]).
+//! Checkpoints use the candle agent's keys.
 
 #![allow(clippy::needless_range_loop)] // row/column index arithmetic mirrors the formulas
 
@@ -13,7 +16,7 @@ use rand_chacha::ChaCha8Rng;
 use rand::SeedableRng;
 
 use super::adam::FusedAdam;
-use super::linear::{BackScratch, FusedMlp, InputGrad, MlpCache};
+use super::linear::{BackScratch, FusedMlp, InputGrad, MlpCache, WeightsT};
 use super::{
     concat_rows, fill_normals, half_mse_grad_scale, half_mse_value, mean_value, td_target,
     with_continuous, ContinuousSlices,
@@ -34,8 +37,13 @@ struct Work {
     q: MlpCache,
     actor: MlpCache,
     act: Vec<f32>,
+    /// `[s, μ(o)]`, only where the critic's first layer does not split.
     sa_pi: Vec<f32>,
     q_pi: MlpCache,
+    /// `s·W₀[..S]` of the critic, shared by its `[s, a]` and `[s, μ(o)]` passes.
+    critic_lead: Vec<f32>,
+    /// The critic's transposed weights, shared by its two backward passes.
+    critic_t: WeightsT,
     diff: Vec<f32>,
     g_q: Vec<f32>,
     g_q_pi: Vec<f32>,
@@ -119,6 +127,8 @@ impl FusedDdpg {
             act: vec![0.0; b * a],
             sa_pi: vec![0.0; b * (s + a)],
             q_pi: self.critic.cache(b),
+            critic_lead: vec![0.0; b * self.critic.sizes()[1]],
+            critic_t: WeightsT::default(),
             diff: vec![0.0; b],
             g_q: vec![0.0; b],
             g_q_pi: vec![0.0; b],
@@ -225,7 +235,16 @@ impl FusedDdpg {
         self.critic_target
             .forward_batch(&w.sa_next, b, &mut w.q_next);
         concat_rows(&mut w.sa, bt.state, s, bt.action, a);
-        self.critic.forward_batch(&w.sa, b, &mut w.q);
+        // Q(s, a) and Q(s, μ(o)) share the state part of the critic's first layer
+        let split = self.critic.first_layer_splits(b, s);
+        if split {
+            self.critic
+                .first_layer_lead(bt.state, s, s, b, &mut w.critic_lead);
+            self.critic
+                .forward_batch_from_lead(&w.critic_lead, bt.action, b, &mut w.q);
+        } else {
+            self.critic.forward_batch(&w.sa, b, &mut w.q);
+        }
         {
             let (qn, q) = (w.q_next.output(), w.q.output());
             for r in 0..b {
@@ -239,8 +258,13 @@ impl FusedDdpg {
         for (d, &z) in w.act.iter_mut().zip(w.actor.output()) {
             *d = z.tanh();
         }
-        concat_rows(&mut w.sa_pi, bt.state, s, &w.act, a);
-        self.critic.forward_batch(&w.sa_pi, b, &mut w.q_pi);
+        if split {
+            self.critic
+                .forward_batch_from_lead(&w.critic_lead, &w.act, b, &mut w.q_pi);
+        } else {
+            concat_rows(&mut w.sa_pi, bt.state, s, &w.act, a);
+            self.critic.forward_batch(&w.sa_pi, b, &mut w.q_pi);
+        }
         let loss_actor = -mean_value(w.q_pi.output());
 
         // gradients at the pre-step parameters
@@ -248,21 +272,24 @@ impl FusedDdpg {
         for r in 0..b {
             w.g_q[r] = (w.diff[r] * c) * 2.0 + 0.0;
         }
-        self.critic.backward(
+        self.critic.transpose_weights(&mut w.critic_t);
+        self.critic.backward_transposed(
             &w.sa,
             &w.q,
             &w.g_q,
             &mut w.scratch,
+            &w.critic_t,
             Some(&mut self.g_critic),
             None,
         );
         let gq = (0.0f32 - 1.0) * (1.0 / b as f64) as f32 + 0.0;
         w.g_q_pi.fill(gq);
-        self.critic.backward(
-            &w.sa_pi,
+        self.critic.backward_transposed(
+            &[],
             &w.q_pi,
             &w.g_q_pi,
             &mut w.scratch,
+            &w.critic_t,
             None,
             Some(InputGrad {
                 first_col: s,
