@@ -6,8 +6,9 @@ use std::sync::OnceLock;
 
 static THREADS: OnceLock<usize> = OnceLock::new();
 
-/// Builds the global pool with `threads` workers (default: every core) and makes candle's
-/// matmuls single-threaded. Call once, before any training; later calls return the count
+/// Builds the global pool with `threads` workers (default: every core), makes candle's
+/// matmuls single-threaded and tunes `gemm` for these sizes
+/// ([`crate::agents::fused::tune_gemm`]). Call once, before any training; later calls return the count
 /// chosen first.
 pub fn init(threads: Option<usize>) -> usize {
     *THREADS.get_or_init(|| {
@@ -21,6 +22,7 @@ pub fn init(threads: Option<usize>) -> usize {
         // candle reads RAYON_NUM_THREADS at every matmul to choose its parallelism; set once,
         // before any worker runs a matmul.
         std::env::set_var("RAYON_NUM_THREADS", "1");
+        crate::agents::fused::tune_gemm();
         n
     })
 }

@@ -167,7 +167,8 @@ pub fn matmul(
 /// 128–256 batch rows, all in L2) packing costs more than it saves, so it is raised to
 /// 64·6 = 384 columns, process-wide, on the first product. Packing only copies operands:
 /// the kernels, and so every result, are unchanged (candle's products included).
-fn tune_gemm() {
+/// [`crate::parallel::init`] calls it too, so both backends run with it.
+pub fn tune_gemm() {
     static ONCE: std::sync::Once = std::sync::Once::new();
     ONCE.call_once(|| gemm::set_lhs_packing_threshold_single_thread(64));
 }
