@@ -8,8 +8,8 @@ static THREADS: OnceLock<usize> = OnceLock::new();
 
 /// Builds the global pool with `threads` workers (default: every core), makes candle's
 /// matmuls single-threaded and tunes `gemm` for these sizes
-/// ([`crate::agents::fused::tune_gemm`]). Call once, before any training; later calls return the count
-/// chosen first.
+/// ([`crate::agents::fused::tune_gemm`]). Call once, before any training; later calls
+/// return the count chosen first.
 pub fn init(threads: Option<usize>) -> usize {
     *THREADS.get_or_init(|| {
         let n = threads
