@@ -1,5 +1,5 @@
 //! The learning check of issue 3: on configs/learning_check.toml, MAHDRL trained for 800
-//! short episodes (≈ 10 s with the fused backend) must collect clearly more data than `random` on the
+//! short episodes (≈ 7 s with the fused backend) must collect clearly more data than `random` on the
 //! same evaluation seeds. It fails if either tier stops learning.
 
 use std::process::Command;

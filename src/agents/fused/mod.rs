@@ -28,16 +28,20 @@
 //! for its larger products (its public API offers no way to pass them in).
 //!
 //! ## Speed
-//! One SAC update at paper scale (obs 33, state 132, 256³, batch 128; ≈ 656 MFLOP of
-//! useful work) takes ≈ 7.5–8 ms single-threaded on the 2-core AMD EPYC (Zen 4) build
-//! machine against ≈ 12.5–13.5 ms for candle; one DQN update (13 → 256³ → 10, ≈ 139 MFLOP)
-//! ≈ 1.5–1.8 ms against ≈ 2.0–2.3 ms (`benches/fused.rs`). About 70 % of the time is
-//! `gemm`'s microkernel running near the core's measured FMA peak (≈ 115 GFLOP/s); the
-//! rest is `gemm`'s operand packing, the Adam passes (memory- and `sqrt`/`÷`-bound), the
-//! weight transposes and the elementwise passes. What the update does beyond the matmuls
-//! candle also does; the savings come from not building a graph, not allocating tensors,
-//! skipping the unused gradients (frozen and target nets, first-layer inputs, the state
-//! columns of `[s, a]`), fusing the elementwise passes and vectorising them with AVX2.
+//! One SAC update at paper scale (obs 33, state 132, 256³, batch 128; ≈ 656 MFLOP by
+//! [`crate::agents::flops::sac_update`], of which this backend executes ≈ 605) takes
+//! ≈ 6.8–7.2 ms single-threaded on the 2-core AMD EPYC (Zen 4) build machine against
+//! ≈ 12.2 ms for candle; one DQN update (13 → 256³ → 10, ≈ 139 MFLOP) ≈ 1.45 ms against
+//! ≈ 1.9–2.0 ms (`benches/fused.rs`). About 85 % of the time is `gemm`'s microkernel at
+//! ≈ 92 % of the core's measured FMA peak (≈ 115 GFLOP/s, `benches/peak.rs`); the rest is
+//! the Adam passes (memory- and `sqrt`/`÷`-bound), the weight transposes, operand packing
+//! and the elementwise passes. The savings over candle come from not building a graph,
+//! not allocating tensors, skipping the unused gradients (frozen and target nets,
+//! first-layer inputs, the state columns of `[s, a]`), work candle's graph repeats (each
+//! Q net's state-column product shared by its two passes; each frozen Q net's actor-loss
+//! backward on only the rows it is the minimum of), fusing the elementwise passes and
+//! vectorising them, and not letting `gemm` pack operands that already sit in L2
+//! ([`tune_gemm`]).
 //!
 //! [`Mlp`]: crate::agents::mlp::Mlp
 //! [`Adam`]: crate::agents::adam::Adam
