@@ -80,7 +80,8 @@ fn write_row(col: &mut Vec<f32>, dim: usize, slot: usize, append: bool, row: &[f
     }
 }
 
-fn gather_rows(col: &[f32], dim: usize, idx: &[usize], scratch: &mut Vec<f32>) {
+/// `scratch ← col`'s rows `idx` (each `dim` wide), in that order (capacity kept).
+pub(crate) fn gather_rows(col: &[f32], dim: usize, idx: &[usize], scratch: &mut Vec<f32>) {
     scratch.clear();
     for &i in idx {
         scratch.extend_from_slice(&col[i * dim..(i + 1) * dim]);

@@ -12,6 +12,7 @@ use rand_chacha::ChaCha8Rng;
 use super::matmul;
 use crate::agents::ckpt::TensorFile;
 use crate::agents::mlp::Mlp;
+use crate::agents::replay::gather_rows;
 use crate::agents::Result;
 
 /// `input → hidden[0] → … → output`, ReLU between layers, none on the output; parameters
@@ -394,22 +395,8 @@ impl FusedMlp {
             self.prefix
         );
         cache.ensure(&self.sizes, batch);
-        let (fin, fout) = (self.sizes[0], self.sizes[1]);
-        matmul(
-            batch,
-            fout,
-            fin,
-            &mut cache.acts[0],
-            fout,
-            1,
-            x,
-            fin,
-            1,
-            self.weight(0),
-            fout,
-            1,
-            false,
-        );
+        let fin = self.sizes[0];
+        self.first_layer_lead(x, fin, fin, batch, &mut cache.acts[0]);
         self.forward_from_first_product(batch, cache);
     }
 
@@ -786,17 +773,15 @@ impl FusedMlp {
         let nl = self.num_layers();
         // the hidden activations the ReLU masks read (the output layer's are not needed)
         for l in 0..nl - 1 {
-            let w = self.sizes[l + 1];
-            let (src, dst) = (&cache.acts[l], &mut sub.cache.acts[l]);
-            for (i, &r) in rows.iter().enumerate() {
-                dst[i * w..(i + 1) * w].copy_from_slice(&src[r * w..(r + 1) * w]);
-            }
+            gather_rows(
+                &cache.acts[l],
+                self.sizes[l + 1],
+                rows,
+                &mut sub.cache.acts[l],
+            );
         }
-        sub.gout.resize(n * nout, 0.0);
+        gather_rows(gout, nout, rows, &mut sub.gout);
         sub.dx.resize(n * ncols, 0.0);
-        for (i, &r) in rows.iter().enumerate() {
-            sub.gout[i * nout..(i + 1) * nout].copy_from_slice(&gout[r * nout..(r + 1) * nout]);
-        }
         self.backward_transposed(
             &[],
             &sub.cache,
@@ -1023,35 +1008,21 @@ unsafe fn transpose_tiles_avx(
     }
 }
 
+super::simd_fn! { features("avx2", "fma");
 /// `z[r, :] ← fma(tail[r, t], W[t, :], z[r, :])` for the tail columns `t` in order, with
 /// `w_tail` the weight rows of those columns (`[ntail, width]`): the continuation of the
-/// sequential FMA chains `gemm`'s regular kernels accumulate. Hardware FMA when the CPU
-/// has it, else `f32::mul_add` (also exactly rounded once, so the same result).
+/// sequential FMA chains `gemm`'s regular kernels accumulate. `f32::mul_add` is exactly
+/// rounded once with or without hardware FMA, so the result is the same either way.
 fn fma_rows(z: &mut [f32], tail: &[f32], w_tail: &[f32], width: usize) {
-    #[inline(always)]
-    fn imp(z: &mut [f32], tail: &[f32], w_tail: &[f32], width: usize) {
-        let ntail = w_tail.len() / width;
-        for (zr, tr) in z.chunks_exact_mut(width).zip(tail.chunks_exact(ntail)) {
-            for (&a, wr) in tr.iter().zip(w_tail.chunks_exact(width)) {
-                for (v, &w) in zr.iter_mut().zip(wr) {
-                    *v = a.mul_add(w, *v);
-                }
+    let ntail = w_tail.len() / width;
+    for (zr, tr) in z.chunks_exact_mut(width).zip(tail.chunks_exact(ntail)) {
+        for (&a, wr) in tr.iter().zip(w_tail.chunks_exact(width)) {
+            for (v, &w) in zr.iter_mut().zip(wr) {
+                *v = a.mul_add(w, *v);
             }
         }
     }
-    #[cfg(target_arch = "x86_64")]
-    {
-        #[target_feature(enable = "avx2,fma")]
-        unsafe fn fast(z: &mut [f32], tail: &[f32], w_tail: &[f32], width: usize) {
-            imp(z, tail, w_tail, width)
-        }
-        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
-        {
-            // SAFETY: the CPU supports the features `fast` is compiled for.
-            return unsafe { fast(z, tail, w_tail, width) };
-        }
-    }
-    imp(z, tail, w_tail, width)
+}
 }
 
 /// `g ← g·[y > 0]` (candle's fused ReLU backward: `if y > 0 { g } else { 0 }`).

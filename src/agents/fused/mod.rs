@@ -54,25 +54,32 @@
 /// these memory-bound loops at the same speed.) Only the instruction set changes: Rust
 /// never contracts `a·b + c` into an FMA, and vector `sqrt`, `÷`, `max` are exactly
 /// rounded like their scalar forms, so both builds give bit-identical results.
+///
+/// `simd_fn! { features("avx2", "fma"); fn … }` enables (and checks for) other features;
+/// with `fma`, an explicit `f32::mul_add` becomes one instruction instead of a library
+/// call, exactly rounded either way.
 macro_rules! simd_fn {
-    ($(#[$m:meta])* $vis:vis fn $name:ident($($arg:ident : $ty:ty),* $(,)?) $body:block) => {
+    (features($($feat:tt),+); $(#[$m:meta])* $vis:vis fn $name:ident($($arg:ident : $ty:ty),* $(,)?) $body:block) => {
         $(#[$m])*
         $vis fn $name($($arg: $ty),*) {
             #[inline(always)]
             fn imp($($arg: $ty),*) $body
             #[cfg(target_arch = "x86_64")]
             {
-                #[target_feature(enable = "avx2")]
+                #[target_feature($(enable = $feat),+)]
                 unsafe fn fast($($arg: $ty),*) {
                     imp($($arg),*)
                 }
-                if std::arch::is_x86_feature_detected!("avx2") {
-                    // SAFETY: the CPU supports the feature `fast` is compiled for.
+                if true $(&& std::arch::is_x86_feature_detected!($feat))+ {
+                    // SAFETY: the CPU supports the features `fast` is compiled for.
                     return unsafe { fast($($arg),*) };
                 }
             }
             imp($($arg),*)
         }
+    };
+    ($(#[$m:meta])* $vis:vis fn $name:ident($($arg:ident : $ty:ty),* $(,)?) $body:block) => {
+        $crate::agents::fused::simd_fn! { features("avx2"); $(#[$m])* $vis fn $name($($arg: $ty),*) $body }
     };
 }
 pub(crate) use simd_fn;
