@@ -18,6 +18,7 @@ fn tiny(target_sync: u64) -> DqnParams {
         target_sync,
         batch: 5,
         lr: 1e-3,
+        stability: Default::default(),
     }
 }
 
@@ -67,6 +68,194 @@ fn loss_matches_hand_computation() {
     let b = DqnBatch::from_slices(5, &o, &a, &r, &n, &d).unwrap();
     let got = agent.update(&b).unwrap();
     assert!((got - want).abs() < 1e-6 * want.max(1.0), "{got} vs {want}");
+}
+
+/// First Adam moments after an agent's first update (`m = 0.1·g`), by parameter name.
+fn first_moments(a: &DqnAgent) -> Vec<(String, Vec<f32>)> {
+    let mut f = mahdrl::agents::ckpt::TensorFile::new();
+    a.export(&mut f).unwrap();
+    f.arrays
+        .iter()
+        .filter(|(k, _)| k.starts_with("opt.q.m."))
+        .map(|(k, v)| match v {
+            mahdrl::agents::ckpt::Array::F32 { data, .. } => (k.clone(), data.clone()),
+            _ => panic!("{k}: not f32"),
+        })
+        .collect()
+}
+
+/// `Q(o_i, a_i)` and the target `y_i` of row i, by hand; `double` picks a' with the
+/// evaluate net and values it with the target net.
+fn q_and_target(agent: &DqnAgent, raw: &Raw, i: usize, double: bool) -> (f64, f64) {
+    let (o, a, r, n, d) = raw;
+    let gamma = agent.params().gamma;
+    let q = agent.q_values(&o[i * 3..i * 3 + 3]).unwrap()[a[i] as usize] as f64;
+    let next_target = agent
+        .target_net()
+        .forward_vec(&n[i * 3..i * 3 + 3])
+        .unwrap();
+    let qn = if double {
+        next_target[agent.greedy(&n[i * 3..i * 3 + 3]).unwrap()]
+    } else {
+        next_target.iter().fold(f32::NEG_INFINITY, |m, &x| m.max(x))
+    } as f64;
+    (q, r[i] as f64 + gamma * (1.0 - d[i] as f64) * qn)
+}
+
+#[test]
+fn huber_loss_and_output_bias_gradient_match_hand_computation() {
+    let delta = 0.1;
+    let mut p = tiny(100);
+    p.stability.huber_delta = Some(delta);
+    let mut agent = DqnAgent::new(p, 4).unwrap();
+    let raw = random_batch(2, 5, 3, 4);
+    // huber_δ(e) = ½e² for |e| ≤ δ, δ(|e| − ½δ) beyond; loss = mean over the 5 rows.
+    // ∂L/∂b_out[j] = Σ_{i: a_i = j} clamp(e_i, −δ, δ) / 5 (the output bias adds to every Q).
+    let (mut want, mut bias_grad, mut clipped_rows) = (0.0, [0.0f64; 4], 0);
+    for i in 0..5 {
+        let (q, y) = q_and_target(&agent, &raw, i, false);
+        let e = q - y;
+        want += if e.abs() <= delta {
+            0.5 * e * e
+        } else {
+            clipped_rows += 1;
+            delta * (e.abs() - 0.5 * delta)
+        } / 5.0;
+        bias_grad[raw.1[i] as usize] += e.clamp(-delta, delta) / 5.0;
+    }
+    assert!(clipped_rows >= 2, "δ must clip some rows ({clipped_rows})");
+    let (o, a, r, n, d) = &raw;
+    let got = agent
+        .update(&DqnBatch::from_slices(5, o, a, r, n, d).unwrap())
+        .unwrap();
+    assert!((got - want).abs() < 1e-6, "loss {got} vs {want}");
+    let m = first_moments(&agent);
+    let (_, m_bias) = m
+        .iter()
+        .find(|(k, v)| k.contains("bias") && v.len() == 4)
+        .expect("output bias moment");
+    for j in 0..4 {
+        let g = m_bias[j] as f64 / 0.1;
+        assert!(
+            (g - bias_grad[j]).abs() < 1e-6,
+            "bias {j}: {g} vs {}",
+            bias_grad[j]
+        );
+    }
+}
+
+#[test]
+fn double_dqn_target_matches_hand_computation() {
+    let mut p = tiny(100);
+    p.stability.double = true;
+    p.lr = 0.05;
+    let mut agent = DqnAgent::new(p.clone(), 4).unwrap();
+    for s in 0..20 {
+        let (o, a, r, n, d) = random_batch(1000 + s, 5, 3, 4);
+        agent
+            .update(&DqnBatch::from_slices(5, &o, &a, &r, &n, &d).unwrap())
+            .unwrap();
+    }
+    // evaluate and target nets now differ; find a batch where they pick different a'
+    let raw = (3..500)
+        .map(|s| random_batch(s, 5, 3, 4))
+        .find(|(_, _, _, n, d)| {
+            (0..5).any(|i| {
+                let x = &n[i * 3..i * 3 + 3];
+                let t = agent.target_net().forward_vec(x).unwrap();
+                let best_t = (0..4).fold(0, |b, j| if t[b] < t[j] { j } else { b });
+                d[i] == 0.0 && agent.greedy(x).unwrap() != best_t
+            })
+        })
+        .expect("a batch where double DQN differs");
+    // loss = ½·mean((Q(o,a) − (r + γ(1−done)·Q̄(o', argmax Q(o', ·))))²)
+    let (mut want, mut plain) = (0.0, 0.0);
+    for i in 0..5 {
+        let (q, y) = q_and_target(&agent, &raw, i, true);
+        want += 0.5 * (q - y).powi(2) / 5.0;
+        let (q, y) = q_and_target(&agent, &raw, i, false);
+        plain += 0.5 * (q - y).powi(2) / 5.0;
+    }
+    assert!((want - plain).abs() > 1e-4, "{want} vs {plain}");
+    let (o, a, r, n, d) = &raw;
+    let got = agent
+        .update(&DqnBatch::from_slices(5, o, a, r, n, d).unwrap())
+        .unwrap();
+    assert!((got - want).abs() < 1e-6 * want.max(1.0), "{got} vs {want}");
+}
+
+#[test]
+fn gradient_norm_clipping_scales_the_gradient_to_the_limit() {
+    let limit = 1e-3;
+    let (o, a, r, n, d) = random_batch(2, 5, 3, 4);
+    let batch = DqnBatch::from_slices(5, &o, &a, &r, &n, &d).unwrap();
+    let mut free = DqnAgent::new(tiny(100), 4).unwrap();
+    free.update(&batch).unwrap();
+    let mut p = tiny(100);
+    p.stability.grad_clip_norm = Some(limit);
+    let mut clipped = DqnAgent::new(p, 4).unwrap();
+    clipped.update(&batch).unwrap();
+    // ‖g‖ = sqrt(Σ g²) with g = m/0.1 after the first step
+    let g_free = first_moments(&free);
+    let norm: f64 = g_free
+        .iter()
+        .flat_map(|(_, v)| v.iter().map(|&m| (m as f64 / 0.1).powi(2)))
+        .sum::<f64>()
+        .sqrt();
+    let stats = clipped.last_stats();
+    assert!(
+        (stats.grad_norm - norm).abs() < 1e-5 * norm,
+        "{} vs {norm}",
+        stats.grad_norm
+    );
+    assert!(norm > 10.0 * limit, "the limit must bind ({norm})");
+    assert_eq!(free.last_stats().grad_norm, stats.grad_norm);
+    // clipped g = g · limit/(‖g‖ + 1e−6): its norm is the limit
+    let factor = limit / (norm + 1e-6);
+    let mut clipped_norm = 0.0;
+    for ((k, mf), (_, mc)) in g_free.iter().zip(first_moments(&clipped)) {
+        for (x, y) in mf.iter().zip(&mc) {
+            let want = *x as f64 * factor;
+            assert!(
+                (*y as f64 - want).abs() < 1e-6 * want.abs().max(1e-6),
+                "{k}: {y} vs {want}"
+            );
+            clipped_norm += (*y as f64 / 0.1).powi(2);
+        }
+    }
+    assert!((clipped_norm.sqrt() - limit).abs() < 1e-5 * limit);
+}
+
+#[test]
+fn stats_report_the_taken_q_values() {
+    let mut agent = DqnAgent::new(tiny(100), 4).unwrap();
+    assert!(agent.last_stats().loss.is_nan());
+    let (o, a, r, n, d) = random_batch(2, 5, 3, 4);
+    let q: Vec<f64> = (0..5)
+        .map(|i| agent.q_values(&o[i * 3..i * 3 + 3]).unwrap()[a[i] as usize].abs() as f64)
+        .collect();
+    let loss = agent
+        .update(&DqnBatch::from_slices(5, &o, &a, &r, &n, &d).unwrap())
+        .unwrap();
+    let s = agent.last_stats();
+    assert_eq!(s.loss, loss);
+    assert!((s.q_abs_mean - q.iter().sum::<f64>() / 5.0).abs() < 1e-7);
+    assert!((s.q_abs_max - q.iter().cloned().fold(0.0, f64::max)).abs() < 1e-7);
+}
+
+#[test]
+fn bad_stabiliser_values_are_refused() {
+    for (h, c) in [
+        (Some(0.0), None),
+        (Some(f64::NAN), None),
+        (None, Some(-1.0)),
+    ] {
+        let mut p = tiny(100);
+        p.stability.huber_delta = h;
+        p.stability.grad_clip_norm = c;
+        let e = DqnAgent::new(p, 1).unwrap_err().to_string();
+        assert!(e.contains("must be positive and finite"), "{e}");
+    }
 }
 
 #[test]
@@ -123,6 +312,7 @@ fn learns_two_armed_bandit() {
         target_sync: 20,
         batch: 32,
         lr: 1e-2,
+        stability: Default::default(),
     };
     let mut agent = DqnAgent::new(p, 2).unwrap();
     let obs = [0.5f32, -0.25];

@@ -354,6 +354,7 @@ fn dqn_params(z: &Size) -> DqnParams {
         target_sync: 2,
         batch: z.batch,
         lr: 0.01,
+        stability: Default::default(),
     }
 }
 
@@ -478,6 +479,82 @@ fn dqn_matches_candle_over_three_updates() {
             let o = uniform(&mut r, p.obs_dim, -1.5, 1.5);
             assert_eq!(c.q_values(&o).unwrap(), f.q_values(&o).unwrap());
             assert_eq!(c.greedy(&o).unwrap(), f.greedy(&o).unwrap());
+        }
+    }
+}
+
+#[test]
+fn dqn_stabilisers_match_candle() {
+    use mahdrl::agents::dqn::DqnStability;
+    init();
+    let variants = [
+        (
+            "huber",
+            DqnStability {
+                huber_delta: Some(0.3),
+                ..Default::default()
+            },
+        ),
+        (
+            "clip",
+            DqnStability {
+                grad_clip_norm: Some(0.05),
+                ..Default::default()
+            },
+        ),
+        (
+            "double",
+            DqnStability {
+                double: true,
+                ..Default::default()
+            },
+        ),
+        (
+            "all",
+            DqnStability {
+                huber_delta: Some(0.3),
+                grad_clip_norm: Some(0.05),
+                double: true,
+            },
+        ),
+    ];
+    for z in all_sizes() {
+        for (name, stability) in variants {
+            let p = DqnParams {
+                stability,
+                ..dqn_params(&z)
+            };
+            let mut c = DqnAgent::new(p.clone(), 11).unwrap();
+            let mut f = FusedDqn::new(p.clone(), 11).unwrap();
+            let mut plain = FusedDqn::new(dqn_params(&z), 11).unwrap();
+            let mut total = Diff::default();
+            let (mut losses, mut stats) = (Diff::default(), Diff::default());
+            let mut changed = false;
+            for step in 0..3 {
+                let data = DqnData::random(100 + step, z.batch, p.obs_dim, p.n_actions);
+                let lc = c.update(&data.batch()).unwrap();
+                let lf = f.update(&data.batch()).unwrap();
+                let lp = plain.update(&data.batch()).unwrap();
+                changed |= lf != lp || export_fdqn(&f).arrays != export_fdqn(&plain).arrays;
+                losses.value(&format!("loss step {step}"), lc, lf);
+                let (sc, sf) = (c.last_stats(), f.last_stats());
+                stats.value("grad_norm", sc.grad_norm, sf.grad_norm);
+                stats.value("q_abs_mean", sc.q_abs_mean, sf.q_abs_mean);
+                stats.value("q_abs_max", sc.q_abs_max, sf.q_abs_max);
+                if stability.grad_clip_norm.is_some() {
+                    assert!(sf.grad_norm > 0.05, "{name}: clipping must be active");
+                }
+                let (ec, ef) = (export_dqn(&c), export_fdqn(&f));
+                if step == 0 {
+                    let g = grads_vs_first_moments(&f.last_grads(), &ec, &|_| "opt.q".into());
+                    g.assert_ok(&format!("dqn {name} {}: gradients", z.label));
+                }
+                total.merge(&diff_files(&ec, &ef));
+            }
+            assert!(changed, "{name}: the stabiliser changed nothing");
+            losses.assert_ok(&format!("dqn {name} {}: losses", z.label));
+            stats.assert_ok(&format!("dqn {name} {}: stats", z.label));
+            total.assert_ok(&format!("dqn {name} {}: params+targets+moments", z.label));
         }
     }
 }

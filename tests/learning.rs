@@ -84,7 +84,10 @@ fn trained_mahdrl_clearly_beats_random_for_every_seed() {
         })
         .collect();
     for (seed, train, child) in runs {
-        check(child.wait_with_output().unwrap(), &format!("train --seed {seed}"));
+        check(
+            child.wait_with_output().unwrap(),
+            &format!("train --seed {seed}"),
+        );
         let (learned, random) = evaluate(&train, &dir.path().join(format!("eval{seed}")));
         // Measured on an AVX2 machine over training seeds 1–11: 217 ± 36 (95 % interval),
         // lowest 138, against random 58.1 bits/Hz per episode.

@@ -4,6 +4,16 @@
 //! copy after every `target_sync`-th gradient step. Exploration (ε-greedy over the
 //! association procedure) is the caller's business; the agent's RNG is available for it
 //! through [`DqnAgent::rng_mut`] so that it is checkpointed with the agent.
+//!
+//! Stabilisers ([`DqnStability`], all off in the paper's method):
+//! * **Huber loss** `mean(huber_δ(Q(o,a) − y))`: its gradient `clamp(Q − y, −δ, δ)/B` is
+//!   obtained as the `½·MSE` gradient against `y' = Q − clamp(Q − y, −δ, δ)`.
+//! * **Double DQN** (van Hasselt et al. 2016): `y = r + γ(1−done)·Q̄(o', argmaxₐ' Q(o',a'))`.
+//! * **Gradient-norm clipping**: every gradient scaled by `c/(‖g‖ + 1e−6)` when the global
+//!   norm `‖g‖` exceeds `c`, before the Adam step.
+//!
+//! Every update also records [`DqnStats`] (loss, pre-clip gradient norm, |Q(o,a)| over the
+//! batch) for the training diagnostics.
 
 use crate::agents::ckpt::check_agent_header;
 use anyhow::bail;
@@ -15,7 +25,53 @@ use super::adam::Adam;
 use super::ckpt::{get_rng, put_rng, Checkpoint, TensorFile};
 use super::mlp::Mlp;
 use super::replay::DqnBatch;
-use super::{half_mse, scalar, Result};
+use super::{abs_mean_max, clip_factor, global_norm, half_mse, huber_target, huber_value};
+use super::{scalar, Result, DEVICE};
+use candle_core::Tensor;
+
+/// Optional stabilisers of the DQN update (module docs); the default is the paper's method.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct DqnStability {
+    /// Huber threshold δ on the TD error (`None`: ½·MSE).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub huber_delta: Option<f64>,
+    /// Global gradient-norm limit (`None`: no clipping).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub grad_clip_norm: Option<f64>,
+    /// Double-DQN target.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub double: bool,
+}
+
+impl DqnStability {
+    /// Whether every stabiliser is off (the paper's update).
+    pub fn is_paper(&self) -> bool {
+        *self == Self::default()
+    }
+}
+
+/// What one DQN update measured (before its step).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DqnStats {
+    /// The loss: ½·MSE, or the mean Huber loss.
+    pub loss: f64,
+    /// Global norm of the gradient before clipping.
+    pub grad_norm: f64,
+    /// Mean and max of |Q(o, a)| over the batch's taken actions.
+    pub q_abs_mean: f64,
+    pub q_abs_max: f64,
+}
+
+impl Default for DqnStats {
+    fn default() -> Self {
+        Self {
+            loss: f64::NAN,
+            grad_norm: f64::NAN,
+            q_abs_mean: f64::NAN,
+            q_abs_max: f64::NAN,
+        }
+    }
+}
 
 /// DQN hyper-parameters.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -29,6 +85,9 @@ pub struct DqnParams {
     pub batch: usize,
     /// Initial Adam learning rate (see [`DqnAgent::set_lr`]).
     pub lr: f64,
+    /// Stabilisers (absent from a checkpoint's metadata when all are off).
+    #[serde(default, skip_serializing_if = "DqnStability::is_paper")]
+    pub stability: DqnStability,
 }
 
 impl DqnParams {
@@ -36,6 +95,16 @@ impl DqnParams {
     pub fn validate(&self) -> Result<()> {
         if self.n_actions == 0 || self.obs_dim == 0 {
             bail!("dqn: zero dimension in {self:?}");
+        }
+        let st = &self.stability;
+        if st.huber_delta.is_some_and(|d| !(d > 0.0 && d.is_finite())) {
+            bail!("dqn: the Huber threshold must be positive and finite ({st:?})");
+        }
+        if st
+            .grad_clip_norm
+            .is_some_and(|c| !(c > 0.0 && c.is_finite()))
+        {
+            bail!("dqn: the gradient-norm limit must be positive and finite ({st:?})");
         }
         Ok(())
     }
@@ -56,6 +125,7 @@ impl DqnParams {
             target_sync: 100,
             batch: 128,
             lr: 0.01,
+            stability: DqnStability::default(),
         }
     }
 }
@@ -69,6 +139,7 @@ pub struct DqnAgent {
     opt: Adam,
     rng: ChaCha8Rng,
     grad_steps: u64,
+    last: DqnStats,
 }
 
 impl DqnAgent {
@@ -100,6 +171,7 @@ impl DqnAgent {
             opt,
             rng,
             grad_steps: 0,
+            last: DqnStats::default(),
         })
     }
 
@@ -115,6 +187,10 @@ impl DqnAgent {
     /// Gradient steps taken so far.
     pub fn grad_steps(&self) -> u64 {
         self.grad_steps
+    }
+    /// What the last update measured (NaN before the first).
+    pub fn last_stats(&self) -> DqnStats {
+        self.last
     }
     pub fn lr(&self) -> f64 {
         self.opt.lr()
@@ -148,20 +224,71 @@ impl DqnAgent {
     /// One gradient step; returns the loss before the step. The target is hard-copied from
     /// the evaluate net after every `target_sync`-th step.
     pub fn update(&mut self, batch: &DqnBatch) -> Result<f64> {
-        let q_next = self
-            .target
-            .forward_frozen(&batch.next_obs)?
-            .max_keepdim(1)?;
+        let st = self.params.stability;
+        let next_target = self.target.forward_frozen(&batch.next_obs)?;
+        let q_next = if st.double {
+            let pick = self
+                .eval
+                .forward_frozen(&batch.next_obs)?
+                .argmax_keepdim(1)?;
+            next_target.gather(&pick, 1)?
+        } else {
+            next_target.max_keepdim(1)?
+        };
         let not_done = (batch.done.neg()? + 1.0)?;
         let y = (&batch.reward + (not_done.mul(&q_next)? * self.params.gamma)?)?.detach();
         let q = self.eval.forward(&batch.obs)?.gather(&batch.action, 1)?;
+        let q_taken = q.flatten_all()?.to_vec1::<f32>()?;
+        let (y, huber_loss) = match st.huber_delta {
+            None => (y, None),
+            Some(delta) => {
+                let delta = delta as f32;
+                let y = y.flatten_all()?.to_vec1::<f32>()?;
+                let diff: Vec<f32> = q_taken.iter().zip(&y).map(|(q, y)| q - y).collect();
+                let clipped: Vec<f32> = q_taken
+                    .iter()
+                    .zip(&y)
+                    .map(|(&q, &y)| huber_target(q, y, delta))
+                    .collect();
+                let clipped = Tensor::from_slice(&clipped, (y.len(), 1), &DEVICE)?;
+                (clipped, Some(huber_value(&diff, delta)))
+            }
+        };
         let loss = half_mse(&q, &y)?;
-        self.opt.backward_step(&loss)?;
+        let store = loss.backward()?;
+        let mut grads = Vec::with_capacity(self.opt.vars().len());
+        for v in self.opt.vars() {
+            let Some(g) = store.get(v.as_tensor()) else {
+                bail!("dqn: no gradient for a parameter");
+            };
+            grads.push((g.dims().to_vec(), g.flatten_all()?.to_vec1::<f32>()?));
+        }
+        let grad_norm = global_norm(grads.iter().map(|(_, g)| g.as_slice()));
+        if let Some(c) = clip_factor(grad_norm, st.grad_clip_norm) {
+            for (_, g) in &mut grads {
+                g.iter_mut().for_each(|x| *x *= c);
+            }
+        }
+        let grads = grads
+            .iter()
+            .map(|(shape, g)| Tensor::from_slice(g, shape.as_slice(), &DEVICE))
+            .collect::<candle_core::Result<Vec<_>>>()?;
+        self.opt.step_with(&grads)?;
         self.grad_steps += 1;
         if self.params.target_sync > 0 && self.grad_steps % self.params.target_sync == 0 {
             self.target.copy_from(&self.eval)?;
         }
-        scalar(&loss)
+        let (q_abs_mean, q_abs_max) = abs_mean_max(&q_taken);
+        self.last = DqnStats {
+            loss: match huber_loss {
+                Some(l) => l,
+                None => scalar(&loss)?,
+            },
+            grad_norm,
+            q_abs_mean,
+            q_abs_max,
+        };
+        Ok(self.last.loss)
     }
 }
 

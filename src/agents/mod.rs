@@ -49,6 +49,63 @@ pub(crate) fn half_mse(
     Ok((pred.sub(target)?.sqr()?.mean_all()? * 0.5)?)
 }
 
+/// `mean(huber_δ(d))` over the TD errors `d`, with `huber_δ(d) = ½d²` for `|d| ≤ δ` and
+/// `δ·(|d| − ½δ)` beyond (sequential `f32` sum, then `·f32(1/n)`), as `f64`; both backends
+/// report it for a Huber DQN loss.
+pub(crate) fn huber_value(diff: &[f32], delta: f32) -> f64 {
+    let mut s = 0.0f32;
+    for &d in diff {
+        let a = d.abs();
+        s += if a <= delta {
+            0.5 * d * d
+        } else {
+            delta * (a - 0.5 * delta)
+        };
+    }
+    (s * (1.0 / diff.len() as f64) as f32) as f64
+}
+
+/// The regression target `y' = q − clamp(q − y, −δ, δ)`: `½(q − y')²` has the gradient
+/// `clamp(q − y, −δ, δ)` of `huber_δ(q − y)` (the TD-error clipping of Mnih et al. 2015).
+#[inline]
+pub(crate) fn huber_target(q: f32, y: f32, delta: f32) -> f32 {
+    q - (q - y).clamp(-delta, delta)
+}
+
+/// `sqrt(Σ g²)` over every gradient, summed in `f64` in the order given.
+pub(crate) fn global_norm<'a>(grads: impl IntoIterator<Item = &'a [f32]>) -> f64 {
+    let mut s = 0.0f64;
+    for g in grads {
+        for &x in g {
+            s += x as f64 * x as f64;
+        }
+    }
+    s.sqrt()
+}
+
+/// The factor `max_norm / (norm + 1e−6)` by which gradients of global norm `norm` are
+/// scaled when it exceeds `max_norm` (PyTorch's `clip_grad_norm_`); `None`: no scaling.
+pub(crate) fn clip_factor(norm: f64, max_norm: Option<f64>) -> Option<f32> {
+    let max_norm = max_norm?;
+    let c = max_norm / (norm + 1e-6);
+    (c < 1.0).then_some(c as f32)
+}
+
+/// `(mean |x|, max |x|)` (mean summed in `f64`); `(NaN, NaN)` for no values.
+pub(crate) fn abs_mean_max(x: &[f32]) -> (f64, f64) {
+    if x.is_empty() {
+        return (f64::NAN, f64::NAN);
+    }
+    let mut s = 0.0f64;
+    let mut m = 0.0f64;
+    for &v in x {
+        let a = v.abs() as f64;
+        s += a;
+        m = m.max(a);
+    }
+    (s / x.len() as f64, m)
+}
+
 /// The value of a one-element tensor as `f64`.
 pub(crate) fn scalar(t: &candle_core::Tensor) -> Result<f64> {
     Ok(t.flatten_all()?.to_vec1::<f32>()?[0] as f64)

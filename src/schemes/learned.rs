@@ -327,6 +327,7 @@ impl Learners {
                     target_sync: d.target_sync as u64,
                     batch: d.batch,
                     lr: d.lr_start,
+                    stability: Default::default(),
                 };
                 dqn.push(if fused {
                     DqnLearner::Fused(Box::new(FusedDqn::new(p, agent_seed + 1)?))

@@ -1,7 +1,8 @@
 //! [`FusedDqn`]: the tier-2 DQN of [`crate::agents::dqn::DqnAgent`] on the fused backend.
 //! Same construction (ChaCha8 stream, evaluate net `q_eval` then `q_target`, the target a
 //! copy), same loss `½·mean((Q(o,a) − sg[r + γ(1−done)·maxₐ' Q̄(o',a')])²)`, same Adam
-//! step and hard target copy after every `target_sync`-th step, same checkpoint keys.
+//! step and hard target copy after every `target_sync`-th step, same checkpoint keys, and
+//! the same stabilisers ([`crate::agents::dqn::DqnStability`]) in the same `f32` order.
 
 #![allow(clippy::needless_range_loop)] // row/column index arithmetic mirrors the formulas
 
@@ -14,18 +15,25 @@ use super::adam::FusedAdam;
 use super::linear::{BackScratch, FusedMlp, MlpCache};
 use super::{check_rows, contiguous, half_mse_grad_scale, half_mse_value, td_target, view};
 use crate::agents::ckpt::{get_rng, put_rng, Checkpoint, TensorFile};
-use crate::agents::dqn::DqnParams;
+use crate::agents::dqn::{DqnParams, DqnStats};
 use crate::agents::replay::DqnBatch;
 use crate::agents::Result;
+use crate::agents::{abs_mean_max, clip_factor, global_norm, huber_target, huber_value};
 
 /// Preallocated buffers of one update.
 #[derive(Debug, Clone, Default)]
 struct Work {
     batch: usize,
     next: MlpCache,
+    /// Evaluate net on `o'` (double DQN only).
+    next_eval: MlpCache,
     cur: MlpCache,
+    /// `Q(o, a)` per row.
+    q_taken: Vec<f32>,
     /// `Q(o, a) − y` per row.
     diff: Vec<f32>,
+    /// `Q(o, a) − y'`, the error the gradient is taken of (`= diff` without Huber).
+    grad_diff: Vec<f32>,
     /// `∂L/∂Q(o, ·)`, `[B, n_actions]`.
     gout: Vec<f32>,
     scratch: BackScratch,
@@ -42,6 +50,7 @@ pub struct FusedDqn {
     grad_steps: u64,
     grads: Vec<f32>,
     work: Work,
+    last: DqnStats,
 }
 
 impl FusedDqn {
@@ -75,6 +84,7 @@ impl FusedDqn {
             grad_steps: 0,
             grads,
             work: Work::default(),
+            last: DqnStats::default(),
         };
         agent.ensure_work(agent.params.batch.max(1));
         Ok(agent)
@@ -88,8 +98,15 @@ impl FusedDqn {
         self.work = Work {
             batch: b,
             next: self.target.cache(b),
+            next_eval: if self.params.stability.double {
+                self.eval.cache(b)
+            } else {
+                MlpCache::default()
+            },
             cur: self.eval.cache(b),
+            q_taken: vec![0.0; b],
             diff: vec![0.0; b],
+            grad_diff: vec![0.0; b],
             gout: vec![0.0; b * na],
             scratch: self.eval.back_scratch(b),
         };
@@ -111,6 +128,10 @@ impl FusedDqn {
     /// Gradient steps taken so far.
     pub fn grad_steps(&self) -> u64 {
         self.grad_steps
+    }
+    /// What the last update measured (NaN before the first).
+    pub fn last_stats(&self) -> DqnStats {
+        self.last
     }
     pub fn lr(&self) -> f64 {
         self.opt.lr()
@@ -191,30 +212,56 @@ impl FusedDqn {
         }
         self.ensure_work(b);
         let gamma = self.params.gamma as f32;
+        let st = self.params.stability;
         let w = &mut self.work;
 
-        // target: r + γ(1−done)·max Q̄(o', ·)
+        // target: r + γ(1−done)·Q̄(o', a*), a* = argmax Q̄(o', ·) (or argmax Q(o', ·) for
+        // double DQN; the first one on ties, as candle's argmax)
         self.target.forward_batch(next_obs, b, &mut w.next);
+        if st.double {
+            self.eval.forward_batch(next_obs, b, &mut w.next_eval);
+        }
         self.eval.forward_batch(obs, b, &mut w.cur);
         let (qn, q) = (w.next.output(), w.cur.output());
         for i in 0..b {
             let row = &qn[i * na..(i + 1) * na];
-            let mut m = row[0];
-            for &v in row {
-                if m < v {
-                    m = v;
+            let m = if st.double {
+                let pick_row = &w.next_eval.output()[i * na..(i + 1) * na];
+                let mut best = 0;
+                for (j, &v) in pick_row.iter().enumerate() {
+                    if pick_row[best] < v {
+                        best = j;
+                    }
                 }
-            }
+                row[best]
+            } else {
+                let mut m = row[0];
+                for &v in row {
+                    if m < v {
+                        m = v;
+                    }
+                }
+                m
+            };
             let y = td_target(reward[i], done[i], m, gamma);
-            w.diff[i] = q[i * na + action[i] as usize] - y;
+            let qa = q[i * na + action[i] as usize];
+            w.q_taken[i] = qa;
+            w.diff[i] = qa - y;
+            w.grad_diff[i] = match st.huber_delta {
+                Some(delta) => qa - huber_target(qa, y, delta as f32),
+                None => w.diff[i],
+            };
         }
-        let loss = half_mse_value(&w.diff);
+        let loss = match st.huber_delta {
+            Some(delta) => huber_value(&w.diff, delta as f32),
+            None => half_mse_value(&w.diff),
+        };
 
-        // ∂L/∂Q(o, a) = ((Q − y)·c)·2, scattered into the taken actions' columns
+        // ∂L/∂Q(o, a) = ((Q − y')·c)·2, scattered into the taken actions' columns
         let c = half_mse_grad_scale(b);
         w.gout.fill(0.0);
         for i in 0..b {
-            w.gout[i * na + action[i] as usize] = (w.diff[i] * c) * 2.0 + 0.0;
+            w.gout[i * na + action[i] as usize] = (w.grad_diff[i] * c) * 2.0 + 0.0;
         }
         self.eval.backward(
             obs,
@@ -224,11 +271,22 @@ impl FusedDqn {
             Some(&mut self.grads),
             None,
         );
+        let grad_norm = global_norm([self.grads.as_slice()]);
+        if let Some(c) = clip_factor(grad_norm, st.grad_clip_norm) {
+            self.grads.iter_mut().for_each(|x| *x *= c);
+        }
         self.opt.step(self.eval.params_mut(), &self.grads)?;
         self.grad_steps += 1;
         if self.params.target_sync > 0 && self.grad_steps % self.params.target_sync == 0 {
             self.target.copy_from(&self.eval)?;
         }
+        let (q_abs_mean, q_abs_max) = abs_mean_max(&w.q_taken);
+        self.last = DqnStats {
+            loss,
+            grad_norm,
+            q_abs_mean,
+            q_abs_max,
+        };
         Ok(loss)
     }
 }
