@@ -121,6 +121,7 @@ fn update_losses_and_alpha_step_match_hand_computation() {
     let mut lpi = 0.0;
     let mut sum_lp_h = 0.0;
     let mut sum_lp = 0.0;
+    let (mut q_abs_sum, mut q_abs_max, mut v_err_mean) = (0.0, 0.0f64, 0.0);
     for b in 0..B {
         let obs = &d.obs[b * O..(b + 1) * O];
         let st = &d.state[b * S..(b + 1) * S];
@@ -138,6 +139,8 @@ fn update_losses_and_alpha_step_match_hand_computation() {
         let qmin = f(agent.q1(), &sa).min(f(agent.q2(), &sa));
         let vt = qmin - alpha * logp;
         lv += 0.5 * (f(agent.v(), st) - vt).powi(2) / B as f64;
+        // ∂L_V/∂(V's output bias) = mean(V(s) − target)
+        v_err_mean += (f(agent.v(), st) - vt) / B as f64;
         let y = d.reward[b] as f64
             + p.gamma
                 * (1.0 - d.done[b] as f64)
@@ -146,6 +149,10 @@ fn update_losses_and_alpha_step_match_hand_computation() {
         sa_buf.extend_from_slice(&d.action[b * A..(b + 1) * A]);
         lq1 += 0.5 * (f(agent.q1(), &sa_buf) - y).powi(2) / B as f64;
         lq2 += 0.5 * (f(agent.q2(), &sa_buf) - y).powi(2) / B as f64;
+        for q in [f(agent.q1(), &sa_buf), f(agent.q2(), &sa_buf)] {
+            q_abs_sum += q.abs() / (2 * B) as f64;
+            q_abs_max = q_abs_max.max(q.abs());
+        }
         lpi += (alpha * logp - qmin) / B as f64;
         sum_lp_h += (logp + p.target_entropy) / B as f64;
         sum_lp += logp / B as f64;
@@ -164,6 +171,48 @@ fn update_losses_and_alpha_step_match_hand_computation() {
     close(l.loss_alpha, la, 1e-5, "loss_alpha");
     close(l.log_prob, sum_lp, 1e-5, "log_prob");
     assert_eq!(l.alpha, alpha);
+    close(l.q_abs_mean, q_abs_sum, 1e-6, "q_abs_mean");
+    close(l.q_abs_max, q_abs_max, 1e-6, "q_abs_max");
+    // gradient norms: after the first Adam step m = 0.1·g, so ‖g‖ = sqrt(Σ (m/0.1)²) over
+    // each optimiser's moments; V's output-bias gradient is the mean error above
+    let mut file = mahdrl::agents::ckpt::TensorFile::new();
+    agent.export(&mut file).unwrap();
+    let moments = |prefix: &str| -> Vec<(String, Vec<f32>)> {
+        file.arrays
+            .iter()
+            .filter(|(k, _)| k.starts_with(&format!("{prefix}.m.")))
+            .map(|(k, v)| match v {
+                mahdrl::agents::ckpt::Array::F32 { data, .. } => (k.clone(), data.clone()),
+                _ => panic!("{k}"),
+            })
+            .collect()
+    };
+    let norm = |m: &[(String, Vec<f32>)]| {
+        m.iter()
+            .flat_map(|(_, v)| v.iter().map(|&x| (x as f64 / 0.1).powi(2)))
+            .sum::<f64>()
+            .sqrt()
+    };
+    close(l.grad_norm_q, norm(&moments("opt.q")), 1e-5, "grad_norm_q");
+    close(l.grad_norm_v, norm(&moments("opt.v")), 1e-5, "grad_norm_v");
+    close(
+        l.grad_norm_actor,
+        norm(&moments("opt.actor")),
+        1e-5,
+        "grad_norm_actor",
+    );
+    let v_moments = moments("opt.v");
+    let (_, v_out_bias) = v_moments
+        .iter()
+        .find(|(k, v)| k.ends_with("l1.bias") && v.len() == 1)
+        .expect("V output bias moment");
+    close(
+        v_out_bias[0] as f64 / 0.1,
+        v_err_mean,
+        1e-5,
+        "V output-bias gradient",
+    );
+    assert!(l.grad_norm_v >= (v_err_mean).abs());
 
     // temperature: dL/dlogα = −mean(logπ + H̃); Adam's first step moves log α by
     // −lr·g/(|g| + ε) ≈ −lr·sign(g)

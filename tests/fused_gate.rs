@@ -382,6 +382,11 @@ fn sac_loss_diff(a: &SacLosses, b: &SacLosses) -> Diff {
     d.value("loss_alpha", a.loss_alpha, b.loss_alpha);
     d.value("alpha", a.alpha, b.alpha);
     d.value("log_prob", a.log_prob, b.log_prob);
+    d.value("q_abs_mean", a.q_abs_mean, b.q_abs_mean);
+    d.value("q_abs_max", a.q_abs_max, b.q_abs_max);
+    d.value("grad_norm_q", a.grad_norm_q, b.grad_norm_q);
+    d.value("grad_norm_v", a.grad_norm_v, b.grad_norm_v);
+    d.value("grad_norm_actor", a.grad_norm_actor, b.grad_norm_actor);
     d
 }
 

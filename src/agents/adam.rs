@@ -176,6 +176,18 @@ impl Adam {
         Ok(())
     }
 
+    /// Global norm of the gradients `grads` holds for this optimiser's parameters, summed
+    /// in parameter order (as [`crate::agents::global_norm`]).
+    pub fn grad_norm(&self, grads: &GradStore) -> Result<f64> {
+        let mut flat = Vec::with_capacity(self.vars.len());
+        for v in &self.vars {
+            if let Some(g) = grads.get(v.as_tensor()) {
+                flat.push(g.flatten_all()?.to_vec1::<f32>()?);
+            }
+        }
+        Ok(super::global_norm(flat.iter().map(Vec::as_slice)))
+    }
+
     /// `loss.backward()` followed by [`Adam::step`].
     pub fn backward_step(&mut self, loss: &Tensor) -> Result<()> {
         let grads = loss.backward()?;

@@ -36,7 +36,7 @@ use super::adam::Adam;
 use super::ckpt::{get_rng, put_rng, Checkpoint, TensorFile};
 use super::mlp::{to_flat, write_var, Mlp};
 use super::replay::SacBatch;
-use super::{half_mse, normals, scalar, Result, DEVICE};
+use super::{abs_mean_max, half_mse, normals, scalar, Result, DEVICE};
 
 /// Lower clamp of the actor's log-std.
 pub const LOG_STD_MIN: f32 = -20.0;
@@ -115,6 +115,19 @@ pub struct SacLosses {
     pub alpha: f64,
     /// `mean(log π(a_θ|o))` of the update's sample (−entropy estimate).
     pub log_prob: f64,
+    /// Mean and max of |Q_i(s, a)| over the batch's stored actions and both critics.
+    pub q_abs_mean: f64,
+    pub q_abs_max: f64,
+    /// Global gradient norms before the steps: Q1 and Q2 together, V, the actor.
+    pub grad_norm_q: f64,
+    pub grad_norm_v: f64,
+    pub grad_norm_actor: f64,
+}
+
+/// `(mean, max)` of |Q| over the rows of both critics (each `[B]`).
+pub(crate) fn q_abs_stats(q1: &[f32], q2: &[f32]) -> (f64, f64) {
+    let ((m1, x1), (m2, x2)) = (abs_mean_max(q1), abs_mean_max(q2));
+    (0.5 * (m1 + m2), x1.max(x2))
 }
 
 /// Samples a tanh-squashed Gaussian by reparameterisation: `u = mean + exp(log_std)·eps`,
@@ -315,13 +328,20 @@ impl SacAgent {
 
     /// `(L_Q1, L_Q2)`.
     fn q_losses(&self, batch: &SacBatch) -> Result<(Tensor, Tensor)> {
+        let (l1, l2, _) = self.q_losses_and_values(batch)?;
+        Ok((l1, l2))
+    }
+
+    /// `(L_Q1, L_Q2, (Q1(s,a), Q2(s,a)))`.
+    fn q_losses_and_values(&self, batch: &SacBatch) -> Result<(Tensor, Tensor, (Tensor, Tensor))> {
         let v_next = self.v_target.forward_frozen(&batch.next_state)?;
         let not_done = (batch.done.neg()? + 1.0)?;
         let y = (&batch.reward + (not_done.mul(&v_next)? * self.params.gamma)?)?.detach();
         let sa = Tensor::cat(&[&batch.state, &batch.action], 1)?;
-        let l1 = half_mse(&self.q1.forward(&sa)?, &y)?;
-        let l2 = half_mse(&self.q2.forward(&sa)?, &y)?;
-        Ok((l1, l2))
+        let (q1, q2) = (self.q1.forward(&sa)?, self.q2.forward(&sa)?);
+        let l1 = half_mse(&q1, &y)?;
+        let l2 = half_mse(&q2, &y)?;
+        Ok((l1, l2, (q1, q2)))
     }
 
     fn v_loss(&self, batch: &SacBatch, pt: &PolicyTerms, alpha: f64) -> Result<Tensor> {
@@ -352,7 +372,7 @@ impl SacAgent {
     pub fn update_with_noise(&mut self, batch: &SacBatch, eps: &Tensor) -> Result<SacLosses> {
         let alpha = self.alpha();
         let pt = self.policy_terms(batch, eps)?;
-        let (lq1, lq2) = self.q_losses(batch)?;
+        let (lq1, lq2, (q1_sa, q2_sa)) = self.q_losses_and_values(batch)?;
         let lv = self.v_loss(batch, &pt, alpha)?;
         let lpi = Self::actor_loss(&pt, alpha)?;
         let la = self.alpha_loss(&pt)?;
@@ -362,6 +382,9 @@ impl SacAgent {
         // that of its own loss. Then the steps.
         let total = ((((&lq1 + &lq2)? + &lv)? + &lpi)? + &la)?;
         let grads = total.backward()?;
+        let grad_norm_q = self.opt_q.grad_norm(&grads)?;
+        let grad_norm_v = self.opt_v.grad_norm(&grads)?;
+        let grad_norm_actor = self.opt_actor.grad_norm(&grads)?;
         self.opt_q.step(&grads)?;
         self.opt_v.step(&grads)?;
         self.opt_actor.step(&grads)?;
@@ -369,6 +392,10 @@ impl SacAgent {
         self.v_target.soft_update_from(&self.v, self.params.tau)?;
         self.updates += 1;
         let (q1, q2) = (scalar(&lq1)?, scalar(&lq2)?);
+        let (q_abs_mean, q_abs_max) = q_abs_stats(
+            &q1_sa.flatten_all()?.to_vec1::<f32>()?,
+            &q2_sa.flatten_all()?.to_vec1::<f32>()?,
+        );
         Ok(SacLosses {
             loss_q: 0.5 * (q1 + q2),
             loss_q1: q1,
@@ -378,6 +405,11 @@ impl SacAgent {
             loss_alpha: scalar(&la)?,
             alpha,
             log_prob: scalar(&pt.logp.mean_all()?)?,
+            q_abs_mean,
+            q_abs_max,
+            grad_norm_q,
+            grad_norm_v,
+            grad_norm_actor,
         })
     }
 

@@ -29,8 +29,9 @@ use super::{
     td_target, view, with_continuous, ContinuousSlices,
 };
 use crate::agents::ckpt::{get_rng, put_rng, Checkpoint, TensorFile};
+use crate::agents::global_norm;
 use crate::agents::replay::SacBatch;
-use crate::agents::sac::{SacLosses, SacParams, LOG_STD_MAX, LOG_STD_MIN};
+use crate::agents::sac::{q_abs_stats, SacLosses, SacParams, LOG_STD_MAX, LOG_STD_MIN};
 use crate::agents::{Result, DEVICE};
 
 const HALF_LN_2PI: f64 = 0.918_938_533_204_672_7;
@@ -499,6 +500,7 @@ impl FusedSac {
         }
         let loss_alpha = mean_value(&w.tmp);
         let log_prob = mean_value(&w.logp);
+        let (q_abs_mean, q_abs_max) = q_abs_stats(w.q1.output(), w.q2.output());
 
         // ---- gradients, all at the pre-step parameters
         // Q1, Q2, V: ((pred − target)·c)·2
@@ -628,6 +630,9 @@ impl FusedSac {
         g.log_alpha = 0.0 + dla;
 
         // ---- the steps, then the soft target update
+        let grad_norm_q = global_norm([g.q1.as_slice(), g.q2.as_slice()]);
+        let grad_norm_v = global_norm([g.v.as_slice()]);
+        let grad_norm_actor = global_norm([g.actor.as_slice()]);
         self.opt_q
             .step_groups([(self.q1.params_mut(), &g.q1), (self.q2.params_mut(), &g.q2)])?;
         self.opt_v.step(self.v.params_mut(), &g.v)?;
@@ -647,6 +652,11 @@ impl FusedSac {
             loss_alpha,
             alpha,
             log_prob,
+            q_abs_mean,
+            q_abs_max,
+            grad_norm_q,
+            grad_norm_v,
+            grad_norm_actor,
         })
     }
 }
