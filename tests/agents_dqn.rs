@@ -185,6 +185,61 @@ fn double_dqn_target_matches_hand_computation() {
 }
 
 #[test]
+fn masked_target_maxes_over_valid_actions_only() {
+    for double in [false, true] {
+        let mut p = tiny(100);
+        p.lr = 0.05;
+        p.stability.double = double;
+        let mut agent = DqnAgent::new(p.clone(), 4).unwrap();
+        for s in 0..20 {
+            let (o, a, r, n, d) = random_batch(1000 + s, 5, 3, 4);
+            agent
+                .update(&DqnBatch::from_slices(5, &o, &a, &r, &n, &d).unwrap())
+                .unwrap();
+        }
+        let (o, a, r, n, d) = random_batch(2, 5, 3, 4);
+        // row 0: actions 1, 3 valid; row 1: none (bootstraps 0); rows 2–4: only action 2
+        let mut mask = vec![0.0f32; 20];
+        mask[1] = 1.0;
+        mask[3] = 1.0;
+        for i in 2..5 {
+            mask[i * 4 + 2] = 1.0;
+        }
+        let mut want = 0.0;
+        for i in 0..5 {
+            let x = &n[i * 3..i * 3 + 3];
+            let t = agent.target_net().forward_vec(x).unwrap();
+            let pick = if double {
+                agent.q_values(x).unwrap()
+            } else {
+                t.clone()
+            };
+            let valid: Vec<usize> = (0..4).filter(|&j| mask[i * 4 + j] == 1.0).collect();
+            let qn = match valid
+                .iter()
+                .copied()
+                .reduce(|b, j| if pick[b] < pick[j] { j } else { b })
+            {
+                Some(j) => t[j] as f64,
+                None => 0.0,
+            };
+            let q = agent.q_values(&o[i * 3..i * 3 + 3]).unwrap()[a[i] as usize] as f64;
+            let y = r[i] as f64 + p.gamma * (1.0 - d[i] as f64) * qn;
+            want += 0.5 * (q - y).powi(2) / 5.0;
+        }
+        let b = DqnBatch::from_slices(5, &o, &a, &r, &n, &d)
+            .unwrap()
+            .with_next_valid(&mask)
+            .unwrap();
+        let got = agent.update(&b).unwrap();
+        assert!(
+            (got - want).abs() < 1e-6 * want.max(1.0),
+            "double {double}: {got} vs {want}"
+        );
+    }
+}
+
+#[test]
 fn gradient_norm_clipping_scales_the_gradient_to_the_limit() {
     let limit = 1e-3;
     let (o, a, r, n, d) = random_batch(2, 5, 3, 4);

@@ -236,6 +236,55 @@ fn dqn_ring_batches_and_round_trip() {
     assert!(DqnReplay::new(4, 3).unwrap().load(&path).is_err());
 }
 
+#[test]
+fn dqn_replay_stores_next_valid_with_its_rows_and_round_trips() {
+    let mut buf = DqnReplay::with_action_mask(3, 1, 2).unwrap();
+    assert_eq!(buf.mask_dim(), 2);
+    // transition k: obs [k], next_valid [k % 2, 1 − k % 2]; 5 pushes into 3 slots leave
+    // k = 3, 4, 2 in slots 0, 1, 2
+    for k in 0..5usize {
+        let m = (k % 2) as f32;
+        buf.push_masked(&[k as f32], 0, 0.0, &[0.0], &[m, 1.0 - m], false)
+            .unwrap();
+    }
+    let b = buf.gather(&[0, 1, 2]).unwrap();
+    let want = vec![vec![1.0, 0.0], vec![0.0, 1.0], vec![0.0, 1.0]];
+    assert_eq!(
+        b.next_valid.as_ref().unwrap().to_vec2::<f32>().unwrap(),
+        want
+    );
+    let mut rng = ChaCha8Rng::seed_from_u64(3);
+    let s = buf.sample_slices(8, &mut rng).unwrap();
+    let valid = s.next_valid.unwrap();
+    for (i, &o) in s.obs.iter().enumerate() {
+        let m = (o as usize % 2) as f32;
+        assert_eq!(&valid[2 * i..2 * i + 2], &[m, 1.0 - m], "row {i} (obs {o})");
+    }
+    // the two kinds of push do not mix
+    let e = buf.push(&[0.0], 0, 0.0, &[0.0], false).unwrap_err();
+    assert!(e.to_string().contains("use push_masked"), "{e}");
+    let mut plain = DqnReplay::new(3, 1).unwrap();
+    assert!(plain
+        .push_masked(&[0.0], 0, 0.0, &[0.0], &[1.0], false)
+        .is_err());
+    assert!(buf
+        .push_masked(&[0.0], 0, 0.0, &[0.0], &[1.0], false)
+        .is_err());
+
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("dqn.safetensors");
+    buf.save(&path).unwrap();
+    let mut back = DqnReplay::with_action_mask(3, 1, 2).unwrap();
+    back.load(&path).unwrap();
+    let b2 = back.gather(&[0, 1, 2]).unwrap();
+    assert_eq!(b2.next_valid.unwrap().to_vec2::<f32>().unwrap(), want);
+    let e = DqnReplay::new(3, 1).unwrap().load(&path).unwrap_err();
+    assert!(
+        format!("{e:#}").contains("next_valid of width 2, expected 0"),
+        "{e:#}"
+    );
+}
+
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(48))]
     #[test]

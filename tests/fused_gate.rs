@@ -564,6 +564,71 @@ fn dqn_stabilisers_match_candle() {
     }
 }
 
+/// A 0/1 mask `[B·A]` with every third row all zero (no valid action at `o'`).
+fn random_mask(seed: u64, b: usize, na: usize) -> Vec<f32> {
+    let mut r = ChaCha8Rng::seed_from_u64(seed);
+    (0..b * na)
+        .map(|k| match k / na % 3 {
+            1 => 0.0,
+            _ => (r.random::<f32>() < 0.5) as u8 as f32,
+        })
+        .collect()
+}
+
+#[test]
+fn dqn_masked_target_matches_candle_on_tensors_and_slices() {
+    use mahdrl::agents::dqn::DqnStability;
+    use mahdrl::agents::replay::DqnSlices;
+    init();
+    for z in all_sizes() {
+        for double in [false, true] {
+            let p = DqnParams {
+                stability: DqnStability {
+                    double,
+                    ..Default::default()
+                },
+                ..dqn_params(&z)
+            };
+            let mut c = DqnAgent::new(p.clone(), 11).unwrap();
+            let mut f = FusedDqn::new(p.clone(), 11).unwrap();
+            let mut fs = FusedDqn::new(p.clone(), 11).unwrap();
+            let mut unmasked = FusedDqn::new(p.clone(), 11).unwrap();
+            let (mut total, mut losses) = (Diff::default(), Diff::default());
+            let mut changed = false;
+            for step in 0..3 {
+                let data = DqnData::random(100 + step, z.batch, p.obs_dim, p.n_actions);
+                let mask = random_mask(7 + step, z.batch, p.n_actions);
+                let batch = || data.batch().with_next_valid(&mask).unwrap();
+                let lc = c.update(&batch()).unwrap();
+                let lf = f.update(&batch()).unwrap();
+                let ls = fs
+                    .update_batch(&DqnSlices {
+                        obs: &data.obs,
+                        action: &data.action,
+                        reward: &data.reward,
+                        next_obs: &data.next_obs,
+                        done: &data.done,
+                        next_valid: Some(&mask),
+                    })
+                    .unwrap();
+                assert_eq!(lf, ls, "tensor and slice paths");
+                changed |= lf != unmasked.update(&data.batch()).unwrap();
+                losses.value(&format!("loss step {step}"), lc, lf);
+                total.merge(&diff_files(&export_dqn(&c), &export_fdqn(&f)));
+                assert_eq!(diff_files(&export_fdqn(&f), &export_fdqn(&fs)).differing, 0);
+            }
+            assert!(changed, "the mask changed nothing");
+            let label = format!(
+                "dqn masked{} {}",
+                if double { " double" } else { "" },
+                z.label
+            );
+            losses.assert_ok(&format!("{label}: losses"));
+            total.assert_ok(&format!("{label}: params+targets+moments"));
+        }
+    }
+}
+
 #[test]
 fn dqn_checkpoints_cross_load_both_ways() {
     init();

@@ -9,6 +9,9 @@
 //! * **Huber loss** `mean(huber_δ(Q(o,a) − y))`: its gradient `clamp(Q − y, −δ, δ)/B` is
 //!   obtained as the `½·MSE` gradient against `y' = Q − clamp(Q − y, −δ, δ)`.
 //! * **Double DQN** (van Hasselt et al. 2016): `y = r + γ(1−done)·Q̄(o', argmaxₐ' Q(o',a'))`.
+//! * **Target restricted to valid actions**: when a batch carries `next_valid`, the max (or
+//!   the double-DQN argmax) runs only over the actions valid at `o'`, and a row with none
+//!   valid bootstraps 0.
 //! * **Gradient-norm clipping**: every gradient scaled by `c/(‖g‖ + 1e−6)` when the global
 //!   norm `‖g‖` exceeds `c`, before the Adam step.
 //!
@@ -48,6 +51,24 @@ impl DqnStability {
     pub fn is_paper(&self) -> bool {
         *self == Self::default()
     }
+}
+
+/// `Q̄(o', a*)` of one row: `a*` maximises `pick` (the target row itself, or the evaluate
+/// net's row for double DQN) over the actions `valid` allows (all when `None`; the first
+/// on ties, as candle's max and argmax); 0 when no action is valid.
+pub(crate) fn next_value(target: &[f32], pick: Option<&[f32]>, valid: Option<&[f32]>) -> f32 {
+    let pick = pick.unwrap_or(target);
+    let mut best: Option<usize> = None;
+    for (j, &v) in pick.iter().enumerate() {
+        if valid.is_some_and(|m| m[j] == 0.0) {
+            continue;
+        }
+        match best {
+            Some(b) if !(pick[b] < v) => {}
+            _ => best = Some(j),
+        }
+    }
+    best.map_or(0.0, |b| target[b])
 }
 
 /// What one DQN update measured (before its step).
@@ -226,7 +247,32 @@ impl DqnAgent {
     pub fn update(&mut self, batch: &DqnBatch) -> Result<f64> {
         let st = self.params.stability;
         let next_target = self.target.forward_frozen(&batch.next_obs)?;
-        let q_next = if st.double {
+        let q_next = if let Some(valid) = &batch.next_valid {
+            let na = self.params.n_actions;
+            let valid = valid.flatten_all()?.to_vec1::<f32>()?;
+            let target = next_target.flatten_all()?.to_vec1::<f32>()?;
+            let pick = match st.double {
+                true => Some(
+                    self.eval
+                        .forward_frozen(&batch.next_obs)?
+                        .flatten_all()?
+                        .to_vec1::<f32>()?,
+                ),
+                false => None,
+            };
+            let b = batch.len();
+            let rows = |x: &[f32], i: usize| x[i * na..(i + 1) * na].to_vec();
+            let v: Vec<f32> = (0..b)
+                .map(|i| {
+                    next_value(
+                        &rows(&target, i),
+                        pick.as_ref().map(|p| rows(p, i)).as_deref(),
+                        Some(&valid[i * na..(i + 1) * na]),
+                    )
+                })
+                .collect();
+            Tensor::from_slice(&v, (b, 1), &DEVICE)?
+        } else if st.double {
             let pick = self
                 .eval
                 .forward_frozen(&batch.next_obs)?

@@ -6,7 +6,8 @@
 //!
 //! [`ContinuousReplay`] (alias [`SacReplay`]) serves SAC and DDPG:
 //! state `[S]`, obs `[O]`, action `[A]`, reward, next_state `[S]`, next_obs `[O]`, done.
-//! [`DqnReplay`]: obs `[O]`, action index, reward, next_obs `[O]`, done.
+//! [`DqnReplay`]: obs `[O]`, action index, reward, next_obs `[O]`, done, and optionally the
+//! actions valid at next_obs `[A]` (1.0 / 0.0) for a target max restricted to them.
 //! Both save/load their full contents (and ring position) to one safetensors file.
 
 use anyhow::bail;
@@ -386,7 +387,7 @@ impl ContinuousReplay {
 // ---------------------------------------------------------------------------------------
 
 /// A sampled DQN batch as borrowed slices: `obs [B·O]`, `action [B]`, `reward [B]`,
-/// `next_obs [B·O]`, `done [B]`.
+/// `next_obs [B·O]`, `done [B]`, and `next_valid [B·A]` when the replay stores it.
 #[derive(Debug, Clone, Copy)]
 pub struct DqnSlices<'a> {
     pub obs: &'a [f32],
@@ -394,6 +395,7 @@ pub struct DqnSlices<'a> {
     pub reward: &'a [f32],
     pub next_obs: &'a [f32],
     pub done: &'a [f32],
+    pub next_valid: Option<&'a [f32]>,
 }
 
 /// A sampled DQN batch: `obs [B,O]`, `action [B,1]` (u32 indices), `reward [B,1]`,
@@ -405,9 +407,28 @@ pub struct DqnBatch {
     pub reward: Tensor,
     pub next_obs: Tensor,
     pub done: Tensor,
+    /// `[B, A]`: 1.0 where the action may be taken at `next_obs` (`None`: every action).
+    pub next_valid: Option<Tensor>,
 }
 
 impl DqnBatch {
+    /// The same batch with the target max restricted to `next_valid [B·A]` (1.0 / 0.0).
+    pub fn with_next_valid(mut self, next_valid: &[f32]) -> Result<Self> {
+        let b = self.len();
+        if b == 0 || next_valid.len() % b != 0 {
+            bail!(
+                "dqn batch: next_valid of length {} for {b} rows",
+                next_valid.len()
+            );
+        }
+        self.next_valid = Some(Tensor::from_slice(
+            next_valid,
+            (b, next_valid.len() / b),
+            &DEVICE,
+        )?);
+        Ok(self)
+    }
+
     /// Builds a batch from row-major slices (`b` rows).
     pub fn from_slices(
         b: usize,
@@ -430,6 +451,7 @@ impl DqnBatch {
             reward: Tensor::from_slice(reward, (b, 1), &DEVICE)?,
             next_obs: Tensor::from_slice(next_obs, (b, od), &DEVICE)?,
             done: Tensor::from_slice(done, (b, 1), &DEVICE)?,
+            next_valid: None,
         })
     }
 
@@ -452,6 +474,9 @@ pub struct DqnReplay {
     reward: Vec<f32>,
     next_obs: Vec<f32>,
     done: Vec<f32>,
+    /// Width of the `next_valid` rows (0: not stored).
+    mask_dim: usize,
+    next_valid: Vec<f32>,
     scratch: Vec<Vec<f32>>,
     scratch_a: Vec<u32>,
     idx: Vec<usize>,
@@ -459,6 +484,12 @@ pub struct DqnReplay {
 
 impl DqnReplay {
     pub fn new(capacity: usize, obs_dim: usize) -> Result<Self> {
+        Self::with_action_mask(capacity, obs_dim, 0)
+    }
+
+    /// A replay that also stores which of `n_actions` actions are valid at each next_obs
+    /// (`n_actions = 0`: none stored, as [`DqnReplay::new`]).
+    pub fn with_action_mask(capacity: usize, obs_dim: usize, n_actions: usize) -> Result<Self> {
         Ok(Self {
             ring: Ring::new(capacity)?,
             obs_dim,
@@ -467,10 +498,17 @@ impl DqnReplay {
             reward: Vec::new(),
             next_obs: Vec::new(),
             done: Vec::new(),
-            scratch: vec![Vec::new(); 4],
+            mask_dim: n_actions,
+            next_valid: Vec::new(),
+            scratch: vec![Vec::new(); 5],
             scratch_a: Vec::new(),
             idx: Vec::new(),
         })
+    }
+
+    /// Width of the stored `next_valid` rows (0: none stored).
+    pub fn mask_dim(&self) -> usize {
+        self.mask_dim
     }
 
     pub fn capacity(&self) -> usize {
@@ -495,6 +533,40 @@ impl DqnReplay {
 
     /// Appends a transition, overwriting the oldest one when full.
     pub fn push(
+        &mut self,
+        obs: &[f32],
+        action: usize,
+        reward: f32,
+        next_obs: &[f32],
+        done: bool,
+    ) -> Result<()> {
+        if self.mask_dim > 0 {
+            bail!("dqn replay: this replay stores next_valid; use push_masked");
+        }
+        self.push_row(obs, action, reward, next_obs, done)
+    }
+
+    /// [`DqnReplay::push`] with the actions valid at `next_obs` (`[A]`, 1.0 / 0.0).
+    pub fn push_masked(
+        &mut self,
+        obs: &[f32],
+        action: usize,
+        reward: f32,
+        next_obs: &[f32],
+        next_valid: &[f32],
+        done: bool,
+    ) -> Result<()> {
+        if self.mask_dim == 0 {
+            bail!("dqn replay: this replay stores no next_valid");
+        }
+        check_dim("next_valid", next_valid.len(), self.mask_dim)?;
+        let (slot, app) = self.ring.next_slot();
+        self.push_row(obs, action, reward, next_obs, done)?;
+        write_row(&mut self.next_valid, self.mask_dim, slot, app, next_valid);
+        Ok(())
+    }
+
+    fn push_row(
         &mut self,
         obs: &[f32],
         action: usize,
@@ -553,6 +625,7 @@ impl DqnReplay {
             reward: &s[1],
             next_obs: &s[2],
             done: &s[3],
+            next_valid: (self.mask_dim > 0).then_some(s[4].as_slice()),
         })
     }
 
@@ -571,6 +644,9 @@ impl DqnReplay {
         for ((col, dim), scratch) in cols.into_iter().zip(self.scratch.iter_mut()) {
             gather_rows(col, dim, idx, scratch);
         }
+        if self.mask_dim > 0 {
+            gather_rows(&self.next_valid, self.mask_dim, idx, &mut self.scratch[4]);
+        }
         Ok(())
     }
 
@@ -585,6 +661,10 @@ impl DqnReplay {
             reward: rows_tensor(&s[1], n, 1)?,
             next_obs: rows_tensor(&s[2], n, od)?,
             done: rows_tensor(&s[3], n, 1)?,
+            next_valid: match self.mask_dim {
+                0 => None,
+                m => Some(rows_tensor(&s[4], n, m)?),
+            },
         })
     }
 
@@ -596,6 +676,7 @@ impl DqnReplay {
         self.reward.clear();
         self.next_obs.clear();
         self.done.clear();
+        self.next_valid.clear();
     }
 }
 
@@ -657,6 +738,11 @@ impl Checkpoint for DqnReplay {
         file.put_f32("reward", &[n], self.reward.clone())?;
         file.put_f32("next_obs", &[n, self.obs_dim], self.next_obs.clone())?;
         file.put_f32("done", &[n], self.done.clone())?;
+        if self.mask_dim > 0 {
+            file.set_meta("replay.mask_dim", self.mask_dim.to_string());
+            let shape = [n, self.mask_dim];
+            file.put_f32("next_valid", &shape, self.next_valid.clone())?;
+        }
         Ok(())
     }
     fn import(&mut self, file: &TensorFile) -> Result<()> {
@@ -683,6 +769,19 @@ impl Checkpoint for DqnReplay {
         self.reward = file.f32_shaped("reward", &[n])?.to_vec();
         self.next_obs = file.f32_shaped("next_obs", &[n, od])?.to_vec();
         self.done = file.f32_shaped("done", &[n])?.to_vec();
+        let stored_mask: usize = match file.metadata.get("replay.mask_dim") {
+            Some(m) => m.parse()?,
+            None => 0,
+        };
+        if stored_mask != self.mask_dim {
+            bail!(
+                "replay file stores next_valid of width {stored_mask}, expected {} (dqn.target_actions differs)",
+                self.mask_dim
+            );
+        }
+        if self.mask_dim > 0 {
+            self.next_valid = file.f32_shaped("next_valid", &[n, self.mask_dim])?.to_vec();
+        }
         self.ring = ring;
         Ok(())
     }

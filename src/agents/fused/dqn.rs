@@ -15,8 +15,8 @@ use super::adam::FusedAdam;
 use super::linear::{BackScratch, FusedMlp, MlpCache};
 use super::{check_rows, contiguous, half_mse_grad_scale, half_mse_value, td_target, view};
 use crate::agents::ckpt::{get_rng, put_rng, Checkpoint, TensorFile};
-use crate::agents::dqn::{DqnParams, DqnStats};
-use crate::agents::replay::DqnBatch;
+use crate::agents::dqn::{next_value, DqnParams, DqnStats};
+use crate::agents::replay::{DqnBatch, DqnSlices};
 use crate::agents::Result;
 use crate::agents::{abs_mean_max, clip_factor, global_norm, huber_target, huber_value};
 
@@ -185,7 +185,16 @@ impl FusedDqn {
             contiguous(&batch.done)?,
         );
         let (o, a, r, no, d) = (view(&o)?, view(&a)?, view(&r)?, view(&no)?, view(&d)?);
-        self.update_slices(o.f32()?, a.u32()?, r.f32()?, no.f32()?, d.f32()?)
+        let valid = batch.next_valid.as_ref().map(contiguous).transpose()?;
+        let valid = valid.as_ref().map(view).transpose()?;
+        self.update_batch(&DqnSlices {
+            obs: o.f32()?,
+            action: a.u32()?,
+            reward: r.f32()?,
+            next_obs: no.f32()?,
+            done: d.f32()?,
+            next_valid: valid.as_ref().map(|v| v.f32()).transpose()?,
+        })
     }
 
     /// [`FusedDqn::update`] on plain row-major slices: `obs [B, O]`, `action [B]`,
@@ -198,6 +207,25 @@ impl FusedDqn {
         next_obs: &[f32],
         done: &[f32],
     ) -> Result<f64> {
+        self.update_batch(&DqnSlices {
+            obs,
+            action,
+            reward,
+            next_obs,
+            done,
+            next_valid: None,
+        })
+    }
+
+    /// [`FusedDqn::update_slices`] on a replay's slices, `next_valid [B·A]` included.
+    pub fn update_batch(&mut self, batch: &DqnSlices<'_>) -> Result<f64> {
+        let (obs, action, reward, next_obs, done) = (
+            batch.obs,
+            batch.action,
+            batch.reward,
+            batch.next_obs,
+            batch.done,
+        );
         let b = reward.len();
         let (od, na) = (self.params.obs_dim, self.params.n_actions);
         if b == 0 {
@@ -207,6 +235,9 @@ impl FusedDqn {
         check_rows("next_obs", next_obs.len(), b, od)?;
         check_rows("action", action.len(), b, 1)?;
         check_rows("done", done.len(), b, 1)?;
+        if let Some(v) = batch.next_valid {
+            check_rows("next_valid", v.len(), b, na)?;
+        }
         if let Some(&bad) = action.iter().find(|&&a| a as usize >= na) {
             bail!("dqn: action index {bad} out of range ({na} actions)");
         }
@@ -224,25 +255,12 @@ impl FusedDqn {
         self.eval.forward_batch(obs, b, &mut w.cur);
         let (qn, q) = (w.next.output(), w.cur.output());
         for i in 0..b {
-            let row = &qn[i * na..(i + 1) * na];
-            let m = if st.double {
-                let pick_row = &w.next_eval.output()[i * na..(i + 1) * na];
-                let mut best = 0;
-                for (j, &v) in pick_row.iter().enumerate() {
-                    if pick_row[best] < v {
-                        best = j;
-                    }
-                }
-                row[best]
-            } else {
-                let mut m = row[0];
-                for &v in row {
-                    if m < v {
-                        m = v;
-                    }
-                }
-                m
-            };
+            let row = i * na..(i + 1) * na;
+            let m = next_value(
+                &qn[row.clone()],
+                st.double.then(|| &w.next_eval.output()[row.clone()]),
+                batch.next_valid.map(|v| &v[row.clone()]),
+            );
             let y = td_target(reward[i], done[i], m, gamma);
             let qa = q[i * na + action[i] as usize];
             w.q_taken[i] = qa;
