@@ -63,9 +63,9 @@ pub(crate) fn next_value(target: &[f32], pick: Option<&[f32]>, valid: Option<&[f
         if valid.is_some_and(|m| m[j] == 0.0) {
             continue;
         }
-        match best {
-            Some(b) if !(pick[b] < v) => {}
-            _ => best = Some(j),
+        // candle's rule: a later value replaces the best only if `best < value`
+        if best.is_none_or(|b| pick[b] < v) {
+            best = Some(j);
         }
     }
     best.map_or(0.0, |b| target[b])
