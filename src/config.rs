@@ -1039,6 +1039,12 @@ impl Config {
             ensure(g >= 1, &[key], || {
                 format!("{key}[{i}] = {g} must be at least 1")
             })?;
+            if let Some(j) = grid[..i].iter().position(|&h| h == g) {
+                return Err(invalid(
+                    &[key],
+                    format!("{key}[{i}] = {g} repeats {key}[{j}]; list each T̄ once"),
+                ));
+            }
         }
         Ok(())
     }

@@ -445,3 +445,23 @@ fn phase_split_grid_beyond_the_episode_is_refused_for_phase_division_only() {
         .check_phase_split_grid()
         .is_ok());
 }
+
+#[test]
+fn repeated_phase_split_grid_entries_are_refused_naming_the_value() {
+    let msg = err_msg(set(&["schemes.phase_split_grid=[50, 100, 50]"]));
+    assert_contains(
+        &msg,
+        &[
+            SET_ORIGIN,
+            "schemes.phase_split_grid[2] = 50 repeats schemes.phase_split_grid[0]",
+        ],
+    );
+    let msg = err_msg(parse("[schemes]\nphase_split_grid = [3, 4, 4]\n"));
+    assert_contains(
+        &msg,
+        &[
+            "test.toml",
+            "schemes.phase_split_grid[2] = 4 repeats schemes.phase_split_grid[1]",
+        ],
+    );
+}
