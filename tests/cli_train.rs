@@ -10,8 +10,8 @@ use std::process::{Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
 const TRAIN_HEADER: &str = "scheme,episode,c_total,return_sac,return_dqn,alpha,loss_q,loss_v,loss_actor,loss_dqn,epsilon,elapsed_s";
-const EVAL_HEADER: &str = "scheme,episodes,c_total_mean,c_total_std,c_total_ci95,wn_cmin_met_mean,uav_battery_ok_rate,safety_violations_mean,phase_split";
-const PHASE_SPLIT_HEADER: &str = "phase_split,episodes,c_total_mean,c_total_std,c_total_ci95";
+const EVAL_HEADER: &str = "scheme,episodes,c_total_mean,c_total_std,c_total_ci95,wn_cmin_met_mean,uav_battery_ok_rate,safety_violations_mean,phase_split,run,episodes_trained,episodes_planned";
+const PHASE_SPLIT_HEADER: &str = "phase_split,episodes,c_total_mean,c_total_std,c_total_ci95,run,episodes_trained,episodes_planned";
 const EPISODES_HEADER: &str = "scheme,seed,episode,c_total,wn_min_data,wn_cmin_met,uav_min_end_battery_j,uav_battery_ok,safety_violations";
 const SLOTS_HEADER: &str = "scheme,episode,slot,c_total_cum,inodes";
 const WN_TRACE_HEADER: &str = "scheme,episode,slot,wn,node_type,battery_j,harvested_j,data,hoe";
@@ -705,7 +705,16 @@ fn check_eval(out: &Path, schemes: &[&str], episodes: usize) -> Vec<Vec<String>>
     let (_, rows) = csv(&out.join("eval.csv"));
     let names: Vec<&str> = rows.iter().map(|r| r[0].as_str()).collect();
     assert_eq!(names, schemes, "eval.csv rows and their order");
-    let t = |n: usize| [12.706, 4.303, 3.182, 2.776, 2.571][n - 1];
+    // Student-t 0.975 quantiles for df 1..5, tabulated to nine decimals.
+    let t = |n: usize| {
+        [
+            12.706204736,
+            4.302652730,
+            3.182446305,
+            2.776445105,
+            2.570581836,
+        ][n - 1]
+    };
     for r in &rows {
         let s = r[0].as_str();
         let mine: Vec<&Vec<String>> = erows.iter().filter(|e| e[0] == s).collect();
@@ -727,7 +736,7 @@ fn check_eval(out: &Path, schemes: &[&str], episodes: usize) -> Vec<Vec<String>>
         assert_close(&format!("{s} mean"), num(&r[2]), mean, 1e-9);
         assert_close(&format!("{s} std"), num(&r[3]), std, 1e-9);
         let ci = t(episodes - 1) * std / n.sqrt();
-        assert_close(&format!("{s} ci95"), num(&r[4]), ci, 1e-9);
+        assert_close(&format!("{s} ci95"), num(&r[4]), ci, 1e-8);
         assert_close(
             &format!("{s} cmin"),
             num(&r[5]),

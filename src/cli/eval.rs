@@ -11,21 +11,23 @@ use crate::schemes::kind::Scheme;
 use crate::schemes::learned::{find_runs, load_controller, TrainedRun};
 use crate::schemes::{play_episodes, EvalController, PlayedEpisode};
 use anyhow::{bail, Result};
+use statrs::distribution::{ContinuousCDF, StudentsT};
 use std::path::Path;
 
-pub const EVAL_HEADER: &str = "scheme,episodes,c_total_mean,c_total_std,c_total_ci95,wn_cmin_met_mean,uav_battery_ok_rate,safety_violations_mean,phase_split";
+/// `eval.csv`: the statistics of each evaluated scheme or run, then the trained run's folder
+/// relative to `--checkpoint` and its training progress (empty for `greedy` and `random`).
+pub const EVAL_HEADER: &str = "scheme,episodes,c_total_mean,c_total_std,c_total_ci95,wn_cmin_met_mean,uav_battery_ok_rate,safety_violations_mean,phase_split,run,episodes_trained,episodes_planned";
 
-/// Two-sided 97.5 % Student-t quantile for `df` degrees of freedom (1.96 beyond 30).
+/// `phase_split.csv`: one row per T̄ of a phase-division search.
+pub const PHASE_SPLIT_HEADER: &str =
+    "phase_split,episodes,c_total_mean,c_total_std,c_total_ci95,run,episodes_trained,episodes_planned";
+
+/// The 97.5 % quantile of Student's t with `df` degrees of freedom (the factor of a
+/// two-sided 95 % interval); NaN for `df = 0`.
 pub fn t_975(df: usize) -> f64 {
-    const T: [f64; 30] = [
-        12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179, 2.160,
-        2.145, 2.131, 2.120, 2.110, 2.101, 2.093, 2.086, 2.080, 2.074, 2.069, 2.064, 2.060, 2.056,
-        2.052, 2.048, 2.045, 2.042,
-    ];
-    match df {
-        0 => f64::NAN,
-        1..=30 => T[df - 1],
-        _ => 1.96,
+    match StudentsT::new(0.0, 1.0, df as f64) {
+        Ok(t) if df > 0 => t.inverse_cdf(0.975),
+        _ => f64::NAN,
     }
 }
 
@@ -34,7 +36,7 @@ pub fn t_975(df: usize) -> f64 {
 pub struct EvalStats {
     pub episodes: usize,
     pub c_total_mean: f64,
-    /// Sample standard deviation (n − 1); 0 for one episode.
+    /// Sample standard deviation (n − 1); NaN for one episode.
     pub c_total_std: f64,
     /// Half-width of the 95 % t confidence interval of the mean (NaN for one episode).
     pub c_total_ci95: f64,
@@ -50,7 +52,7 @@ impl EvalStats {
         let var = if s.len() > 1 {
             s.iter().map(|e| (e.c_total - mean).powi(2)).sum::<f64>() / (n - 1.0)
         } else {
-            0.0
+            f64::NAN
         };
         let std = var.sqrt();
         Self {
@@ -64,10 +66,15 @@ impl EvalStats {
         }
     }
 
-    fn row(&self, scheme: &str, phase_split: Option<usize>) -> String {
+    fn row(
+        &self,
+        scheme: &str,
+        phase_split: Option<usize>,
+        run: Option<(&str, &TrainedRun)>,
+    ) -> String {
         let f = |v: f64| (v + 0.0).to_string();
         format!(
-            "{scheme},{},{},{},{},{},{},{},{}",
+            "{scheme},{},{},{},{},{},{},{},{},{}",
             self.episodes,
             f(self.c_total_mean),
             f(self.c_total_std),
@@ -75,9 +82,89 @@ impl EvalStats {
             f(self.wn_cmin_met_mean),
             f(self.uav_battery_ok_rate),
             f(self.safety_violations_mean),
-            phase_split.map(|t| t.to_string()).unwrap_or_default()
+            phase_split.map(|t| t.to_string()).unwrap_or_default(),
+            run_columns(run)
         )
     }
+}
+
+/// `run,episodes_trained,episodes_planned` of a trained run (empty for a reference policy).
+fn run_columns(run: Option<(&str, &TrainedRun)>) -> String {
+    match run {
+        Some((label, r)) => format!(
+            "{},{},{}",
+            csv_field(label),
+            r.episodes_done,
+            r.episodes_planned
+        ),
+        None => ",,".to_string(),
+    }
+}
+
+/// `s` as one CSV field (quoted when it holds a comma, quote or line break).
+fn csv_field(s: &str) -> String {
+    if s.contains([',', '"', '\n', '\r']) {
+        format!("\"{}\"", s.replace('"', "\"\""))
+    } else {
+        s.to_string()
+    }
+}
+
+/// A run's folder relative to `--checkpoint` (`.` for the folder itself).
+fn run_label(checkpoint: &Path, run: &TrainedRun) -> String {
+    match run.run_dir.strip_prefix(checkpoint) {
+        Ok(rel) if rel.as_os_str().is_empty() => ".".to_string(),
+        Ok(rel) => rel.to_string_lossy().into_owned(),
+        Err(_) => run.run_dir.to_string_lossy().into_owned(),
+    }
+}
+
+/// What one row of `eval.csv` evaluates.
+enum Entry<'a> {
+    /// `greedy` or `random`.
+    Reference(Scheme),
+    /// One trained run.
+    Run(&'a TrainedRun),
+    /// One phase-division search: the runs of every T̄ in one folder.
+    Search(Vec<&'a TrainedRun>),
+}
+
+impl Entry<'_> {
+    fn scheme(&self) -> Scheme {
+        match self {
+            Entry::Reference(s) => *s,
+            Entry::Run(r) => r.scheme,
+            Entry::Search(rs) => rs[0].scheme,
+        }
+    }
+}
+
+/// One entry per eval.csv row, in the order of `wanted`: each trained run of a scheme on
+/// its own, phase-division's runs grouped by the folder that holds their `T<T̄>/` runs.
+fn entries<'a>(wanted: &[Scheme], learned: &[&'a TrainedRun]) -> Vec<Entry<'a>> {
+    let mut out = Vec::new();
+    for &s in wanted {
+        let runs = learned.iter().copied().filter(move |r| r.scheme == s);
+        match s {
+            Scheme::Greedy | Scheme::Random => out.push(Entry::Reference(s)),
+            Scheme::PhaseDivision => {
+                let mut searches: Vec<Vec<&TrainedRun>> = Vec::new();
+                for r in runs {
+                    let parent = r.run_dir.parent();
+                    match searches
+                        .iter_mut()
+                        .find(|g| g[0].run_dir.parent() == parent)
+                    {
+                        Some(g) => g.push(r),
+                        None => searches.push(vec![r]),
+                    }
+                }
+                out.extend(searches.into_iter().map(Entry::Search));
+            }
+            _ => out.extend(runs.map(Entry::Run)),
+        }
+    }
+    out
 }
 
 fn summaries(played: &[PlayedEpisode]) -> Vec<EpisodeSummary> {
@@ -142,11 +229,60 @@ pub fn run(
     for r in &learned {
         load_controller(r, cfg)?;
     }
+    let entries = entries(&wanted, &learned);
+    // Each scheme's first entry is the one recorded in the trace files.
+    let mut traced: Vec<Scheme> = Vec::new();
+    let record: Vec<bool> = entries
+        .iter()
+        .map(|e| {
+            let first = !traced.contains(&e.scheme());
+            traced.push(e.scheme());
+            first
+        })
+        .collect();
+    for r in &learned {
+        if !r.is_finished() {
+            eprintln!(
+                "note: {}: unfinished run, trained {} of {} episodes; evaluated as it stands (eval.csv: episodes_trained, episodes_planned)",
+                run_label(checkpoint, r),
+                r.episodes_done,
+                r.episodes_planned
+            );
+        }
+    }
+    for s in &wanted {
+        let rows: Vec<&Entry> = entries.iter().filter(|e| e.scheme() == *s).collect();
+        if rows.len() > 1 {
+            let names: Vec<String> = rows
+                .iter()
+                .map(|e| match e {
+                    Entry::Run(r) => run_label(checkpoint, r),
+                    Entry::Search(rs) => run_label(checkpoint, rs[0])
+                        .rsplit_once('/')
+                        .map_or(".".to_string(), |(dir, _)| dir.to_string()),
+                    Entry::Reference(_) => String::new(),
+                })
+                .collect();
+            eprintln!(
+                "note: {s}: {} runs ({}), one eval.csv row each; the trace files hold the first",
+                rows.len(),
+                names.join(", ")
+            );
+        }
+    }
     let mut writer = RunWriter::create(out)?;
     write_atomic(&out.join("config.toml"), cfg.to_toml_string().as_bytes())?;
     let mut rows = vec![EVAL_HEADER.to_string()];
-    let mut splits = vec!["phase_split,episodes,c_total_mean,c_total_std,c_total_ci95".to_string()];
-    let total = wanted.len() as u64 * episodes as u64;
+    let mut splits = vec![PHASE_SPLIT_HEADER.to_string()];
+    let plays: usize = entries
+        .iter()
+        .zip(&record)
+        .map(|(e, &rec)| match e {
+            Entry::Search(rs) => rs.len() + usize::from(rec),
+            _ => 1,
+        })
+        .sum();
+    let total = plays as u64 * episodes as u64;
     let progress = Progress::new(total, "eval {bar:25} {pos}/{len} episodes {msg} ETA {eta}");
     let tick = |_: &PlayedEpisode| progress.inc(1);
     let play_run = |run: &TrainedRun, record: bool| {
@@ -164,11 +300,12 @@ pub fn run(
             tick,
         )
     };
-    for s in &wanted {
+    for (entry, &record) in entries.iter().zip(&record) {
+        let s = entry.scheme();
         progress.set_message(s.to_string());
         let name = s.name();
-        let (played, split) = match s {
-            Scheme::Greedy | Scheme::Random => {
+        let (played, row) = match entry {
+            Entry::Reference(s) => {
                 let greedy = *s == Scheme::Greedy;
                 let make = || -> Result<Box<dyn EvalController>> {
                     Ok(if greedy {
@@ -177,43 +314,55 @@ pub fn run(
                         Box::new(RandomPolicy::new())
                     })
                 };
-                (
-                    play_episodes(cfg, make, name, episodes, seed, true, tick)?,
-                    None,
-                )
+                let played = play_episodes(cfg, make, name, episodes, seed, record, tick)?;
+                let row = EvalStats::of(&summaries(&played)).row(name, None, None);
+                (played, row)
             }
-            Scheme::PhaseDivision => {
+            Entry::Search(search) => {
                 // Exhaustive search over T̄: evaluate each, then record the best.
-                let mut best: Option<(&TrainedRun, f64)> = None;
-                for r in learned.iter().filter(|r| r.scheme == *s) {
+                let mut best: Option<(&TrainedRun, EvalStats)> = None;
+                for r in search {
                     let st = EvalStats::of(&summaries(&play_run(r, false)?));
+                    let label = run_label(checkpoint, r);
                     let f = |v: f64| (v + 0.0).to_string();
                     splits.push(format!(
-                        "{},{},{},{},{}",
+                        "{},{},{},{},{},{}",
                         r.phase_split.unwrap_or(0),
                         st.episodes,
                         f(st.c_total_mean),
                         f(st.c_total_std),
-                        f(st.c_total_ci95)
+                        f(st.c_total_ci95),
+                        run_columns(Some((&label, r)))
                     ));
-                    if best.is_none_or(|(_, m)| st.c_total_mean > m) {
-                        best = Some((r, st.c_total_mean));
+                    if best
+                        .as_ref()
+                        .is_none_or(|(_, b)| st.c_total_mean > b.c_total_mean)
+                    {
+                        best = Some((r, st));
                     }
                 }
-                let (r, _) = best.expect("phase-division run present");
-                (play_run(r, true)?, r.phase_split)
+                let (r, st) = best.expect("a search holds a run");
+                let label = run_label(checkpoint, r);
+                let row = st.row(name, r.phase_split, Some((&label, r)));
+                let played = if record {
+                    play_run(r, true)?
+                } else {
+                    Vec::new()
+                };
+                (played, row)
             }
-            _ => {
-                let r = learned
-                    .iter()
-                    .find(|r| r.scheme == *s)
-                    .expect("run present");
-                (play_run(r, true)?, None)
+            Entry::Run(r) => {
+                let played = play_run(r, record)?;
+                let label = run_label(checkpoint, r);
+                let row = EvalStats::of(&summaries(&played)).row(name, None, Some((&label, r)));
+                (played, row)
             }
         };
-        rows.push(EvalStats::of(&summaries(&played)).row(name, split));
-        for p in played {
-            writer.append(p.rows.expect("recorded"))?;
+        rows.push(row);
+        if record {
+            for p in played {
+                writer.append(p.rows.expect("recorded"))?;
+            }
         }
     }
     progress.finish();
@@ -225,4 +374,80 @@ pub fn run(
         )?;
     }
     write_atomic(&out.join("eval.csv"), (rows.join("\n") + "\n").as_bytes())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn episodes(c_totals: &[f64]) -> Vec<EpisodeSummary> {
+        c_totals
+            .iter()
+            .map(|&c| EpisodeSummary {
+                c_total: c,
+                wn_min_data: 0.0,
+                wn_cmin_met: 1,
+                uav_min_end_battery_j: 0.0,
+                uav_battery_ok: true,
+                safety_violations: 0,
+            })
+            .collect()
+    }
+
+    #[test]
+    fn t_quantile_matches_the_tables_for_every_df() {
+        // Student-t 0.975 quantiles, tabulated to six decimals.
+        for (df, want) in [
+            (1, 12.706205),
+            (2, 4.302653),
+            (3, 3.182446),
+            (5, 2.570582),
+            (10, 2.228139),
+            (30, 2.042272),
+            (31, 2.039513),
+            (100, 1.983972),
+            (1000, 1.962339),
+        ] {
+            let got = t_975(df);
+            assert!((got - want).abs() < 1e-6, "df {df}: {got} vs {want}");
+        }
+        assert!(t_975(0).is_nan());
+    }
+
+    #[test]
+    fn ci95_of_32_episodes_uses_t_with_31_degrees_of_freedom() {
+        // C_total = 1, 2, …, 32: mean 16.5, sample variance n(n+1)/12 = 32·33/12 = 88,
+        // half-width t(31)·√88/√32 = 2.039513446 · 1.658312395 = 3.3821497 (1.96 would
+        // give 3.2502923).
+        let c: Vec<f64> = (1..=32).map(f64::from).collect();
+        let s = EvalStats::of(&episodes(&c));
+        assert_eq!(s.episodes, 32);
+        assert!((s.c_total_mean - 16.5).abs() < 1e-12);
+        assert!((s.c_total_std - 88f64.sqrt()).abs() < 1e-12);
+        assert!(
+            (s.c_total_ci95 - 3.3821497).abs() < 1e-6,
+            "{}",
+            s.c_total_ci95
+        );
+        // Two episodes 1 and 3: std √2, half-width t(1)·√2/√2 = 12.706205.
+        let s = EvalStats::of(&episodes(&[1.0, 3.0]));
+        assert!((s.c_total_std - 2f64.sqrt()).abs() < 1e-12);
+        assert!((s.c_total_ci95 - 12.706205).abs() < 1e-6);
+    }
+
+    #[test]
+    fn run_paths_with_commas_or_quotes_stay_one_csv_field() {
+        assert_eq!(csv_field("seed1/mahdrl"), "seed1/mahdrl");
+        assert_eq!(csv_field("a,b/mahdrl"), "\"a,b/mahdrl\"");
+        assert_eq!(csv_field("say \"hi\""), "\"say \"\"hi\"\"\"");
+    }
+
+    #[test]
+    fn one_episode_has_no_standard_deviation_or_interval() {
+        let s = EvalStats::of(&episodes(&[7.5]));
+        assert_eq!(s.c_total_mean, 7.5);
+        assert!(s.c_total_std.is_nan(), "{}", s.c_total_std);
+        assert!(s.c_total_ci95.is_nan(), "{}", s.c_total_ci95);
+        assert_eq!(s.wn_cmin_met_mean, 1.0);
+    }
 }

@@ -1013,10 +1013,18 @@ pub struct TrainedRun {
     pub scheme: Scheme,
     pub phase_split: Option<usize>,
     pub episodes_done: usize,
+    /// The episodes the run was started for (more than `episodes_done`: unfinished).
+    pub episodes_planned: usize,
     pub shape: Shape,
 }
 
-/// Reads the scheme, T̄ and shape of the run in `run_dir`.
+impl TrainedRun {
+    pub fn is_finished(&self) -> bool {
+        self.episodes_done >= self.episodes_planned
+    }
+}
+
+/// Reads the scheme, T̄, progress and shape of the run in `run_dir`.
 pub fn inspect_run(run_dir: &Path) -> Result<TrainedRun> {
     let dir = latest_checkpoint(run_dir)?;
     let state = read_state(&dir)?;
@@ -1025,6 +1033,7 @@ pub fn inspect_run(run_dir: &Path) -> Result<TrainedRun> {
         scheme: state.scheme.parse()?,
         phase_split: state.phase_split,
         episodes_done: state.episodes_done,
+        episodes_planned: state.total_episodes,
         shape: state.shape,
     })
 }

@@ -1,0 +1,372 @@
+//! End-to-end tests of `mahdrl eval`'s run discovery and statistics: several trained runs of
+//! one scheme under `--checkpoint` (a seed study), unfinished runs, one-episode statistics
+//! and a repeated T̄ in the grid.
+
+use std::path::Path;
+use std::process::{Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+const EVAL_HEADER: &str = "scheme,episodes,c_total_mean,c_total_std,c_total_ci95,wn_cmin_met_mean,uav_battery_ok_rate,safety_violations_mean,phase_split,run,episodes_trained,episodes_planned";
+const PHASE_SPLIT_HEADER: &str = "phase_split,episodes,c_total_mean,c_total_std,c_total_ci95,run,episodes_trained,episodes_planned";
+
+/// configs/example.toml shrunk as in tests/cli_train.rs (12 slots, 16-unit networks).
+const TINY: [&str; 10] = [
+    "scenario.slots=12",
+    "scenario.area_m=[30.0,30.0]",
+    "sac.hidden=[16,16]",
+    "dqn.hidden=[16,16]",
+    "sac.batch=8",
+    "dqn.batch=8",
+    "sac.buffer=500",
+    "dqn.buffer=500",
+    "train.checkpoint_every=1",
+    "schemes.phase_split_grid=[4,8]",
+];
+
+/// Slow enough (~0.15 s an episode on one thread) to be killed in the middle of a run.
+const SLOW: [&str; 9] = [
+    "scenario.slots=200",
+    "scenario.area_m=[30.0,30.0]",
+    "sac.hidden=[32,32]",
+    "dqn.hidden=[32,32]",
+    "sac.batch=16",
+    "dqn.batch=16",
+    "sac.buffer=500",
+    "dqn.buffer=500",
+    "train.checkpoint_every=1",
+];
+
+fn p(path: &Path) -> String {
+    path.to_str().unwrap().to_string()
+}
+
+/// `CMD --config example.toml --set <sets>… <extra>…`
+fn args(cmd: &str, sets: &[&str], extra: &[&str]) -> Vec<String> {
+    let example = Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/example.toml");
+    let mut a = vec![cmd.to_string(), "--config".to_string(), p(&example)];
+    for s in sets {
+        a.extend(["--set".to_string(), s.to_string()]);
+    }
+    a.extend(extra.iter().map(|s| s.to_string()));
+    a
+}
+
+fn mahdrl(args: &[String]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_mahdrl"))
+        .args(args)
+        .stdin(Stdio::null())
+        .output()
+        .expect("run mahdrl")
+}
+
+/// Runs and asserts success; returns stderr.
+fn ok(args: &[String]) -> String {
+    let o = mahdrl(args);
+    let e = String::from_utf8_lossy(&o.stderr).into_owned();
+    assert!(o.status.success(), "{args:?}: exit {:?}: {e}", o.status);
+    e
+}
+
+/// Runs and asserts failure with exactly one `error:` line; returns that line.
+fn fails(args: &[String]) -> String {
+    let o = mahdrl(args);
+    let e = String::from_utf8_lossy(&o.stderr).into_owned();
+    assert!(!o.status.success(), "{args:?} should fail; stderr: {e}");
+    let errors: Vec<&str> = e.lines().filter(|l| l.starts_with("error:")).collect();
+    assert_eq!(errors.len(), 1, "one error line expected: {e}");
+    errors[0].to_string()
+}
+
+fn read(path: &Path) -> String {
+    std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
+
+/// (header, rows) of an unquoted CSV file.
+fn csv(path: &Path) -> (String, Vec<Vec<String>>) {
+    let text = read(path);
+    let mut lines = text.lines();
+    let header = lines.next().unwrap_or_default().to_string();
+    let rows = lines
+        .filter(|l| !l.is_empty())
+        .map(|l| l.split(',').map(String::from).collect())
+        .collect();
+    (header, rows)
+}
+
+/// `eval --checkpoint DIR --episodes N --out OUT` on TINY; returns stderr.
+fn eval(checkpoint: &Path, out: &Path, episodes: usize) -> String {
+    let n = episodes.to_string();
+    ok(&args(
+        "eval",
+        &TINY,
+        &[
+            "--checkpoint",
+            &p(checkpoint),
+            "--episodes",
+            &n,
+            "--out",
+            &p(out),
+        ],
+    ))
+}
+
+/// `train --scheme S --seed N --episodes 2 --out OUT` on TINY.
+fn train(scheme: &str, seed: &str, out: &Path) {
+    ok(&args(
+        "train",
+        &TINY,
+        &[
+            "--scheme",
+            scheme,
+            "--seed",
+            seed,
+            "--episodes",
+            "2",
+            "--out",
+            &p(out),
+        ],
+    ));
+}
+
+#[test]
+fn every_run_of_a_seed_study_gets_its_own_row_named_by_its_path() {
+    let tmp = tempfile::tempdir().unwrap();
+    let study = tmp.path().join("study");
+    for (seed, dir) in [("1", "seed1"), ("2", "seed2")] {
+        train("mahdrl", seed, &study.join(dir).join("mahdrl"));
+        train(
+            "phase-division",
+            seed,
+            &study.join(dir).join("phase-division"),
+        );
+    }
+    // Each run alone, then the whole study.
+    let mut alone = Vec::new();
+    for dir in ["seed1", "seed2"] {
+        let out = tmp.path().join(format!("alone-{dir}"));
+        eval(&study.join(dir), &out, 2);
+        alone.push(out);
+    }
+    let all = tmp.path().join("all");
+    let err = eval(&study, &all, 2);
+    assert!(
+        err.contains("note: mahdrl: 2 runs (seed1/mahdrl, seed2/mahdrl), one eval.csv row each"),
+        "{err}"
+    );
+    assert!(
+        err.contains(
+            "note: phase-division: 2 runs (seed1/phase-division, seed2/phase-division), one eval.csv row each"
+        ),
+        "{err}"
+    );
+    assert!(!err.contains("unfinished"), "{err}");
+
+    let (h, rows) = csv(&all.join("eval.csv"));
+    assert_eq!(h, EVAL_HEADER);
+    let (_, a1) = csv(&alone[0].join("eval.csv"));
+    let (_, a2) = csv(&alone[1].join("eval.csv"));
+    // Alone: mahdrl, phase-division, greedy, random. The study: each learned row of seed1,
+    // then of seed2, with the run's path prefixed by its seed folder.
+    let with_prefix = |r: &Vec<String>, dir: &str| {
+        let mut r = r.clone();
+        r[9] = format!("{dir}/{}", r[9]);
+        r
+    };
+    let want = vec![
+        with_prefix(&a1[0], "seed1"),
+        with_prefix(&a2[0], "seed2"),
+        with_prefix(&a1[1], "seed1"),
+        with_prefix(&a2[1], "seed2"),
+        a1[2].clone(),
+        a1[3].clone(),
+    ];
+    assert_eq!(rows, want);
+    let names: Vec<&str> = rows.iter().map(|r| r[0].as_str()).collect();
+    assert_eq!(
+        names,
+        [
+            "mahdrl",
+            "mahdrl",
+            "phase-division",
+            "phase-division",
+            "greedy",
+            "random"
+        ]
+    );
+    assert_eq!(rows[0][9..], ["seed1/mahdrl", "2", "2"]);
+    assert_eq!(rows[1][9..], ["seed2/mahdrl", "2", "2"]);
+    for (r, dir) in [(&rows[2], "seed1"), (&rows[3], "seed2")] {
+        assert_eq!(r[9], format!("{dir}/phase-division/T{}", r[8]), "{r:?}");
+    }
+    assert_eq!(rows[4][8..], ["", "", "", ""], "greedy: no run");
+
+    // phase_split.csv: each search's T̄ runs, every one named.
+    let (h, splits) = csv(&all.join("phase_split.csv"));
+    assert_eq!(h, PHASE_SPLIT_HEADER);
+    let runs: Vec<&str> = splits.iter().map(|r| r[5].as_str()).collect();
+    assert_eq!(
+        runs,
+        [
+            "seed1/phase-division/T4",
+            "seed1/phase-division/T8",
+            "seed2/phase-division/T4",
+            "seed2/phase-division/T8"
+        ]
+    );
+
+    // The trace files hold each scheme's first run: the same rows as seed1 alone.
+    for f in ["episodes.csv", "slots.csv", "schedule.csv"] {
+        assert_eq!(read(&all.join(f)), read(&alone[0].join(f)), "{f}");
+    }
+}
+
+/// Spawns `cmd`, waits until `csv_path` has `rows` data rows, then SIGKILLs it.
+fn kill_after_rows(cmd: &[String], csv_path: &Path, rows: usize) {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_mahdrl"))
+        .args(cmd)
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .expect("spawn mahdrl");
+    let start = Instant::now();
+    let data_rows = || {
+        std::fs::read_to_string(csv_path)
+            .map(|t| t.lines().skip(1).filter(|l| !l.is_empty()).count())
+            .unwrap_or(0)
+    };
+    while data_rows() < rows {
+        if let Some(st) = child.try_wait().unwrap() {
+            panic!("run ended ({st}) before it had {rows} rows");
+        }
+        assert!(start.elapsed() < Duration::from_secs(120), "run too slow");
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    child.kill().expect("SIGKILL");
+    child.wait().unwrap();
+}
+
+#[test]
+fn an_unfinished_run_is_noted_on_stderr_and_in_eval_csv() {
+    let tmp = tempfile::tempdir().unwrap();
+    let run = tmp.path().join("run");
+    let cmd = args("train", &SLOW, &["--episodes", "1000", "--out", &p(&run)]);
+    kill_after_rows(&cmd, &run.join("train.csv"), 3);
+    let latest = read(&run.join("checkpoints/LATEST")).trim().to_string();
+    let state: serde_json::Value = serde_json::from_str(&read(
+        &run.join("checkpoints").join(&latest).join("state.json"),
+    ))
+    .unwrap();
+    let done = state["episodes_done"].as_u64().unwrap();
+    assert!((2..1000).contains(&done), "{done}");
+    assert_eq!(state["total_episodes"], 1000);
+
+    let out = tmp.path().join("e");
+    let err = ok(&args(
+        "eval",
+        &SLOW,
+        &[
+            "--checkpoint",
+            &p(&run),
+            "--schemes",
+            "mahdrl,greedy",
+            "--episodes",
+            "1",
+            "--out",
+            &p(&out),
+        ],
+    ));
+    assert!(
+        err.contains(&format!(
+            "note: .: unfinished run, trained {done} of 1000 episodes; evaluated as it stands"
+        )),
+        "{err}"
+    );
+    let (_, rows) = csv(&out.join("eval.csv"));
+    assert_eq!(rows[0][0], "mahdrl");
+    assert_eq!(rows[0][9..], [".", &done.to_string(), "1000"]);
+    assert_eq!(rows[1][0], "greedy");
+    assert_eq!(rows[1][9..], ["", "", ""]);
+}
+
+#[test]
+fn one_episode_has_no_standard_deviation_or_interval() {
+    let tmp = tempfile::tempdir().unwrap();
+    let run = tmp.path().join("run");
+    train("mahdrl", "1", &run);
+    let out = tmp.path().join("e");
+    eval(&run, &out, 1);
+    let (_, rows) = csv(&out.join("eval.csv"));
+    assert_eq!(rows.len(), 3, "{rows:?}");
+    for r in &rows {
+        assert_eq!(r[1], "1", "{r:?}");
+        let mean: f64 = r[2].parse().unwrap();
+        assert!(mean.is_finite(), "{r:?}");
+        assert_eq!(r[3..5], ["NaN", "NaN"], "{}: std and ci95", r[0]);
+    }
+}
+
+#[test]
+fn a_repeated_phase_split_is_refused_before_training() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("pd");
+    let sets: Vec<&str> = TINY
+        .iter()
+        .copied()
+        .chain(["schemes.phase_split_grid=[3,4,3]"])
+        .collect();
+    let err = fails(&args(
+        "train",
+        &sets,
+        &[
+            "--scheme",
+            "phase-division",
+            "--episodes",
+            "1",
+            "--out",
+            &p(&out),
+        ],
+    ));
+    assert!(
+        err.contains("schemes.phase_split_grid[2] = 3 repeats schemes.phase_split_grid[0]"),
+        "{err}"
+    );
+    assert!(!out.join("T3").exists(), "a T̄ run was started");
+}
+
+#[test]
+fn ci95_of_32_episodes_uses_student_t_with_31_degrees_of_freedom() {
+    let tmp = tempfile::tempdir().unwrap();
+    let (empty, out) = (tmp.path().join("none"), tmp.path().join("e"));
+    std::fs::create_dir_all(&empty).unwrap();
+    ok(&args(
+        "eval",
+        &TINY,
+        &[
+            "--checkpoint",
+            &p(&empty),
+            "--schemes",
+            "random",
+            "--episodes",
+            "32",
+            "--out",
+            &p(&out),
+        ],
+    ));
+    // From episodes.csv: mean, sample std (n − 1), then t(0.975, 31) = 2.039513446 (tables)
+    // times std/√32; a normal quantile (1.96) would be 3.9 % narrower.
+    let (_, eps) = csv(&out.join("episodes.csv"));
+    let c: Vec<f64> = eps.iter().map(|r| r[3].parse().unwrap()).collect();
+    assert_eq!(c.len(), 32);
+    let mean = c.iter().sum::<f64>() / 32.0;
+    let std = (c.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / 31.0).sqrt();
+    assert!(std > 0.0, "the random policy's C_total varies: {c:?}");
+    let (_, rows) = csv(&out.join("eval.csv"));
+    let got: f64 = rows[0][4].parse().unwrap();
+    let want = 2.039513446 * std / 32f64.sqrt();
+    assert!(
+        (got - want).abs() <= 1e-8 * want,
+        "ci95 {got}, want {want} (1.96 gives {})",
+        1.96 * std / 32f64.sqrt()
+    );
+}
