@@ -7,7 +7,7 @@ use std::process::{Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
 const EVAL_HEADER: &str = "scheme,episodes,c_total_mean,c_total_std,c_total_ci95,wn_cmin_met_mean,uav_battery_ok_rate,safety_violations_mean,phase_split,run,episodes_trained,episodes_planned";
-const PHASE_SPLIT_HEADER: &str = "phase_split,episodes,c_total_mean,c_total_std,c_total_ci95,run,episodes_trained,episodes_planned";
+const PHASE_SPLIT_HEADER: &str = "phase_split,episodes,c_total_mean,c_total_std,c_total_ci95,run,episodes_trained,episodes_planned,first_seed";
 
 /// configs/example.toml shrunk as in tests/cli_train.rs (12 slots, 16-unit networks).
 const TINY: [&str; 10] = [
@@ -369,4 +369,138 @@ fn ci95_of_32_episodes_uses_student_t_with_31_degrees_of_freedom() {
         "ci95 {got}, want {want} (1.96 gives {})",
         1.96 * std / 32f64.sqrt()
     );
+}
+
+/// `eval --checkpoint DIR --schemes phase-division <extra>… --out OUT` on TINY.
+fn eval_phase_division(
+    checkpoint: &Path,
+    out: &Path,
+    extra: &[&str],
+) -> (Vec<String>, Vec<Vec<String>>) {
+    let (c, o) = (p(checkpoint), p(out));
+    let mut x = vec![
+        "--checkpoint",
+        &c,
+        "--schemes",
+        "phase-division",
+        "--out",
+        &o,
+    ];
+    x.extend(extra);
+    ok(&args("eval", &TINY, &x));
+    let (_, rows) = csv(&out.join("eval.csv"));
+    assert_eq!(rows.len(), 1, "{rows:?}");
+    let (h, splits) = csv(&out.join("phase_split.csv"));
+    assert_eq!(h, PHASE_SPLIT_HEADER);
+    (rows[0].clone(), splits)
+}
+
+#[test]
+fn phase_division_chooses_t_on_validation_episodes_and_reports_it_on_the_evaluation_ones() {
+    let tmp = tempfile::tempdir().unwrap();
+    let run = tmp.path().join("pd");
+    train("phase-division", "1", &run);
+    let e = |name: &str| tmp.path().join(name);
+    // Default: 2 evaluation episodes (seeds 1000001, 1000002), T̄ chosen on 2 more
+    // (seeds 1000003, 1000004).
+    let (row, splits) = eval_phase_division(&run, &e("default"), &["--episodes", "2"]);
+    let ts: Vec<&str> = splits.iter().map(|r| r[0].as_str()).collect();
+    assert_eq!(ts, ["4", "8"]);
+    for r in &splits {
+        assert_eq!((r[1].as_str(), r[8].as_str()), ("2", "1000003"), "{r:?}");
+    }
+    // The first T̄ with the highest validation mean is reported, under its own run.
+    let mean = |r: &Vec<String>| r[2].parse::<f64>().unwrap();
+    let best = splits
+        .iter()
+        .fold(&splits[0], |b, r| if mean(r) > mean(b) { r } else { b });
+    assert_eq!(row[8], best[0]);
+    assert_eq!(row[9], format!("T{}", best[0]));
+
+    // The validation statistics are those of the evaluation seeds 1000003…: the same
+    // search started there and chosen on its own episodes.
+    let (_, shifted) = eval_phase_division(
+        &run,
+        &e("shifted"),
+        &[
+            "--episodes",
+            "2",
+            "--seed",
+            "1000003",
+            "--validation-episodes",
+            "0",
+        ],
+    );
+    assert_eq!(shifted, splits);
+    // The reported statistics are the chosen T̄ on the evaluation episodes.
+    let (alone, _) = eval_phase_division(
+        &run.join(format!("T{}", best[0])),
+        &e("alone"),
+        &["--episodes", "2", "--validation-episodes", "0"],
+    );
+    assert_eq!(row[..9], alone[..9]);
+    // --validation-episodes 0: chosen and reported on the evaluation episodes.
+    let (old, old_splits) = eval_phase_division(
+        &run,
+        &e("old"),
+        &["--episodes", "2", "--validation-episodes", "0"],
+    );
+    let old_best = old_splits
+        .iter()
+        .fold(&old_splits[0], |b, r| if mean(r) > mean(b) { r } else { b });
+    assert_eq!(old[8], old_best[0]);
+    assert_eq!(old[1..5], old_best[1..5]);
+    assert!(old_splits.iter().all(|r| r[8] == "1000001"));
+    // A different validation count.
+    let (_, three) = eval_phase_division(
+        &run,
+        &e("three"),
+        &["--episodes", "2", "--validation-episodes", "3"],
+    );
+    assert!(
+        three.iter().all(|r| r[1] == "3" && r[8] == "1000003"),
+        "{three:?}"
+    );
+    // No room for the validation seeds: refused, unless T̄ is chosen on the evaluation
+    // episodes or phase-division is not evaluated.
+    let max = u64::MAX.to_string();
+    let (r, o) = (p(&run), p(&e("max")));
+    let err = fails(&args(
+        "eval",
+        &TINY,
+        &[
+            "--checkpoint",
+            &r,
+            "--seed",
+            &max,
+            "--episodes",
+            "1",
+            "--out",
+            &o,
+        ],
+    ));
+    assert!(
+        err.contains(
+            "--seed 18446744073709551615 with --episodes 1 leaves no room for 1 validation seeds"
+        ),
+        "{err}"
+    );
+    assert!(!e("max").join("eval.csv").exists());
+    let o = p(&e("max-greedy"));
+    ok(&args(
+        "eval",
+        &TINY,
+        &[
+            "--checkpoint",
+            &r,
+            "--schemes",
+            "greedy",
+            "--seed",
+            &max,
+            "--episodes",
+            "1",
+            "--out",
+            &o,
+        ],
+    ));
 }

@@ -11,7 +11,7 @@ use std::time::{Duration, Instant};
 
 const TRAIN_HEADER: &str = "scheme,episode,c_total,return_sac,return_dqn,alpha,loss_q,loss_v,loss_actor,loss_dqn,epsilon,elapsed_s";
 const EVAL_HEADER: &str = "scheme,episodes,c_total_mean,c_total_std,c_total_ci95,wn_cmin_met_mean,uav_battery_ok_rate,safety_violations_mean,phase_split,run,episodes_trained,episodes_planned";
-const PHASE_SPLIT_HEADER: &str = "phase_split,episodes,c_total_mean,c_total_std,c_total_ci95,run,episodes_trained,episodes_planned";
+const PHASE_SPLIT_HEADER: &str = "phase_split,episodes,c_total_mean,c_total_std,c_total_ci95,run,episodes_trained,episodes_planned,first_seed";
 const EPISODES_HEADER: &str = "scheme,seed,episode,c_total,wn_min_data,wn_cmin_met,uav_min_end_battery_j,uav_battery_ok,safety_violations";
 const SLOTS_HEADER: &str = "scheme,episode,slot,c_total_cum,inodes";
 const WN_TRACE_HEADER: &str = "scheme,episode,slot,wn,node_type,battery_j,harvested_j,data,hoe";
@@ -829,7 +829,13 @@ fn eval_of_a_train_all_folder_covers_every_scheme_and_the_best_phase_split() {
     let run = tmp.path().join("all");
     train_tiny(&run, &[], &["--scheme", "all", "--episodes", "2"]);
     let out = tmp.path().join("e");
-    eval(&run, &out, &["--episodes", "2"]);
+    // T̄ chosen on the evaluation episodes themselves (the validation default is in
+    // tests/cli_eval.rs).
+    eval(
+        &run,
+        &out,
+        &["--episodes", "2", "--validation-episodes", "0"],
+    );
     let schemes = [
         "mahdrl",
         "no-hoe",

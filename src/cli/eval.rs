@@ -18,9 +18,10 @@ use std::path::Path;
 /// relative to `--checkpoint` and its training progress (empty for `greedy` and `random`).
 pub const EVAL_HEADER: &str = "scheme,episodes,c_total_mean,c_total_std,c_total_ci95,wn_cmin_met_mean,uav_battery_ok_rate,safety_violations_mean,phase_split,run,episodes_trained,episodes_planned";
 
-/// `phase_split.csv`: one row per T̄ of a phase-division search.
+/// `phase_split.csv`: one row per T̄ of a phase-division search, on the episodes T̄ is
+/// chosen on (seeds `first_seed` onwards).
 pub const PHASE_SPLIT_HEADER: &str =
-    "phase_split,episodes,c_total_mean,c_total_std,c_total_ci95,run,episodes_trained,episodes_planned";
+    "phase_split,episodes,c_total_mean,c_total_std,c_total_ci95,run,episodes_trained,episodes_planned,first_seed";
 
 /// The 97.5 % quantile of Student's t with `df` degrees of freedom (the factor of a
 /// two-sided 95 % interval); NaN for `df = 0`.
@@ -171,12 +172,16 @@ fn summaries(played: &[PlayedEpisode]) -> Vec<EpisodeSummary> {
     played.iter().map(|p| p.summary).collect()
 }
 
+/// Evaluates on `episodes` episodes from `seed`. Phase-division's T̄ is chosen on
+/// `validation_episodes` further episodes (default `episodes`; seeds right after the
+/// evaluation ones), or with `Some(0)` on the evaluation episodes themselves.
 pub fn run(
     cfg: &Config,
     checkpoint: &Path,
     schemes: Option<&str>,
     episodes: usize,
     seed: u64,
+    validation_episodes: Option<usize>,
     out: &Path,
 ) -> Result<()> {
     if episodes == 0 {
@@ -230,6 +235,22 @@ pub fn run(
         load_controller(r, cfg)?;
     }
     let entries = entries(&wanted, &learned);
+    let choose_on_test = validation_episodes == Some(0);
+    // The episodes phase-division's T̄ is chosen on: (count, first seed).
+    let selection = match validation_episodes.unwrap_or(episodes) {
+        0 => (episodes, seed),
+        n => {
+            let first = (seed.checked_add(episodes as u64))
+                .filter(|f| f.checked_add(n as u64 - 1).is_some());
+            match first {
+                Some(first) => (n, first),
+                None if entries.iter().any(|e| matches!(e, Entry::Search(_))) => bail!(
+                    "--seed {seed} with --episodes {episodes} leaves no room for {n} validation seeds below 2^64; lower --seed or give --validation-episodes 0"
+                ),
+                None => (episodes, seed),
+            }
+        }
+    };
     // Each scheme's first entry is the one recorded in the trace files.
     let mut traced: Vec<Scheme> = Vec::new();
     let record: Vec<bool> = entries
@@ -274,18 +295,20 @@ pub fn run(
     write_atomic(&out.join("config.toml"), cfg.to_toml_string().as_bytes())?;
     let mut rows = vec![EVAL_HEADER.to_string()];
     let mut splits = vec![PHASE_SPLIT_HEADER.to_string()];
-    let plays: usize = entries
+    let total: usize = entries
         .iter()
         .zip(&record)
         .map(|(e, &rec)| match e {
-            Entry::Search(rs) => rs.len() + usize::from(rec),
-            _ => 1,
+            Entry::Search(rs) => {
+                rs.len() * selection.0 + if rec || !choose_on_test { episodes } else { 0 }
+            }
+            _ => episodes,
         })
         .sum();
-    let total = plays as u64 * episodes as u64;
+    let total = total as u64;
     let progress = Progress::new(total, "eval {bar:25} {pos}/{len} episodes {msg} ETA {eta}");
     let tick = |_: &PlayedEpisode| progress.inc(1);
-    let play_run = |run: &TrainedRun, record: bool| {
+    let play_run_on = |run: &TrainedRun, (episodes, seed): (usize, u64), record: bool| {
         let make =
             || -> Result<Box<dyn EvalController>> { Ok(Box::new(load_controller(run, cfg)?)) };
         // The scheme's own environment (no-hoe: rewards without HoE in the trace files).
@@ -300,6 +323,7 @@ pub fn run(
             tick,
         )
     };
+    let play_run = |run: &TrainedRun, record: bool| play_run_on(run, (episodes, seed), record);
     for (entry, &record) in entries.iter().zip(&record) {
         let s = entry.scheme();
         progress.set_message(s.to_string());
@@ -319,20 +343,22 @@ pub fn run(
                 (played, row)
             }
             Entry::Search(search) => {
-                // Exhaustive search over T̄: evaluate each, then record the best.
+                // Exhaustive search over T̄ on the selection episodes, then the best one
+                // on the evaluation episodes.
                 let mut best: Option<(&TrainedRun, EvalStats)> = None;
                 for r in search {
-                    let st = EvalStats::of(&summaries(&play_run(r, false)?));
+                    let st = EvalStats::of(&summaries(&play_run_on(r, selection, false)?));
                     let label = run_label(checkpoint, r);
                     let f = |v: f64| (v + 0.0).to_string();
                     splits.push(format!(
-                        "{},{},{},{},{},{}",
+                        "{},{},{},{},{},{},{}",
                         r.phase_split.unwrap_or(0),
                         st.episodes,
                         f(st.c_total_mean),
                         f(st.c_total_std),
                         f(st.c_total_ci95),
-                        run_columns(Some((&label, r)))
+                        run_columns(Some((&label, r))),
+                        selection.1
                     ));
                     if best
                         .as_ref()
@@ -343,12 +369,17 @@ pub fn run(
                 }
                 let (r, st) = best.expect("a search holds a run");
                 let label = run_label(checkpoint, r);
-                let row = st.row(name, r.phase_split, Some((&label, r)));
-                let played = if record {
-                    play_run(r, true)?
+                let played = if record || !choose_on_test {
+                    play_run(r, record)?
                 } else {
                     Vec::new()
                 };
+                let st = if choose_on_test {
+                    st
+                } else {
+                    EvalStats::of(&summaries(&played))
+                };
+                let row = st.row(name, r.phase_split, Some((&label, r)));
                 (played, row)
             }
             Entry::Run(r) => {

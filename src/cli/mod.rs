@@ -110,6 +110,10 @@ pub enum Command {
         /// Seed of the first evaluation episode (distinct from training seeds by default).
         #[arg(long, default_value_t = 1_000_001)]
         seed: u64,
+        /// Episodes phase-division's T̄ is chosen on, with the seeds after the evaluation
+        /// ones (default: --episodes); 0 chooses it on the evaluation episodes themselves.
+        #[arg(long, value_name = "N")]
+        validation_episodes: Option<usize>,
         /// Output folder.
         #[arg(long, value_name = "DIR")]
         out: PathBuf,
@@ -152,6 +156,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
             schemes,
             episodes,
             seed,
+            validation_episodes,
             out,
         } => eval::run(
             &simulate::load_config(&config)?,
@@ -159,6 +164,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
             schemes.as_deref(),
             episodes,
             seed,
+            validation_episodes,
             &out,
         ),
     }
