@@ -1,4 +1,4 @@
-//! `mahdrl eval`: the test stage of every trained scheme plus `greedy` and `random`, on the
+//! `mahdrl eval`: the test stage of every trained run plus `greedy` and `random`, on the
 //! same evaluation seeds, with the files of `simulate` and `eval.csv`.
 
 use super::progress::Progress;
