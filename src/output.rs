@@ -1,12 +1,14 @@
 //! Output files of MODEL.md §14. Every file is written as `NAME.partial` and renamed to
-//! `NAME` only when the run completes, so an interrupted run never leaves a truncated file
-//! that looks complete. Floats use Rust's shortest round-trip `Display`; indices are 1-based.
+//! `NAME` only once every file of the run is complete and synced, so a failed or
+//! interrupted run never leaves a file that looks complete. Floats use Rust's shortest round-trip `Display`; indices are 1-based.
 
 use crate::env::{EpisodeSummary, SlotRecord};
-use anyhow::{Context, Result};
+use anyhow::{bail, Context, Result};
 use std::fs::File;
-use std::io::{BufWriter, Write};
+use std::io::{self, BufWriter, Write};
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::OnceLock;
 
 pub const EPISODES_HEADER: &[&str] = &[
     "scheme",
@@ -60,11 +62,91 @@ pub const SCHEDULE_HEADER: &[&str] = &[
     "dqn_reward",
 ];
 
-/// A CSV file written under a `.partial` name until [`AtomicCsv::finish`].
+/// What the test hook `MAHDRL_FAIL_WRITES_AFTER_BYTES=N` leaves to write: every file of the
+/// output layer then fails with "no space left on device" once N bytes in all are written.
+fn write_budget() -> Option<&'static AtomicU64> {
+    static BUDGET: OnceLock<Option<AtomicU64>> = OnceLock::new();
+    BUDGET
+        .get_or_init(|| {
+            std::env::var("MAHDRL_FAIL_WRITES_AFTER_BYTES")
+                .ok()
+                .and_then(|v| v.parse().ok())
+                .map(AtomicU64::new)
+        })
+        .as_ref()
+}
+
+/// How many of `len` bytes may be written now.
+fn take_budget(len: usize) -> io::Result<usize> {
+    let Some(budget) = write_budget() else {
+        return Ok(len);
+    };
+    let mut left = budget.load(Ordering::Relaxed);
+    loop {
+        if left == 0 && len > 0 {
+            return Err(io::Error::new(
+                io::ErrorKind::StorageFull,
+                "no space left on device (MAHDRL_FAIL_WRITES_AFTER_BYTES)",
+            ));
+        }
+        let n = (len as u64).min(left);
+        match budget.compare_exchange(left, left - n, Ordering::Relaxed, Ordering::Relaxed) {
+            Ok(_) => return Ok(n as usize),
+            Err(now) => left = now,
+        }
+    }
+}
+
+/// A file of the output layer.
+struct OutFile(File);
+
+impl Write for OutFile {
+    fn write(&mut self, buf: &[u8]) -> io::Result<usize> {
+        let n = take_budget(buf.len())?;
+        self.0.write_all(&buf[..n])?;
+        Ok(n)
+    }
+
+    fn flush(&mut self) -> io::Result<()> {
+        self.0.flush()
+    }
+}
+
+/// A file complete and synced under its `.partial` name, waiting for [`commit`].
+pub struct Staged {
+    partial_path: PathBuf,
+    final_path: PathBuf,
+}
+
+/// Renames staged files into place in the given order, then syncs their folders.
+pub fn commit(files: Vec<Staged>) -> Result<()> {
+    for f in &files {
+        std::fs::rename(&f.partial_path, &f.final_path)
+            .with_context(|| format!("{}: cannot rename into place", f.final_path.display()))?;
+    }
+    let mut dirs: Vec<&Path> = Vec::new();
+    for f in &files {
+        let dir = match f.final_path.parent() {
+            Some(d) if !d.as_os_str().is_empty() => d,
+            _ => Path::new("."),
+        };
+        if !dirs.contains(&dir) {
+            dirs.push(dir);
+        }
+    }
+    for dir in dirs {
+        File::open(dir)
+            .and_then(|d| d.sync_all())
+            .with_context(|| format!("{}: cannot sync folder", dir.display()))?;
+    }
+    Ok(())
+}
+
+/// A CSV file written under a `.partial` name until [`commit`].
 pub struct AtomicCsv {
     final_path: PathBuf,
     partial_path: PathBuf,
-    file: BufWriter<File>,
+    file: BufWriter<OutFile>,
 }
 
 impl AtomicCsv {
@@ -75,7 +157,7 @@ impl AtomicCsv {
         let mut csv = AtomicCsv {
             final_path: path.to_path_buf(),
             partial_path,
-            file: BufWriter::new(file),
+            file: BufWriter::new(OutFile(file)),
         };
         let mut head = csv::Writer::from_writer(Vec::new());
         head.write_record(header)?;
@@ -94,8 +176,8 @@ impl AtomicCsv {
             .with_context(|| format!("{}: write failed", self.partial_path.display()))
     }
 
-    /// Flushes, syncs and renames to the final name.
-    pub fn finish(self) -> Result<()> {
+    /// Flushes and syncs the `.partial` file; [`commit`] renames it.
+    pub fn stage(self) -> Result<Staged> {
         let file = self.file.into_inner().map_err(|e| {
             anyhow::anyhow!(
                 "{}: flush failed: {}",
@@ -103,10 +185,13 @@ impl AtomicCsv {
                 e.error()
             )
         })?;
-        file.sync_all()?;
-        drop(file);
-        std::fs::rename(&self.partial_path, &self.final_path)
-            .with_context(|| format!("{}: cannot rename into place", self.final_path.display()))
+        file.0
+            .sync_all()
+            .with_context(|| format!("{}: sync failed", self.partial_path.display()))?;
+        Ok(Staged {
+            partial_path: self.partial_path,
+            final_path: self.final_path,
+        })
     }
 }
 
@@ -116,16 +201,24 @@ fn partial_name(path: &Path) -> PathBuf {
     PathBuf::from(s)
 }
 
+/// Writes and syncs `contents` as `path.partial`; [`commit`] renames it to `path`.
+pub fn stage_file(path: &Path, contents: &[u8]) -> Result<Staged> {
+    let tmp = partial_name(path);
+    let mut f =
+        OutFile(File::create(&tmp).with_context(|| format!("{}: cannot create", tmp.display()))?);
+    f.write_all(contents)
+        .and_then(|()| f.0.sync_all())
+        .with_context(|| format!("{}: write failed", tmp.display()))?;
+    Ok(Staged {
+        partial_path: tmp,
+        final_path: path.to_path_buf(),
+    })
+}
+
 /// Writes `contents` to `path` atomically (temporary file, then rename).
 pub fn write_atomic(path: &Path, contents: &[u8]) -> Result<()> {
-    let tmp = partial_name(path);
-    {
-        let mut f =
-            File::create(&tmp).with_context(|| format!("{}: cannot create", tmp.display()))?;
-        f.write_all(contents)?;
-        f.sync_all()?;
-    }
-    std::fs::rename(&tmp, path)
+    let staged = stage_file(path, contents)?;
+    std::fs::rename(&staged.partial_path, path)
         .with_context(|| format!("{}: cannot rename into place", path.display()))
 }
 
@@ -133,6 +226,83 @@ pub fn write_atomic(path: &Path, contents: &[u8]) -> Result<()> {
 pub fn create_out_dir(dir: &Path) -> Result<()> {
     std::fs::create_dir_all(dir)
         .with_context(|| format!("{}: cannot create output folder", dir.display()))
+}
+
+/// The files and folders a run writes into its output folder (each file also under a
+/// `.partial` name while it is written).
+pub const RUN_FILES: &[&str] = &[
+    "config.toml",
+    "episodes.csv",
+    "slots.csv",
+    "wn_trace.csv",
+    "uav_trace.csv",
+    "schedule.csv",
+    "eval.csv",
+    "phase_split.csv",
+    "train.csv",
+    "checkpoints",
+];
+
+/// The entries of `dir` that a run wrote: [`RUN_FILES`] and their `.partial` names, in
+/// that order (`config.toml` first).
+pub fn run_files_in(dir: &Path) -> Vec<String> {
+    let mut found = Vec::new();
+    for name in RUN_FILES {
+        for n in [name.to_string(), format!("{name}.partial")] {
+            if std::fs::symlink_metadata(dir.join(&n)).is_ok() {
+                found.push(n);
+            }
+        }
+    }
+    found
+}
+
+/// Refuses a folder that holds another run's files (see [`run_files_in`]).
+pub fn check_out_dir(dir: &Path) -> Result<()> {
+    let found = run_files_in(dir);
+    if !found.is_empty() {
+        bail!(
+            "{}: already holds the files of another run ({}); pass --force to replace them or choose another --out",
+            dir.display(),
+            list_names(&found)
+        );
+    }
+    Ok(())
+}
+
+/// Creates `dir` for a new run. A folder that holds another run's files is refused
+/// ([`check_out_dir`]), unless `force`: then those files are deleted first (`config.toml`
+/// first); other entries are left alone.
+pub fn prepare_out_dir(dir: &Path, force: bool) -> Result<()> {
+    if !force {
+        check_out_dir(dir)?;
+    }
+    for name in run_files_in(dir) {
+        let path = dir.join(name);
+        let is_dir = std::fs::symlink_metadata(&path).is_ok_and(|m| m.is_dir());
+        let removed = if is_dir {
+            std::fs::remove_dir_all(&path)
+        } else {
+            std::fs::remove_file(&path)
+        };
+        removed.with_context(|| format!("{}: cannot delete (--force)", path.display()))?;
+    }
+    create_out_dir(dir)
+}
+
+/// `a, b, c, d and 3 more`.
+pub fn list_names(names: &[String]) -> String {
+    const SHOWN: usize = 4;
+    let mut s = names
+        .iter()
+        .take(SHOWN)
+        .cloned()
+        .collect::<Vec<_>>()
+        .join(", ");
+    if names.len() > SHOWN {
+        s += &format!(" and {} more", names.len() - SHOWN);
+    }
+    s
 }
 
 /// Shortest round-trip decimal of `v`, with `-0` written as `0`.
@@ -168,8 +338,12 @@ fn bytes(w: csv::Writer<Vec<u8>>) -> Result<Vec<u8>> {
     w.into_inner().map_err(|e| anyhow::anyhow!("{}", e.error()))
 }
 
-/// The five per-run CSV files of `simulate` and `eval`.
+/// The files of a `simulate` or `eval` run: `config.toml` and the five CSV files, plus
+/// any written at the end ([`RunWriter::finish`]). Nothing gets its final name before every
+/// file is complete and synced.
 pub struct RunWriter {
+    dir: PathBuf,
+    config: Staged,
     episodes: AtomicCsv,
     slots: AtomicCsv,
     wn_trace: AtomicCsv,
@@ -268,9 +442,11 @@ impl EpisodeRows {
 }
 
 impl RunWriter {
-    pub fn create(dir: &Path) -> Result<Self> {
-        create_out_dir(dir)?;
+    /// Starts the `.partial` files in `dir` (which must exist), `config.toml` with `config`.
+    pub fn create(dir: &Path, config: &str) -> Result<Self> {
         Ok(Self {
+            dir: dir.to_path_buf(),
+            config: stage_file(&dir.join("config.toml"), config.as_bytes())?,
             episodes: AtomicCsv::create(&dir.join("episodes.csv"), EPISODES_HEADER)?,
             slots: AtomicCsv::create(&dir.join("slots.csv"), SLOTS_HEADER)?,
             wn_trace: AtomicCsv::create(&dir.join("wn_trace.csv"), WN_TRACE_HEADER)?,
@@ -288,12 +464,21 @@ impl RunWriter {
         self.schedule.append(&bytes(rows.schedule)?)
     }
 
-    /// Completes every file (renames them into place).
-    pub fn finish(self) -> Result<()> {
-        self.slots.finish()?;
-        self.wn_trace.finish()?;
-        self.uav_trace.finish()?;
-        self.schedule.finish()?;
-        self.episodes.finish()
+    /// Writes the `extra` files (name in the folder, contents), flushes and syncs every
+    /// file, and only then renames them all into place, `config.toml` last. After an error
+    /// only `.partial` files are left.
+    pub fn finish(self, extra: &[(&str, &[u8])]) -> Result<()> {
+        let mut staged = vec![
+            self.slots.stage()?,
+            self.wn_trace.stage()?,
+            self.uav_trace.stage()?,
+            self.schedule.stage()?,
+            self.episodes.stage()?,
+        ];
+        for (name, contents) in extra {
+            staged.push(stage_file(&self.dir.join(name), contents)?);
+        }
+        staged.push(self.config);
+        commit(staged)
     }
 }

@@ -4,7 +4,7 @@
 use super::progress::Progress;
 use crate::config::Config;
 use crate::env::EpisodeSummary;
-use crate::output::{write_atomic, RunWriter};
+use crate::output::{prepare_out_dir, RunWriter};
 use crate::schemes::greedy::GreedyPolicy;
 use crate::schemes::heuristics::RandomPolicy;
 use crate::schemes::kind::Scheme;
@@ -80,10 +80,6 @@ impl EvalStats {
     }
 }
 
-fn summaries(played: &[PlayedEpisode]) -> Vec<EpisodeSummary> {
-    played.iter().map(|p| p.summary).collect()
-}
-
 pub fn run(
     cfg: &Config,
     checkpoint: &Path,
@@ -91,6 +87,7 @@ pub fn run(
     episodes: usize,
     seed: u64,
     out: &Path,
+    force: bool,
 ) -> Result<()> {
     if episodes == 0 {
         bail!("--episodes must be at least 1");
@@ -142,30 +139,60 @@ pub fn run(
     for r in &learned {
         load_controller(r, cfg)?;
     }
-    let mut writer = RunWriter::create(out)?;
-    write_atomic(&out.join("config.toml"), cfg.to_toml_string().as_bytes())?;
+    if force {
+        let out_dir = out.canonicalize().ok();
+        if let Some(r) = learned
+            .iter()
+            .find(|r| out_dir.is_some() && r.run_dir.canonicalize().ok() == out_dir)
+        {
+            bail!(
+                "{}: --out is the training run being evaluated; --force would delete it, choose another --out",
+                r.run_dir.display()
+            );
+        }
+    }
+    prepare_out_dir(out, force)?;
+    let mut writer = RunWriter::create(out, &cfg.to_toml_string())?;
     let mut rows = vec![EVAL_HEADER.to_string()];
     let mut splits = vec!["phase_split,episodes,c_total_mean,c_total_std,c_total_ci95".to_string()];
-    let total = wanted.len() as u64 * episodes as u64;
-    let progress = Progress::new(total, "eval {bar:25} {pos}/{len} episodes {msg} ETA {eta}");
-    let tick = |_: &PlayedEpisode| progress.inc(1);
-    let play_run = |run: &TrainedRun, record: bool| {
-        let make =
-            || -> Result<Box<dyn EvalController>> { Ok(Box::new(load_controller(run, cfg)?)) };
-        // The scheme's own environment (no-hoe: rewards without HoE in the trace files).
-        let env_cfg = run.scheme.adjust_config(cfg);
-        play_episodes(
-            &env_cfg,
-            make,
-            run.scheme.name(),
-            episodes,
-            seed,
-            record,
-            tick,
-        )
+    // Every phase-division T̄ is played once more, recorded, for the best.
+    let plays = wanted.len()
+        + learned
+            .iter()
+            .filter(|r| r.scheme == Scheme::PhaseDivision)
+            .count();
+    let progress = Progress::new((plays * episodes) as u64, "episode");
+    progress.set_prefix("eval".into());
+    progress.update(0, "");
+    let mut done = 0u64;
+    let label = std::cell::RefCell::new(String::new());
+    // Writes each played episode's rows (when recorded), in episode order, as they come.
+    let mut sink = |p: PlayedEpisode| -> Result<()> {
+        done += 1;
+        progress.update(done, &label.borrow());
+        match p.rows {
+            Some(r) => writer.append(r),
+            None => Ok(()),
+        }
     };
+    let play_run =
+        |run: &TrainedRun, record: bool, sink: &mut dyn FnMut(PlayedEpisode) -> Result<()>| {
+            let make =
+                || -> Result<Box<dyn EvalController>> { Ok(Box::new(load_controller(run, cfg)?)) };
+            // The scheme's own environment (no-hoe: rewards without HoE in the trace files).
+            let env_cfg = run.scheme.adjust_config(cfg);
+            play_episodes(
+                &env_cfg,
+                make,
+                run.scheme.name(),
+                episodes,
+                seed,
+                record,
+                sink,
+            )
+        };
     for s in &wanted {
-        progress.set_message(s.to_string());
+        *label.borrow_mut() = s.to_string();
         let name = s.name();
         let (played, split) = match s {
             Scheme::Greedy | Scheme::Random => {
@@ -178,7 +205,7 @@ pub fn run(
                     })
                 };
                 (
-                    play_episodes(cfg, make, name, episodes, seed, true, tick)?,
+                    play_episodes(cfg, make, name, episodes, seed, true, &mut sink)?,
                     None,
                 )
             }
@@ -186,7 +213,7 @@ pub fn run(
                 // Exhaustive search over T̄: evaluate each, then record the best.
                 let mut best: Option<(&TrainedRun, f64)> = None;
                 for r in learned.iter().filter(|r| r.scheme == *s) {
-                    let st = EvalStats::of(&summaries(&play_run(r, false)?));
+                    let st = EvalStats::of(&play_run(r, false, &mut sink)?);
                     let f = |v: f64| (v + 0.0).to_string();
                     splits.push(format!(
                         "{},{},{},{},{}",
@@ -201,28 +228,25 @@ pub fn run(
                     }
                 }
                 let (r, _) = best.expect("phase-division run present");
-                (play_run(r, true)?, r.phase_split)
+                (play_run(r, true, &mut sink)?, r.phase_split)
             }
             _ => {
                 let r = learned
                     .iter()
                     .find(|r| r.scheme == *s)
                     .expect("run present");
-                (play_run(r, true)?, None)
+                (play_run(r, true, &mut sink)?, None)
             }
         };
-        rows.push(EvalStats::of(&summaries(&played)).row(name, split));
-        for p in played {
-            writer.append(p.rows.expect("recorded"))?;
-        }
+        rows.push(EvalStats::of(&played).row(name, split));
     }
     progress.finish();
-    writer.finish()?;
-    if splits.len() > 1 {
-        write_atomic(
-            &out.join("phase_split.csv"),
-            (splits.join("\n") + "\n").as_bytes(),
-        )?;
+    let splits = splits.join("\n") + "\n";
+    let rows = rows.join("\n") + "\n";
+    let mut extra: Vec<(&str, &[u8])> = Vec::new();
+    if splits.lines().count() > 1 {
+        extra.push(("phase_split.csv", splits.as_bytes()));
     }
-    write_atomic(&out.join("eval.csv"), (rows.join("\n") + "\n").as_bytes())
+    extra.push(("eval.csv", rows.as_bytes()));
+    writer.finish(&extra)
 }

@@ -15,8 +15,8 @@ use std::path::PathBuf;
     about = "Multi-UAV WPCN simulator and two-tier DRL trainer (MAHDRL)"
 )]
 pub struct Cli {
-    /// Worker threads for the per-UAV agent updates (default: every core).
-    #[arg(long, global = true, value_name = "N")]
+    /// Worker threads (default: every core); each command's --help says what runs on them.
+    #[arg(long, value_name = "N")]
     pub threads: Option<usize>,
     #[command(subcommand)]
     pub command: Command,
@@ -73,6 +73,14 @@ pub enum Command {
         /// Output folder.
         #[arg(long, value_name = "DIR")]
         out: PathBuf,
+        /// Replace the files of another run in --out (they are deleted first; other files
+        /// stay).
+        #[arg(long)]
+        force: bool,
+        /// Worker threads playing episodes in parallel, one environment each (default: every
+        /// core); the files are the same for any count.
+        #[arg(long, value_name = "N")]
+        threads: Option<usize>,
     },
     /// Train a learned scheme (or `all`) with the paper's Algorithm 1.
     Train {
@@ -93,6 +101,14 @@ pub enum Command {
         /// Continue the run in --out from its last checkpoint.
         #[arg(long)]
         resume: bool,
+        /// Delete the run (or another run's files) in --out first and train from scratch;
+        /// not with --resume.
+        #[arg(long)]
+        force: bool,
+        /// Worker threads for the per-UAV agent updates of each slot (default: every core);
+        /// the results are the same for any count.
+        #[arg(long, value_name = "N")]
+        threads: Option<usize>,
     },
     /// Test stage of trained schemes, plus greedy and random, on the same seeds.
     Eval {
@@ -113,15 +129,29 @@ pub enum Command {
         /// Output folder.
         #[arg(long, value_name = "DIR")]
         out: PathBuf,
+        /// Replace the files of another run in --out (they are deleted first; other files
+        /// stay).
+        #[arg(long)]
+        force: bool,
+        /// Worker threads playing evaluation episodes in parallel, one environment and
+        /// controller each (default: every core); the files are the same for any count.
+        #[arg(long, value_name = "N")]
+        threads: Option<usize>,
     },
 }
 
 /// Runs a parsed command line.
 pub fn run(cli: Cli) -> anyhow::Result<()> {
-    if cli.threads == Some(0) {
+    // `--threads` after the subcommand wins over one before it.
+    let threads = match &cli.command {
+        Command::Simulate { threads, .. }
+        | Command::Train { threads, .. }
+        | Command::Eval { threads, .. } => threads.or(cli.threads),
+    };
+    if threads == Some(0) {
         anyhow::bail!("--threads must be at least 1");
     }
-    crate::parallel::init(cli.threads);
+    crate::parallel::init(threads);
     match cli.command {
         Command::Simulate {
             config,
@@ -130,7 +160,17 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
             episodes,
             seed,
             out,
-        } => simulate::run(&config, policy, trace.as_deref(), episodes, seed, &out),
+            force,
+            ..
+        } => simulate::run(
+            &config,
+            policy,
+            trace.as_deref(),
+            episodes,
+            seed,
+            &out,
+            force,
+        ),
         Command::Train {
             config,
             scheme,
@@ -138,6 +178,8 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
             seed,
             out,
             resume,
+            force,
+            ..
         } => train::run(
             &simulate::load_config(&config)?,
             &scheme,
@@ -145,6 +187,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
             seed,
             &out,
             resume,
+            force,
         ),
         Command::Eval {
             config,
@@ -153,6 +196,8 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
             episodes,
             seed,
             out,
+            force,
+            ..
         } => eval::run(
             &simulate::load_config(&config)?,
             &checkpoint,
@@ -160,6 +205,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
             episodes,
             seed,
             &out,
+            force,
         ),
     }
 }

@@ -3,7 +3,7 @@
 use super::progress::Progress;
 use super::{ConfigArgs, Policy};
 use crate::config::Config;
-use crate::output::{write_atomic, RunWriter};
+use crate::output::{prepare_out_dir, RunWriter};
 use crate::schemes::greedy::GreedyPolicy;
 use crate::schemes::heuristics::{HoverPolicy, RandomPolicy};
 use crate::schemes::trace::TracePolicy;
@@ -23,6 +23,7 @@ pub fn run(
     episodes: usize,
     seed: u64,
     out: &Path,
+    force: bool,
 ) -> Result<()> {
     let cfg = load_config(args)?;
     if episodes == 0 {
@@ -43,20 +44,17 @@ pub fn run(
             Policy::Trace => Box::new(trace.clone().expect("trace loaded")),
         })
     };
-    let mut writer = RunWriter::create(out)?;
-    write_atomic(&out.join("config.toml"), cfg.to_toml_string().as_bytes())?;
+    prepare_out_dir(out, force)?;
+    let mut writer = RunWriter::create(out, &cfg.to_toml_string())?;
     let name = policy.name();
-    let progress = Progress::new(
-        episodes as u64,
-        "{bar:30} episode {pos}/{len} {msg} ETA {eta}",
-    );
-    let played = play_episodes(&cfg, make, name, episodes, seed, true, |p| {
-        progress.set_message(format!("C_total {:.2}", p.summary.c_total));
-        progress.inc(1);
+    let progress = Progress::new(episodes as u64, "episode");
+    play_episodes(&cfg, make, name, episodes, seed, true, |p| {
+        progress.update(
+            p.episode as u64,
+            &format!("C_total {:.2}", p.summary.c_total),
+        );
+        writer.append(p.rows.expect("recorded"))
     })?;
     progress.finish();
-    for p in played {
-        writer.append(p.rows.expect("recorded"))?;
-    }
-    writer.finish()
+    writer.finish(&[])
 }

@@ -2,7 +2,7 @@
 
 use super::progress::Progress;
 use crate::config::Config;
-use crate::output::{create_out_dir, write_atomic};
+use crate::output::{check_out_dir, create_out_dir, prepare_out_dir, write_atomic};
 use crate::schemes::kind::{Mask, Scheme};
 use crate::schemes::learned::{latest_checkpoint, TrainRow, Trainer};
 use anyhow::{bail, Context, Result};
@@ -36,12 +36,17 @@ pub fn run(
     seed: Option<u64>,
     out: &Path,
     resume: bool,
+    force: bool,
 ) -> Result<()> {
     let schemes = schemes_to_train(scheme)?;
     let all = schemes.len() > 1;
     if episodes == Some(0) {
         bail!("--episodes must be at least 1");
     }
+    if resume && force {
+        bail!("--resume continues the run in --out and --force deletes it; pass one of them");
+    }
+    let mut runs = Vec::new();
     for s in schemes {
         if let Err(e) = s.check(cfg) {
             if all {
@@ -57,20 +62,30 @@ pub fn run(
         };
         if s == Scheme::PhaseDivision {
             for &split in &cfg.schemes.phase_split_grid {
-                train_one(
-                    cfg,
-                    Mask::new(s, Some(split)),
-                    episodes,
-                    seed,
-                    &dir.join(format!("T{split}")),
-                    resume,
-                )?;
+                runs.push((Mask::new(s, Some(split)), dir.join(format!("T{split}"))));
             }
         } else {
-            train_one(cfg, Mask::new(s, None), episodes, seed, &dir, resume)?;
+            runs.push((Mask::new(s, None), dir));
         }
     }
+    // Refuse an occupied folder before training anything.
+    if !resume && !force {
+        for (_, dir) in &runs {
+            check_new_run_dir(dir)?;
+        }
+    }
+    for (mask, dir) in runs {
+        train_one(cfg, mask, episodes, seed, &dir, resume, force)?;
+    }
     Ok(())
+}
+
+/// Refuses a folder that holds a training run or another run's files.
+fn check_new_run_dir(dir: &Path) -> Result<()> {
+    if latest_checkpoint(dir).map(|p| p.is_dir()).unwrap_or(false) {
+        bail!("{}: already holds a training run; pass --resume to continue it, --force to delete it and start again, or choose another --out", dir.display());
+    }
+    check_out_dir(dir)
 }
 
 fn fmt_row(scheme: &str, r: &TrainRow, elapsed_s: f64) -> String {
@@ -116,7 +131,14 @@ pub fn train_one(
     seed: Option<u64>,
     dir: &Path,
     resume: bool,
+    force: bool,
 ) -> Result<()> {
+    if !resume {
+        if !force {
+            check_new_run_dir(dir)?;
+        }
+        prepare_out_dir(dir, force)?;
+    }
     create_out_dir(dir)?;
     let label = match mask.phase_split {
         Some(t) => format!("{} T̄={t}", mask.scheme),
@@ -178,12 +200,9 @@ pub fn train_one(
         .open(&csv_path)
         .with_context(|| format!("{}: cannot open for appending", csv_path.display()))?;
     let started = Instant::now();
-    let progress = Progress::new(
-        trainer.total_episodes as u64,
-        "{prefix} {bar:25} ep {pos}/{len} {msg} ETA {eta}",
-    );
+    let progress = Progress::new(trainer.total_episodes as u64, "ep");
     progress.set_prefix(label.clone());
-    progress.set_position(trainer.episodes_done as u64);
+    progress.update(trainer.episodes_done as u64, "");
     let mut recent: VecDeque<f64> = VecDeque::new();
     let every = cfg.train.checkpoint_every.max(1);
     while trainer.episodes_done < trainer.total_episodes {
@@ -203,11 +222,13 @@ pub fn train_one(
             recent.pop_front();
         }
         let avg = recent.iter().sum::<f64>() / recent.len() as f64;
-        progress.set_message(format!(
-            "C_total {:.1} avg20 {:.1} α {:.3} ε {:.3}",
-            row.c_total, avg, row.alpha, row.epsilon
-        ));
-        progress.set_position(trainer.episodes_done as u64);
+        progress.update(
+            trainer.episodes_done as u64,
+            &format!(
+                "C_total {:.1} avg20 {:.1} α {:.3} ε {:.3}",
+                row.c_total, avg, row.alpha, row.epsilon
+            ),
+        );
         if trainer.episodes_done % every == 0 || trainer.episodes_done == trainer.total_episodes {
             trainer.save_checkpoint(dir, elapsed)?;
         }

@@ -8,6 +8,7 @@ pub mod greedy;
 pub mod heuristics;
 pub mod kind;
 pub mod learned;
+pub mod ordered;
 pub mod trace;
 
 use crate::config::Config;
@@ -63,9 +64,12 @@ pub struct PlayedEpisode {
     pub rows: Option<EpisodeRows>,
 }
 
-/// Plays episodes `1..=episodes` (seeds `episode_seed(seed, e)`) on the worker pool, each
-/// worker with its own environment and controller from `make`; returns them in episode
-/// order. Episodes are independent, so the results do not depend on the thread count.
+/// Plays episodes `1..=episodes` (seeds `episode_seed(seed, e)`) on the worker threads
+/// (`--threads`), each worker with its own environment and controller from `make`, and
+/// hands them to `on_played` on the calling thread in episode order, as they finish
+/// ([`ordered::run_ordered`]): at most [`EPISODES_IN_FLIGHT_PER_THREAD`] × threads episodes
+/// are held at once. Returns the summaries in episode order. Episodes are independent, so
+/// nothing depends on the thread count.
 pub fn play_episodes<F>(
     cfg: &Config,
     make: F,
@@ -73,49 +77,51 @@ pub fn play_episodes<F>(
     episodes: usize,
     seed: u64,
     record: bool,
-    on_done: impl Fn(&PlayedEpisode) + Sync,
-) -> Result<Vec<PlayedEpisode>>
+    mut on_played: impl FnMut(PlayedEpisode) -> Result<()>,
+) -> Result<Vec<EpisodeSummary>>
 where
     F: Fn() -> Result<Box<dyn EvalController>> + Sync,
 {
-    use rayon::prelude::*;
-    let results: Vec<Result<PlayedEpisode>> = (1..=episodes)
-        .into_par_iter()
-        .map_init(
-            || make().map(|ctl| (Env::new(cfg), ctl)),
-            |state, e| {
-                let (env, ctl) = match state {
-                    Ok(s) => s,
-                    Err(err) => anyhow::bail!("{err:#}"),
-                };
-                let s = episode_seed(seed, e);
-                let mut rows = record.then(EpisodeRows::new);
-                let mut io: Result<()> = Ok(());
-                let summary = run_episode(env, ctl.as_mut(), s, |_, rec| {
-                    if let (Some(r), true) = (rows.as_mut(), io.is_ok()) {
-                        io = r.write_slot(scheme, e, rec);
-                    }
-                });
-                io?;
-                if let Some(err) = ctl.take_error() {
-                    return Err(err);
+    let workers = rayon::current_num_threads().min(episodes).max(1);
+    let mut summaries = Vec::with_capacity(episodes);
+    ordered::run_ordered(
+        episodes,
+        workers,
+        EPISODES_IN_FLIGHT_PER_THREAD * workers,
+        || make().map(|ctl| (Env::new(cfg), ctl)),
+        |(env, ctl), e| {
+            let s = episode_seed(seed, e);
+            let mut rows = record.then(EpisodeRows::new);
+            let mut io: Result<()> = Ok(());
+            let summary = run_episode(env, ctl.as_mut(), s, |_, rec| {
+                if let (Some(r), true) = (rows.as_mut(), io.is_ok()) {
+                    io = r.write_slot(scheme, e, rec);
                 }
-                if let Some(r) = rows.as_mut() {
-                    r.write_episode(scheme, s, e, &summary)?;
-                }
-                let played = PlayedEpisode {
-                    episode: e,
-                    seed: s,
-                    summary,
-                    rows,
-                };
-                on_done(&played);
-                Ok(played)
-            },
-        )
-        .collect();
-    results.into_iter().collect()
+            });
+            io?;
+            if let Some(err) = ctl.take_error() {
+                return Err(err);
+            }
+            if let Some(r) = rows.as_mut() {
+                r.write_episode(scheme, s, e, &summary)?;
+            }
+            Ok(PlayedEpisode {
+                episode: e,
+                seed: s,
+                summary,
+                rows,
+            })
+        },
+        |_, played| {
+            summaries.push(played.summary);
+            on_played(played)
+        },
+    )?;
+    Ok(summaries)
 }
+
+/// Episodes in flight (being played or waiting to be written) per worker thread.
+pub const EPISODES_IN_FLIGHT_PER_THREAD: usize = 2;
 
 /// What [`play_episodes`] runs on its workers.
 pub trait EvalController: Controller + FallibleController + Send {}
