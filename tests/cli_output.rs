@@ -308,6 +308,39 @@ fn a_failed_forced_rerun_leaves_no_old_results_and_no_config() {
     only_partial_files(&out, &SIM_FILES);
 }
 
+/// A forced re-run killed (SIGKILL) in the middle leaves only `.partial` files: no old
+/// results and no `config.toml`.
+#[test]
+fn a_killed_forced_rerun_leaves_only_partial_files() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("out");
+    ok("simulate", &strs(&simulate(&out, &["--episodes", "2"])));
+    let o = p(&out);
+    let mut child = Command::new(env!("CARGO_BIN_EXE_mahdrl"))
+        .args(["simulate", "--config"])
+        .arg(example())
+        .args(["--set", "scenario.slots=300", "--policy", "greedy"])
+        .args(["--episodes", "100000", "--force", "--out", &o])
+        .stdin(Stdio::null())
+        .stderr(Stdio::null())
+        .env_remove(BUDGET_VAR)
+        .spawn()
+        .unwrap();
+    // Rows reach the files as episodes finish: wait for more than a buffer's worth
+    // (the old uav_trace.csv is gone once the new .partial exists).
+    let partial = out.join("uav_trace.csv.partial");
+    while std::fs::metadata(&partial).map_or(0, |m| m.len()) < 64 * 1024 {
+        assert!(
+            child.try_wait().unwrap().is_none(),
+            "simulate ended before it was killed"
+        );
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    child.kill().unwrap();
+    child.wait().unwrap();
+    only_partial_files(&out, &SIM_FILES);
+}
+
 #[test]
 fn eval_into_an_occupied_folder_needs_force_and_never_deletes_its_own_checkpoint() {
     let tmp = tempfile::tempdir().unwrap();
