@@ -4,7 +4,7 @@
 use super::progress::Progress;
 use crate::config::Config;
 use crate::env::EpisodeSummary;
-use crate::output::{write_atomic, RunWriter};
+use crate::output::{prepare_out_dir, RunWriter};
 use crate::schemes::greedy::GreedyPolicy;
 use crate::schemes::heuristics::RandomPolicy;
 use crate::schemes::kind::Scheme;
@@ -168,10 +168,6 @@ fn entries<'a>(wanted: &[Scheme], learned: &[&'a TrainedRun]) -> Vec<Entry<'a>> 
     out
 }
 
-fn summaries(played: &[PlayedEpisode]) -> Vec<EpisodeSummary> {
-    played.iter().map(|p| p.summary).collect()
-}
-
 /// Evaluates on `episodes` episodes from `seed`. Phase-division's T̄ is chosen on
 /// `validation_episodes` further episodes (default `episodes`; seeds right after the
 /// evaluation ones), or with `Some(0)` on the evaluation episodes themselves.
@@ -183,6 +179,7 @@ pub fn run(
     seed: u64,
     validation_episodes: Option<usize>,
     out: &Path,
+    force: bool,
 ) -> Result<()> {
     if episodes == 0 {
         bail!("--episodes must be at least 1");
@@ -291,8 +288,20 @@ pub fn run(
             );
         }
     }
-    let mut writer = RunWriter::create(out)?;
-    write_atomic(&out.join("config.toml"), cfg.to_toml_string().as_bytes())?;
+    if force {
+        let out_dir = out.canonicalize().ok();
+        if let Some(r) = learned
+            .iter()
+            .find(|r| out_dir.is_some() && r.run_dir.canonicalize().ok() == out_dir)
+        {
+            bail!(
+                "{}: --out is the training run being evaluated; --force would delete it, choose another --out",
+                r.run_dir.display()
+            );
+        }
+    }
+    prepare_out_dir(out, force)?;
+    let mut writer = RunWriter::create(out, &cfg.to_toml_string())?;
     let mut rows = vec![EVAL_HEADER.to_string()];
     let mut splits = vec![PHASE_SPLIT_HEADER.to_string()];
     let total: usize = entries
@@ -305,10 +314,24 @@ pub fn run(
             _ => episodes,
         })
         .sum();
-    let total = total as u64;
-    let progress = Progress::new(total, "eval {bar:25} {pos}/{len} episodes {msg} ETA {eta}");
-    let tick = |_: &PlayedEpisode| progress.inc(1);
-    let play_run_on = |run: &TrainedRun, (episodes, seed): (usize, u64), record: bool| {
+    let progress = Progress::new(total as u64, "episode");
+    progress.set_prefix("eval".into());
+    progress.update(0, "");
+    let mut done = 0u64;
+    let label = std::cell::RefCell::new(String::new());
+    // Writes each played episode's rows (when recorded), in episode order, as they come.
+    let mut sink = |p: PlayedEpisode| -> Result<()> {
+        done += 1;
+        progress.update(done, &label.borrow());
+        match p.rows {
+            Some(r) => writer.append(r),
+            None => Ok(()),
+        }
+    };
+    let play_run_on = |run: &TrainedRun,
+                       (episodes, seed): (usize, u64),
+                       record: bool,
+                       sink: &mut dyn FnMut(PlayedEpisode) -> Result<()>| {
         let make =
             || -> Result<Box<dyn EvalController>> { Ok(Box::new(load_controller(run, cfg)?)) };
         // The scheme's own environment (no-hoe: rewards without HoE in the trace files).
@@ -320,15 +343,18 @@ pub fn run(
             episodes,
             seed,
             record,
-            tick,
+            sink,
         )
     };
-    let play_run = |run: &TrainedRun, record: bool| play_run_on(run, (episodes, seed), record);
+    let play_run =
+        |run: &TrainedRun, record: bool, sink: &mut dyn FnMut(PlayedEpisode) -> Result<()>| {
+            play_run_on(run, (episodes, seed), record, sink)
+        };
     for (entry, &record) in entries.iter().zip(&record) {
         let s = entry.scheme();
-        progress.set_message(s.to_string());
+        *label.borrow_mut() = s.to_string();
         let name = s.name();
-        let (played, row) = match entry {
+        let row = match entry {
             Entry::Reference(s) => {
                 let greedy = *s == Scheme::Greedy;
                 let make = || -> Result<Box<dyn EvalController>> {
@@ -338,16 +364,15 @@ pub fn run(
                         Box::new(RandomPolicy::new())
                     })
                 };
-                let played = play_episodes(cfg, make, name, episodes, seed, record, tick)?;
-                let row = EvalStats::of(&summaries(&played)).row(name, None, None);
-                (played, row)
+                let played = play_episodes(cfg, make, name, episodes, seed, record, &mut sink)?;
+                EvalStats::of(&played).row(name, None, None)
             }
             Entry::Search(search) => {
                 // Exhaustive search over T̄ on the selection episodes, then the best one
                 // on the evaluation episodes.
                 let mut best: Option<(&TrainedRun, EvalStats)> = None;
                 for r in search {
-                    let st = EvalStats::of(&summaries(&play_run_on(r, selection, false)?));
+                    let st = EvalStats::of(&play_run_on(r, selection, false, &mut sink)?);
                     let label = run_label(checkpoint, r);
                     let f = |v: f64| (v + 0.0).to_string();
                     splits.push(format!(
@@ -370,41 +395,34 @@ pub fn run(
                 let (r, st) = best.expect("a search holds a run");
                 let label = run_label(checkpoint, r);
                 let played = if record || !choose_on_test {
-                    play_run(r, record)?
+                    play_run(r, record, &mut sink)?
                 } else {
                     Vec::new()
                 };
                 let st = if choose_on_test {
                     st
                 } else {
-                    EvalStats::of(&summaries(&played))
+                    EvalStats::of(&played)
                 };
-                let row = st.row(name, r.phase_split, Some((&label, r)));
-                (played, row)
+                st.row(name, r.phase_split, Some((&label, r)))
             }
             Entry::Run(r) => {
-                let played = play_run(r, record)?;
+                let played = play_run(r, record, &mut sink)?;
                 let label = run_label(checkpoint, r);
-                let row = EvalStats::of(&summaries(&played)).row(name, None, Some((&label, r)));
-                (played, row)
+                EvalStats::of(&played).row(name, None, Some((&label, r)))
             }
         };
         rows.push(row);
-        if record {
-            for p in played {
-                writer.append(p.rows.expect("recorded"))?;
-            }
-        }
     }
     progress.finish();
-    writer.finish()?;
-    if splits.len() > 1 {
-        write_atomic(
-            &out.join("phase_split.csv"),
-            (splits.join("\n") + "\n").as_bytes(),
-        )?;
+    let splits = splits.join("\n") + "\n";
+    let rows = rows.join("\n") + "\n";
+    let mut extra: Vec<(&str, &[u8])> = Vec::new();
+    if splits.lines().count() > 1 {
+        extra.push(("phase_split.csv", splits.as_bytes()));
     }
-    write_atomic(&out.join("eval.csv"), (rows.join("\n") + "\n").as_bytes())
+    extra.push(("eval.csv", rows.as_bytes()));
+    writer.finish(&extra)
 }
 
 #[cfg(test)]
