@@ -217,6 +217,7 @@ pub fn run(
         }
     }
     progress.finish();
+    let _renaming = super::interrupt::commit_guard();
     writer.finish()?;
     if splits.len() > 1 {
         write_atomic(

@@ -1,6 +1,7 @@
 //! Command line (MODEL.md §14).
 
 pub mod eval;
+pub mod interrupt;
 pub mod progress;
 pub mod simulate;
 pub mod train;
@@ -12,7 +13,8 @@ use std::path::PathBuf;
 #[command(
     name = "mahdrl",
     version,
-    about = "Multi-UAV WPCN simulator and two-tier DRL trainer (MAHDRL)"
+    about = "Multi-UAV WPCN simulator and two-tier DRL trainer (MAHDRL)",
+    after_help = interrupt::HELP
 )]
 pub struct Cli {
     /// Worker threads for the per-UAV agent updates (default: every core).
@@ -55,6 +57,7 @@ impl Policy {
 #[derive(Debug, Subcommand)]
 pub enum Command {
     /// Run a non-learning policy and write the per-slot traces.
+    #[command(after_help = interrupt::HELP)]
     Simulate {
         #[command(flatten)]
         config: ConfigArgs,
@@ -75,6 +78,7 @@ pub enum Command {
         out: PathBuf,
     },
     /// Train a learned scheme (or `all`) with the paper's Algorithm 1.
+    #[command(after_help = interrupt::HELP)]
     Train {
         #[command(flatten)]
         config: ConfigArgs,
@@ -90,11 +94,12 @@ pub enum Command {
         /// Output folder (train.csv, config.toml, checkpoints/).
         #[arg(long, value_name = "DIR")]
         out: PathBuf,
-        /// Continue the run in --out from its last checkpoint.
+        /// Continue the run in --out from its newest intact checkpoint.
         #[arg(long)]
         resume: bool,
     },
     /// Test stage of trained schemes, plus greedy and random, on the same seeds.
+    #[command(after_help = interrupt::HELP)]
     Eval {
         #[command(flatten)]
         config: ConfigArgs,
@@ -130,7 +135,10 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
             episodes,
             seed,
             out,
-        } => simulate::run(&config, policy, trace.as_deref(), episodes, seed, &out),
+        } => {
+            interrupt::install_for_output(out.clone())?;
+            simulate::run(&config, policy, trace.as_deref(), episodes, seed, &out)
+        }
         Command::Train {
             config,
             scheme,
@@ -138,14 +146,17 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
             seed,
             out,
             resume,
-        } => train::run(
-            &simulate::load_config(&config)?,
-            &scheme,
-            episodes,
-            seed,
-            &out,
-            resume,
-        ),
+        } => {
+            interrupt::install_for_training()?;
+            train::run(
+                &simulate::load_config(&config)?,
+                &scheme,
+                episodes,
+                seed,
+                &out,
+                resume,
+            )
+        }
         Command::Eval {
             config,
             checkpoint,
@@ -153,13 +164,16 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
             episodes,
             seed,
             out,
-        } => eval::run(
-            &simulate::load_config(&config)?,
-            &checkpoint,
-            schemes.as_deref(),
-            episodes,
-            seed,
-            &out,
-        ),
+        } => {
+            interrupt::install_for_output(out.clone())?;
+            eval::run(
+                &simulate::load_config(&config)?,
+                &checkpoint,
+                schemes.as_deref(),
+                episodes,
+                seed,
+                &out,
+            )
+        }
     }
 }

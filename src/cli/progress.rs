@@ -56,6 +56,11 @@ impl Progress {
         self.bar.set_prefix(prefix);
     }
 
+    /// Prints a line on stderr above the bar.
+    pub fn println(&self, msg: String) {
+        self.bar.suspend(|| eprintln!("{msg}"));
+    }
+
     pub fn finish(&self) {
         self.bar.finish_and_clear();
     }

@@ -58,5 +58,6 @@ pub fn run(
     for p in played {
         writer.append(p.rows.expect("recorded"))?;
     }
+    let _renaming = super::interrupt::commit_guard();
     writer.finish()
 }

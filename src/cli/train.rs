@@ -1,10 +1,13 @@
 //! `mahdrl train`: Algorithm 1 for one scheme or all, with checkpoints and exact resume.
 
+use super::interrupt::{self, Interrupted};
 use super::progress::Progress;
 use crate::config::Config;
 use crate::output::{create_out_dir, write_atomic};
 use crate::schemes::kind::{Mask, Scheme};
-use crate::schemes::learned::{latest_checkpoint, TrainRow, Trainer};
+use crate::schemes::learned::{
+    holds_checkpoint, latest_checkpoint, resume_checkpoint, TrainRow, Trainer,
+};
 use anyhow::{bail, Context, Result};
 use std::collections::VecDeque;
 use std::fs::OpenOptions;
@@ -91,6 +94,33 @@ fn fmt_row(scheme: &str, r: &TrainRow, elapsed_s: f64) -> String {
     )
 }
 
+/// Checks that `train.csv` holds the rows of episodes 1..=`done`, in order (rows after
+/// `done`, written after the checkpoint, may follow).
+fn check_train_csv(path: &Path, done: usize, ckpt: &Path) -> Result<()> {
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("{}: cannot read the run's history", path.display()))?;
+    let episodes: Vec<Option<usize>> = text
+        .lines()
+        .skip(1)
+        .filter(|l| !l.is_empty())
+        .map(|l| l.split(',').nth(1).and_then(|e| e.parse().ok()))
+        .take(done)
+        .collect();
+    let matching = episodes
+        .iter()
+        .enumerate()
+        .take_while(|&(i, e)| *e == Some(i + 1))
+        .count();
+    if matching < done {
+        bail!(
+            "{}: holds the rows of episodes 1..{matching} only, but checkpoint {} is after episode {done}; refusing to resume",
+            path.display(),
+            ckpt.display()
+        );
+    }
+    Ok(())
+}
+
 /// Keeps the header and the rows of episodes ≤ `done` (the ones the checkpoint covers).
 fn truncate_train_csv(path: &Path, done: usize) -> Result<()> {
     let mut kept = String::from(TRAIN_HEADER);
@@ -122,10 +152,17 @@ pub fn train_one(
         Some(t) => format!("{} T̄={t}", mask.scheme),
         None => mask.scheme.to_string(),
     };
-    let has_checkpoint = latest_checkpoint(dir).map(|p| p.is_dir()).unwrap_or(false);
     let csv_path = dir.join("train.csv");
-    let mut trainer = if resume && has_checkpoint {
-        let t = Trainer::resume(dir, cfg, mask)?;
+    let found = if resume {
+        resume_checkpoint(dir)?
+    } else {
+        None
+    };
+    let mut trainer = if let Some((ckpt, notes)) = found {
+        for n in &notes {
+            eprintln!("{label}: note: {n}");
+        }
+        let t = Trainer::resume(&ckpt, cfg, mask)?;
         if let Some(s) = seed.filter(|&s| s != t.seed) {
             bail!(
                 "{}: the run was started with --seed {}, not {s}; leave --seed out to resume it",
@@ -141,19 +178,37 @@ pub fn train_one(
                 t.total_episodes
             );
         }
+        check_train_csv(&csv_path, t.episodes_done, &ckpt.dir)?;
         truncate_train_csv(&csv_path, t.episodes_done)?;
+        if !notes.is_empty() {
+            eprintln!(
+                "{label}: using the newest intact checkpoint, {}; train.csv is cut back to its episodes 1..{}",
+                ckpt.dir.display(),
+                t.episodes_done
+            );
+            if let Some(name) = ckpt.dir.file_name().and_then(|n| n.to_str()) {
+                write_atomic(&dir.join("checkpoints").join("LATEST"), name.as_bytes())?;
+            }
+        }
         eprintln!(
             "{label}: resuming after episode {} of {}",
             t.episodes_done, t.total_episodes
         );
         t
     } else {
-        if has_checkpoint {
+        if !resume && holds_checkpoint(dir) {
             bail!("{}: already holds a training run; pass --resume to continue it or choose another --out", dir.display());
         }
         if resume {
+            let rows = data_rows(&csv_path);
+            let replaced = match rows {
+                0 => String::new(),
+                n => {
+                    format!(" (train.csv's {n} rows, written before any checkpoint, are replaced)")
+                }
+            };
             eprintln!(
-                "{label}: no checkpoint in {}, starting from scratch",
+                "{label}: no checkpoint in {}, starting from scratch{replaced}",
                 dir.display()
             );
         }
@@ -186,15 +241,22 @@ pub fn train_one(
     progress.set_position(trainer.episodes_done as u64);
     let mut recent: VecDeque<f64> = VecDeque::new();
     let every = cfg.train.checkpoint_every.max(1);
+    // Episodes covered by the newest checkpoint this run has (the resumed one, if any).
+    let mut saved_at = resume.then_some(trainer.episodes_done);
     while trainer.episodes_done < trainer.total_episodes {
-        let row = trainer
-            .train_episode()
-            .with_context(|| match latest_checkpoint(dir) {
-                Ok(p) if p.is_dir() => {
-                    format!("{label}: last good checkpoint kept in {}", p.display())
-                }
-                _ => format!("{label}: no checkpoint had been written yet"),
-            })?;
+        if let Some(signal) = interrupt::requested() {
+            progress.finish();
+            return Err(interrupted(&trainer, dir, &label, signal, saved_at, started)?.into());
+        }
+        let row =
+            train_episode(&mut trainer, &progress, &label).with_context(
+                || match latest_checkpoint(dir) {
+                    Ok(p) if p.is_dir() => {
+                        format!("{label}: last good checkpoint kept in {}", p.display())
+                    }
+                    _ => format!("{label}: no checkpoint had been written yet"),
+                },
+            )?;
         let elapsed = trainer.elapsed_before_s + started.elapsed().as_secs_f64();
         writeln!(csv, "{}", fmt_row(mask.scheme.name(), &row, elapsed))?;
         csv.flush()?;
@@ -210,8 +272,70 @@ pub fn train_one(
         progress.set_position(trainer.episodes_done as u64);
         if trainer.episodes_done % every == 0 || trainer.episodes_done == trainer.total_episodes {
             trainer.save_checkpoint(dir, elapsed)?;
+            saved_at = Some(trainer.episodes_done);
         }
     }
     progress.finish();
     Ok(())
+}
+
+/// One training episode, slot by slot; once a signal has asked to stop, says (once) that
+/// the episode is being finished first.
+fn train_episode(trainer: &mut Trainer, progress: &Progress, label: &str) -> Result<TrainRow> {
+    trainer.begin_episode();
+    let mut told = false;
+    while !trainer.episode_over() {
+        trainer.train_slot()?;
+        if told || trainer.episode_over() {
+            continue;
+        }
+        if let Some(signal) = interrupt::requested() {
+            progress.println(format!(
+                "{label}: {signal} received: finishing episode {} (slot {} of {}), then saving a checkpoint; Ctrl-C again exits at once",
+                trainer.episodes_done + 1,
+                trainer.slots_played(),
+                trainer.cfg.scenario.slots
+            ));
+            told = true;
+        }
+    }
+    Ok(trainer.finish_episode())
+}
+
+/// Saves a checkpoint at the last finished episode (unless the newest one already is) and
+/// describes the stop.
+fn interrupted(
+    trainer: &Trainer,
+    dir: &Path,
+    label: &str,
+    signal: &str,
+    saved_at: Option<usize>,
+    started: Instant,
+) -> Result<Interrupted> {
+    let done = trainer.episodes_done;
+    let saved = if done == 0 {
+        "no episode was finished, so there is no checkpoint".to_string()
+    } else {
+        let ckpt = if saved_at == Some(done) {
+            latest_checkpoint(dir)?
+        } else {
+            let elapsed = trainer.elapsed_before_s + started.elapsed().as_secs_f64();
+            trainer.save_checkpoint(dir, elapsed)?
+        };
+        format!(
+            "checkpoint after episode {done} of {} saved in {}",
+            trainer.total_episodes,
+            ckpt.display()
+        )
+    };
+    Ok(Interrupted(format!(
+        "interrupted by {signal}: {label}: {saved}\nresume with: {}",
+        interrupt::resume_command()
+    )))
+}
+
+fn data_rows(path: &Path) -> usize {
+    std::fs::read_to_string(path)
+        .map(|t| t.lines().skip(1).filter(|l| !l.is_empty()).count())
+        .unwrap_or(0)
 }

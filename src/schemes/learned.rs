@@ -19,6 +19,8 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
+use sha2::{Digest, Sha256};
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 /// Tier-1 learner of one UAV, on either backend (`train.backend`).
@@ -511,6 +513,9 @@ struct TrainState {
     elapsed_s: f64,
     shape: Shape,
     rng: ChaCha8Rng,
+    /// SHA-256 (hex) of every other file of the checkpoint folder, by file name.
+    #[serde(default)]
+    sha256: BTreeMap<String, String>,
 }
 
 /// Running mean that reports NaN when empty.
@@ -694,6 +699,11 @@ impl Trainer {
     /// Whether the current training episode has played all its slots.
     pub fn episode_over(&self) -> bool {
         self.env.done()
+    }
+
+    /// Slots of the current training episode played so far.
+    pub fn slots_played(&self) -> usize {
+        self.env.slot() - 1
     }
 
     /// One slot of Algorithm 1 (lines 6–9): act, step, store, and `updates_per_slot`
@@ -888,7 +898,7 @@ impl Trainer {
         let root = run_dir.join("checkpoints");
         std::fs::create_dir_all(&root)
             .with_context(|| format!("{}: cannot create", root.display()))?;
-        let name = format!("ep{:06}", self.episodes_done);
+        let name = checkpoint_name(self.episodes_done);
         let tmp = root.join(format!("{name}.tmp"));
         if tmp.exists() {
             std::fs::remove_dir_all(&tmp)?;
@@ -901,6 +911,17 @@ impl Trainer {
         for (u, r) in self.dqn_replay.iter().enumerate() {
             r.save(&tmp.join(format!("uav{}_dqn_replay.safetensors", u + 1)))?;
         }
+        write_atomic(
+            &tmp.join("config.toml"),
+            self.cfg.to_toml_string().as_bytes(),
+        )?;
+        let mut sha256 = BTreeMap::new();
+        for entry in std::fs::read_dir(&tmp)? {
+            let path = entry?.path();
+            if let Some(file) = path.file_name().and_then(|n| n.to_str()) {
+                sha256.insert(file.to_string(), sha256_of(&path)?);
+            }
+        }
         let state = TrainState {
             scheme: self.scheme().name().to_string(),
             phase_split: self.learners.mask.phase_split,
@@ -910,14 +931,11 @@ impl Trainer {
             elapsed_s,
             shape: Shape::of(&self.cfg),
             rng: self.rng.clone(),
+            sha256,
         };
         write_atomic(
             &tmp.join("state.json"),
             serde_json::to_string_pretty(&state)?.as_bytes(),
-        )?;
-        write_atomic(
-            &tmp.join("config.toml"),
-            self.cfg.to_toml_string().as_bytes(),
         )?;
         let dest = root.join(&name);
         if dest.exists() {
@@ -934,10 +952,10 @@ impl Trainer {
         Ok(dest)
     }
 
-    /// Restores a run from `run_dir/checkpoints/LATEST`; `cfg` must have the same shape.
-    pub fn resume(run_dir: &Path, cfg: &Config, mask: Mask) -> Result<Self> {
-        let dir = latest_checkpoint(run_dir)?;
-        let state: TrainState = read_state(&dir)?;
+    /// Restores a run from a verified checkpoint; `cfg` must have the same shape.
+    pub fn resume(ckpt: &VerifiedCheckpoint, cfg: &Config, mask: Mask) -> Result<Self> {
+        let dir = ckpt.dir.clone();
+        let state = ckpt.state.clone();
         if state.scheme != mask.scheme.name() || state.phase_split != mask.phase_split {
             bail!(
                 "{}: checkpoint is for scheme {}{}, not {}",
@@ -1006,6 +1024,176 @@ fn read_state(dir: &Path) -> Result<TrainState> {
     serde_json::from_str(&text).with_context(|| format!("{}: malformed", p.display()))
 }
 
+/// Lower-case hex SHA-256 of a file's contents.
+fn sha256_of(path: &Path) -> Result<String> {
+    let mut file =
+        std::fs::File::open(path).with_context(|| format!("{}: cannot read", path.display()))?;
+    let mut hash = Sha256::new();
+    std::io::copy(&mut file, &mut hash)
+        .with_context(|| format!("{}: cannot read", path.display()))?;
+    Ok(format!("{:x}", hash.finalize()))
+}
+
+/// The checkpoint folder name of `episodes_done` episodes.
+fn checkpoint_name(episodes_done: usize) -> String {
+    format!("ep{episodes_done:06}")
+}
+
+/// Which files of a checkpoint [`verify_checkpoint`] hashes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Coverage {
+    /// The agents' weights (what `eval` loads).
+    Agents,
+    /// Everything `--resume` loads: agents, replay memories and config.toml.
+    Resume,
+}
+
+/// A checkpoint whose state.json is consistent and whose files match their checksums.
+#[derive(Debug, Clone)]
+pub struct VerifiedCheckpoint {
+    pub dir: PathBuf,
+    state: TrainState,
+}
+
+/// Reads `dir/state.json`, checks it against the folder name and the run's length, and
+/// checks the SHA-256 of every file `coverage` needs.
+fn verify_checkpoint(dir: &Path, coverage: Coverage) -> Result<TrainState> {
+    let state = read_state(dir)?;
+    let state_path = dir.join("state.json");
+    let name = dir.file_name().and_then(|n| n.to_str()).unwrap_or("");
+    if state.episodes_done > state.total_episodes {
+        bail!(
+            "{}: episodes_done {} exceeds the run's {} episodes",
+            state_path.display(),
+            state.episodes_done,
+            state.total_episodes
+        );
+    }
+    if name != checkpoint_name(state.episodes_done) {
+        bail!(
+            "{}: episodes_done {} does not match the folder name {name}",
+            state_path.display(),
+            state.episodes_done
+        );
+    }
+    if state.sha256.is_empty() {
+        bail!(
+            "{}: no `sha256` checksums of the checkpoint files (written by an older mahdrl?); it cannot be verified",
+            state_path.display()
+        );
+    }
+    let scheme: Scheme = state
+        .scheme
+        .parse()
+        .with_context(|| format!("{}: scheme", state_path.display()))?;
+    let mut files = Vec::new();
+    for u in 1..=state.shape.uavs {
+        files.push(format!("uav{u}_tier1.safetensors"));
+        if scheme.uses_dqn() {
+            files.push(format!("uav{u}_dqn.safetensors"));
+        }
+        if coverage == Coverage::Resume {
+            files.push(format!("uav{u}_tier1_replay.safetensors"));
+            if scheme.uses_dqn() {
+                files.push(format!("uav{u}_dqn_replay.safetensors"));
+            }
+        }
+    }
+    if coverage == Coverage::Resume {
+        files.push("config.toml".to_string());
+    }
+    for file in files {
+        let path = dir.join(&file);
+        let Some(want) = state.sha256.get(&file) else {
+            bail!(
+                "{}: not covered by a checksum in {}",
+                path.display(),
+                state_path.display()
+            );
+        };
+        if !path.is_file() {
+            bail!("{}: missing", path.display());
+        }
+        let got = sha256_of(&path)?;
+        if &got != want {
+            bail!(
+                "{}: damaged: its SHA-256 is {got}, state.json records {want}",
+                path.display()
+            );
+        }
+    }
+    Ok(state)
+}
+
+/// Whether `run_dir` holds a checkpoint of a run (`LATEST` or any `epNNNNNN/` folder).
+pub fn holds_checkpoint(run_dir: &Path) -> bool {
+    let root = run_dir.join("checkpoints");
+    root.join("LATEST").exists() || !checkpoint_folders(&root).is_empty()
+}
+
+/// The `epNNNNNN/` folders under `root`, newest (most episodes) first.
+fn checkpoint_folders(root: &Path) -> Vec<(usize, PathBuf)> {
+    let mut found: Vec<(usize, PathBuf)> = std::fs::read_dir(root)
+        .into_iter()
+        .flatten()
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.is_dir())
+        .filter_map(|p| {
+            let name = p.file_name()?.to_str()?;
+            let digits = name.strip_prefix("ep")?;
+            if digits.len() < 6 || !digits.bytes().all(|b| b.is_ascii_digit()) {
+                return None;
+            }
+            Some((digits.parse().ok()?, p))
+        })
+        .collect();
+    found.sort_by(|a, b| b.cmp(a));
+    found
+}
+
+/// Where `--resume` continues: the newest intact checkpoint under `run_dir/checkpoints/`
+/// (normally the one `LATEST` names), with a note for each one passed over. `None` when no
+/// checkpoint was ever written; an error when there are checkpoints but none is intact.
+pub fn resume_checkpoint(run_dir: &Path) -> Result<Option<(VerifiedCheckpoint, Vec<String>)>> {
+    let root = run_dir.join("checkpoints");
+    let latest_path = root.join("LATEST");
+    let latest = std::fs::read_to_string(&latest_path)
+        .ok()
+        .map(|s| s.trim().to_string());
+    let folders = checkpoint_folders(&root);
+    let mut notes = Vec::new();
+    match &latest {
+        None if !folders.is_empty() => {
+            notes.push(format!("{}: missing", latest_path.display()));
+        }
+        Some(name) if !folders.iter().any(|(_, p)| p.ends_with(name)) => notes.push(format!(
+            "{} names {name}, which is not there",
+            latest_path.display()
+        )),
+        _ => {}
+    }
+    for (_, dir) in &folders {
+        match verify_checkpoint(dir, Coverage::Resume) {
+            Ok(state) => {
+                let ckpt = VerifiedCheckpoint {
+                    dir: dir.clone(),
+                    state,
+                };
+                return Ok(Some((ckpt, notes)));
+            }
+            Err(e) => notes.push(format!("{e:#}")),
+        }
+    }
+    if latest.is_none() && folders.is_empty() {
+        return Ok(None);
+    }
+    bail!(
+        "{}: no intact checkpoint to resume from ({}); train.csv and checkpoints/ were left as they are",
+        root.display(),
+        notes.join("; ")
+    )
+}
+
 /// A trained scheme found on disk.
 #[derive(Debug, Clone)]
 pub struct TrainedRun {
@@ -1019,7 +1207,7 @@ pub struct TrainedRun {
 /// Reads the scheme, T̄ and shape of the run in `run_dir`.
 pub fn inspect_run(run_dir: &Path) -> Result<TrainedRun> {
     let dir = latest_checkpoint(run_dir)?;
-    let state = read_state(&dir)?;
+    let state = verify_checkpoint(&dir, Coverage::Agents)?;
     Ok(TrainedRun {
         run_dir: run_dir.to_path_buf(),
         scheme: state.scheme.parse()?,
@@ -1066,6 +1254,8 @@ pub fn load_controller(run: &TrainedRun, cfg: &Config) -> Result<LearnedControll
     }
     let cfg = run.scheme.adjust_config(cfg);
     let mut learners = Learners::new(&cfg, Mask::new(run.scheme, run.phase_split), 0)?;
-    learners.load(&latest_checkpoint(&run.run_dir)?)?;
+    let dir = latest_checkpoint(&run.run_dir)?;
+    verify_checkpoint(&dir, Coverage::Agents)?;
+    learners.load(&dir)?;
     Ok(LearnedController::new(learners))
 }
