@@ -422,6 +422,7 @@ pub fn run(
         extra.push(("phase_split.csv", splits.as_bytes()));
     }
     extra.push(("eval.csv", rows.as_bytes()));
+    let _renaming = super::interrupt::commit_guard();
     writer.finish(&extra)
 }
 

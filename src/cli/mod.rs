@@ -1,6 +1,7 @@
 //! Command line (MODEL.md §14).
 
 pub mod eval;
+pub mod interrupt;
 pub mod progress;
 pub mod simulate;
 pub mod train;
@@ -12,7 +13,8 @@ use std::path::PathBuf;
 #[command(
     name = "mahdrl",
     version,
-    about = "Multi-UAV WPCN simulator and two-tier DRL trainer (MAHDRL)"
+    about = "Multi-UAV WPCN simulator and two-tier DRL trainer (MAHDRL)",
+    after_help = interrupt::HELP
 )]
 pub struct Cli {
     /// Worker threads (default: every core); each command's --help says what runs on them.
@@ -55,6 +57,7 @@ impl Policy {
 #[derive(Debug, Subcommand)]
 pub enum Command {
     /// Run a non-learning policy and write the per-slot traces.
+    #[command(after_help = interrupt::HELP)]
     Simulate {
         #[command(flatten)]
         config: ConfigArgs,
@@ -83,6 +86,7 @@ pub enum Command {
         threads: Option<usize>,
     },
     /// Train a learned scheme (or `all`) with the paper's Algorithm 1.
+    #[command(after_help = interrupt::HELP)]
     Train {
         #[command(flatten)]
         config: ConfigArgs,
@@ -98,7 +102,7 @@ pub enum Command {
         /// Output folder (train.csv, config.toml, checkpoints/).
         #[arg(long, value_name = "DIR")]
         out: PathBuf,
-        /// Continue the run in --out from its last checkpoint.
+        /// Continue the run in --out from its newest intact checkpoint.
         #[arg(long)]
         resume: bool,
         /// Delete the run (or another run's files) in --out first and train from scratch;
@@ -111,6 +115,7 @@ pub enum Command {
         threads: Option<usize>,
     },
     /// Test stage of trained schemes, plus greedy and random, on the same seeds.
+    #[command(after_help = interrupt::HELP)]
     Eval {
         #[command(flatten)]
         config: ConfigArgs,
@@ -166,15 +171,18 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
             out,
             force,
             ..
-        } => simulate::run(
-            &config,
-            policy,
-            trace.as_deref(),
-            episodes,
-            seed,
-            &out,
-            force,
-        ),
+        } => {
+            interrupt::install_for_output(out.clone())?;
+            simulate::run(
+                &config,
+                policy,
+                trace.as_deref(),
+                episodes,
+                seed,
+                &out,
+                force,
+            )
+        }
         Command::Train {
             config,
             scheme,
@@ -184,15 +192,18 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
             resume,
             force,
             ..
-        } => train::run(
-            &simulate::load_config(&config)?,
-            &scheme,
-            episodes,
-            seed,
-            &out,
-            resume,
-            force,
-        ),
+        } => {
+            interrupt::install_for_training()?;
+            train::run(
+                &simulate::load_config(&config)?,
+                &scheme,
+                episodes,
+                seed,
+                &out,
+                resume,
+                force,
+            )
+        }
         Command::Eval {
             config,
             checkpoint,
@@ -203,15 +214,18 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
             out,
             force,
             ..
-        } => eval::run(
-            &simulate::load_config(&config)?,
-            &checkpoint,
-            schemes.as_deref(),
-            episodes,
-            seed,
-            validation_episodes,
-            &out,
-            force,
-        ),
+        } => {
+            interrupt::install_for_output(out.clone())?;
+            eval::run(
+                &simulate::load_config(&config)?,
+                &checkpoint,
+                schemes.as_deref(),
+                episodes,
+                seed,
+                validation_episodes,
+                &out,
+                force,
+            )
+        }
     }
 }

@@ -81,6 +81,11 @@ impl Progress {
         format!("{} {pos}/{}", self.unit, self.total)
     }
 
+    /// Prints a line on stderr above the bar.
+    pub fn println(&self, msg: String) {
+        self.bar.suspend(|| eprintln!("{msg}"));
+    }
+
     pub fn finish(&self) {
         self.bar.finish_and_clear();
     }

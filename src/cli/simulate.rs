@@ -56,5 +56,6 @@ pub fn run(
         writer.append(p.rows.expect("recorded"))
     })?;
     progress.finish();
+    let _renaming = super::interrupt::commit_guard();
     writer.finish(&[])
 }
