@@ -412,6 +412,46 @@ pub const DEFAULT_ORIGIN: &str = "configs/paper.toml (embedded default)";
 /// The origin named in errors caused by a `--set` override.
 pub const SET_ORIGIN: &str = "--set";
 
+/// The largest seed (`scenario.seed`, `train.seed`, `--seed`, and every episode seed of a
+/// run): TOML integers are signed 64-bit, and an episode's seed must be one that can be
+/// given back as `--seed` to replay it.
+pub const MAX_SEED: u64 = i64::MAX as u64;
+
+/// `key = value`, or `--flag value` for a command-line flag.
+fn named(key: &str, value: impl std::fmt::Display) -> String {
+    match key.starts_with("--") {
+        true => format!("{key} {value}"),
+        false => format!("{key} = {value}"),
+    }
+}
+
+/// Checks that the episode seeds `seed ..= seed + episodes − 1` of a run stay within
+/// `0..=MAX_SEED`; the message names `seed_key` and `episodes_key` with their values.
+pub fn check_run_seeds(
+    seed_key: &str,
+    seed: u64,
+    episodes_key: &str,
+    episodes: usize,
+) -> Result<(), String> {
+    if episodes == 0 {
+        return Ok(());
+    }
+    let last = seed as u128 + episodes as u128 - 1;
+    if last <= MAX_SEED as u128 {
+        return Ok(());
+    }
+    let advice = match (MAX_SEED as u128 + 1).checked_sub(episodes as u128) {
+        Some(top) => format!("use a seed <= {top}"),
+        None => format!("at most {} episodes fit", MAX_SEED as u128 + 1),
+    };
+    Err(format!(
+        "{} with {}: the last episode's seed would be {seed} + {episodes} − 1 = {last}, \
+         beyond the largest seed {MAX_SEED}; {advice}",
+        named(seed_key, seed),
+        named(episodes_key, episodes),
+    ))
+}
+
 /// A configuration error. Its `Display` is one line naming the file (or `--set`) and the key.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum ConfigError {
@@ -524,7 +564,7 @@ impl Config {
                 origin: origin.to_string(),
                 line,
                 column,
-                message: one_line(e.message()),
+                message: integer_range_hint(one_line(e.message())),
             }
         })?;
         let catalog = key_catalog();
@@ -540,8 +580,20 @@ impl Config {
                     p if p == "." => "(top level)".to_string(),
                     p => p,
                 };
-                let message = one_line(e.inner().message());
+                let mut message = one_line(e.inner().message());
                 let head = section_key(&segments);
+                let integer_key = head.as_ref().is_some_and(|h| {
+                    h == &key
+                        && h.split_once('.').is_some_and(|(s, k)| {
+                            catalog
+                                .get(s)
+                                .and_then(|t| t.get(k))
+                                .is_some_and(Value::is_integer)
+                        })
+                });
+                if integer_key && message.starts_with("invalid value: integer") {
+                    message.push_str(&format!("; {key} must be an integer in 0..={}", i64::MAX));
+                }
                 if overridden.iter().any(|o| Some(o) == head.as_ref()) {
                     ConfigError::Key {
                         origin: SET_ORIGIN.to_string(),
@@ -572,6 +624,15 @@ impl Config {
             other => other,
         })?;
         Ok(config)
+    }
+}
+
+/// Adds the integer range to the TOML parser's message about a too large integer.
+fn integer_range_hint(message: String) -> String {
+    if message.contains("too large") {
+        format!("{message} (integer keys take 0..={})", i64::MAX)
+    } else {
+        message
     }
 }
 
@@ -670,6 +731,16 @@ fn apply_override(
             key_list(section_catalog)
         ))
     })?;
+    if default.is_integer() {
+        if let Some(v) = integer_literal(raw) {
+            if !(0..=i64::MAX as i128).contains(&v) {
+                return Err(err(format!(
+                    "{section}.{key} = {raw} is out of range: it must be an integer in 0..={}",
+                    i64::MAX
+                )));
+            }
+        }
+    }
     let value = override_value(raw, default);
     match table
         .entry(section.to_string())
@@ -688,6 +759,24 @@ fn apply_override(
         }
     }
     Ok(format!("{section}.{key}"))
+}
+
+/// The value of a decimal integer literal (sign and `_` separators allowed) of any size.
+fn integer_literal(raw: &str) -> Option<i128> {
+    let digits: String = raw.chars().filter(|&c| c != '_').collect();
+    let unsigned = digits.strip_prefix(['+', '-']).unwrap_or(&digits);
+    if unsigned.is_empty() || !unsigned.chars().all(|c| c.is_ascii_digit()) {
+        return None;
+    }
+    // Longer than any i128: keep the sign, saturate the size.
+    Some(
+        digits
+            .parse::<i128>()
+            .unwrap_or(match digits.starts_with('-') {
+                true => i128::MIN,
+                false => i128::MAX,
+            }),
+    )
 }
 
 /// The override value typed by the target key: parsed as a TOML value, else taken as a
@@ -820,13 +909,19 @@ impl Config {
             ("scenario.seed", self.scenario.seed),
             ("train.seed", self.train.seed),
         ] {
-            ensure(seed <= i64::MAX as u64, &[key], || {
+            ensure(seed <= MAX_SEED, &[key], || {
                 format!(
-                    "{key} = {seed} must be <= {} (TOML integers are signed 64-bit)",
-                    i64::MAX
+                    "{key} = {seed} must be in 0..={MAX_SEED} (TOML integers are signed 64-bit)"
                 )
             })?;
         }
+        check_run_seeds(
+            "train.seed",
+            self.train.seed,
+            "train.episodes",
+            self.train.episodes,
+        )
+        .map_err(|m| invalid(&["train.seed", "train.episodes"], m))?;
         let as_value = Value::try_from(self).map_err(|e| {
             invalid(
                 &[],
@@ -892,6 +987,12 @@ impl Config {
                 })?;
             }
         }
+        ensure(h.efficiency_curve.len() >= 2, &[curve], || {
+            format!(
+                "{curve} has 1 point; linear interpolation needs at least 2 \
+                 (for a constant efficiency give two points with the same efficiency, MODEL.md §3)"
+            )
+        })?;
         positive("harvester.logistic_m_w", h.logistic_m_w)?;
         positive("harvester.logistic_a", h.logistic_a)?;
         positive("harvester.logistic_b_w", h.logistic_b_w)?;
@@ -1056,6 +1157,52 @@ impl Config {
             })?;
         }
         Ok(())
+    }
+
+    /// Settings that are valid but probably not meant, one line each (the commands print
+    /// them as `warning:` lines). `training` adds those that matter only to `train`.
+    pub fn warnings(&self, training: bool) -> Vec<String> {
+        let mut out = Vec::new();
+        let h = &self.harvester;
+        if h.model == HarvesterModel::Piecewise {
+            let (lo, hi) = (h.sensitivity_dbm, h.saturation_dbm);
+            let first = h.efficiency_curve.first().copied();
+            let last = h.efficiency_curve.last().copied();
+            if let (Some([first_dbm, first_eta]), Some([last_dbm, last_eta])) = (first, last) {
+                let span = format!(
+                    "harvester.efficiency_curve spans [{first_dbm}, {last_dbm}] dBm, less than \
+                     [harvester.sensitivity_dbm, harvester.saturation_dbm] = [{lo}, {hi}] dBm"
+                );
+                if first_dbm > lo {
+                    out.push(format!(
+                        "{span}: from {lo} to {first_dbm} dBm the efficiency is held at the \
+                         first point's {first_eta} (MODEL.md §3)"
+                    ));
+                }
+                if last_dbm < hi {
+                    out.push(format!(
+                        "{span}: from {last_dbm} to {hi} dBm the efficiency is held at the \
+                         last point's {last_eta} (MODEL.md §3)"
+                    ));
+                }
+            }
+        }
+        let d = &self.dqn;
+        if training && d.lr_end > d.lr_start {
+            out.push(format!(
+                "dqn.lr_end = {} > dqn.lr_start = {}: the DQN learning rate grows during \
+                 training instead of decaying (MODEL.md §9)",
+                d.lr_end, d.lr_start
+            ));
+        }
+        if training && d.eps_end > d.eps_start {
+            out.push(format!(
+                "dqn.eps_end = {} > dqn.eps_start = {}: exploration grows during training \
+                 instead of decaying (MODEL.md §9)",
+                d.eps_end, d.eps_start
+            ));
+        }
+        out
     }
 
     /// The `section.key`s whose values differ between two configurations, in file order

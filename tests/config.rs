@@ -445,3 +445,168 @@ fn phase_split_grid_beyond_the_episode_is_refused_for_phase_division_only() {
         .check_phase_split_grid()
         .is_ok());
 }
+
+#[test]
+fn efficiency_curve_with_one_point_is_refused() {
+    let msg = err_msg(set(&["harvester.efficiency_curve=[[-10, 0.3]]"]));
+    assert_eq!(
+        msg,
+        "--set: harvester.efficiency_curve has 1 point; linear interpolation needs at least 2 \
+         (for a constant efficiency give two points with the same efficiency, MODEL.md §3)"
+    );
+    // Two points with the same efficiency: a constant one, accepted.
+    let c = set(&["harvester.efficiency_curve=[[-10, 0.3], [7, 0.3]]"]).unwrap();
+    assert_eq!(c.harvester.efficiency_curve, vec![[-10.0, 0.3], [7.0, 0.3]]);
+}
+
+#[test]
+fn default_configs_have_no_warnings() {
+    for c in [
+        Config::default(),
+        Config::load(Some(&config_file("example.toml")), &[]).unwrap(),
+        Config::load(Some(&config_file("learning_check.toml")), &[]).unwrap(),
+    ] {
+        assert_eq!(c.warnings(true), Vec::<String>::new());
+    }
+}
+
+#[test]
+fn increasing_schedules_warn_for_training_only() {
+    let c = set(&["dqn.lr_end=0.1", "dqn.eps_start=0.1", "dqn.eps_end=0.5"]).unwrap();
+    assert_eq!(
+        c.warnings(true),
+        vec![
+            "dqn.lr_end = 0.1 > dqn.lr_start = 0.01: the DQN learning rate grows during \
+             training instead of decaying (MODEL.md §9)",
+            "dqn.eps_end = 0.5 > dqn.eps_start = 0.1: exploration grows during training \
+             instead of decaying (MODEL.md §9)",
+        ]
+    );
+    assert_eq!(c.warnings(false), Vec::<String>::new());
+    // Equal ends: a constant schedule, no warning.
+    let c = set(&["dqn.lr_end=0.01", "dqn.eps_end=0.9"]).unwrap();
+    assert_eq!(c.warnings(true), Vec::<String>::new());
+}
+
+#[test]
+fn efficiency_curve_not_covering_sensitivity_to_saturation_warns() {
+    // [-8, 5] inside [P_sen, P_sat] = [-10, 7]: both ends are held flat.
+    let c = set(&["harvester.efficiency_curve=[[-8, 0.1], [5, 0.5]]"]).unwrap();
+    let span = "harvester.efficiency_curve spans [-8, 5] dBm, less than \
+                [harvester.sensitivity_dbm, harvester.saturation_dbm] = [-10, 7] dBm";
+    assert_eq!(
+        c.warnings(false),
+        vec![
+            format!(
+                "{span}: from -10 to -8 dBm the efficiency is held at the first point's 0.1 \
+                 (MODEL.md §3)"
+            ),
+            format!(
+                "{span}: from 5 to 7 dBm the efficiency is held at the last point's 0.5 \
+                 (MODEL.md §3)"
+            ),
+        ]
+    );
+    // The logistic model does not use the table.
+    let c = set(&[
+        "harvester.efficiency_curve=[[-8, 0.1], [5, 0.5]]",
+        "harvester.model=logistic",
+    ])
+    .unwrap();
+    assert_eq!(c.warnings(true), Vec::<String>::new());
+}
+
+#[test]
+fn integer_overrides_outside_the_range_name_it() {
+    let msg = err_msg(set(&["scenario.seed=18446744073709551615"]));
+    assert_eq!(
+        msg,
+        "--set `scenario.seed=18446744073709551615`: scenario.seed = 18446744073709551615 is out \
+         of range: it must be an integer in 0..=9223372036854775807"
+    );
+    let msg = err_msg(set(&["train.seed=-1"]));
+    assert_eq!(
+        msg,
+        "--set `train.seed=-1`: train.seed = -1 is out of range: it must be an integer in \
+         0..=9223372036854775807"
+    );
+    let msg = err_msg(set(&[
+        "scenario.uavs=99999999999999999999999999999999999999999",
+    ]));
+    assert_contains(
+        &msg,
+        &["scenario.uavs = 99999999999999999999999999999999999999999 is out of range"],
+    );
+    // The largest seed is accepted (with a one-episode training run).
+    let c = set(&[
+        "scenario.seed=9223372036854775807",
+        "train.seed=9223372036854775807",
+        "train.episodes=1",
+    ])
+    .unwrap();
+    assert_eq!(c.scenario.seed, mahdrl::config::MAX_SEED);
+    assert_eq!(c.train.seed, 9223372036854775807);
+}
+
+#[test]
+fn seeds_outside_the_range_in_a_file_say_the_range() {
+    let msg = err_msg(parse("[scenario]\nseed = -1\n"));
+    assert_eq!(
+        msg,
+        "test.toml, line 2, column 8: scenario.seed: invalid value: integer `-1`, expected u64; \
+         scenario.seed must be an integer in 0..=9223372036854775807"
+    );
+    let msg = err_msg(parse("[train]\nseed = 18446744073709551615\n"));
+    assert_contains(&msg, &["test.toml", "line 2", "0..=9223372036854775807"]);
+}
+
+#[test]
+fn train_seed_whose_episodes_pass_the_largest_seed_is_refused() {
+    // 9223372036854775000 + 2000 − 1 = 9223372036854776999 > 9223372036854775807;
+    // the largest usable seed is 9223372036854775807 − 2000 + 1 = 9223372036854773808.
+    let msg = err_msg(set(&["train.seed=9223372036854775000"]));
+    assert_eq!(
+        msg,
+        "--set: train.seed = 9223372036854775000 with train.episodes = 2000: the last \
+         episode's seed would be 9223372036854775000 + 2000 − 1 = 9223372036854776999, beyond \
+         the largest seed 9223372036854775807; use a seed <= 9223372036854773808"
+    );
+    set(&["train.seed=9223372036854773808"]).unwrap();
+}
+
+#[test]
+fn run_seeds_check_names_flags_and_numbers() {
+    use mahdrl::config::{check_run_seeds, MAX_SEED};
+    assert_eq!(check_run_seeds("--seed", MAX_SEED, "--episodes", 1), Ok(()));
+    assert_eq!(
+        check_run_seeds("--seed", MAX_SEED - 9, "--episodes", 10),
+        Ok(())
+    );
+    assert_eq!(
+        check_run_seeds("--seed", MAX_SEED - 8, "--episodes", 10),
+        Err(
+            "--seed 9223372036854775799 with --episodes 10: the last episode's seed would be \
+             9223372036854775799 + 10 − 1 = 9223372036854775808, beyond the largest seed \
+             9223372036854775807; use a seed <= 9223372036854775798"
+                .to_string()
+        )
+    );
+    let msg = check_run_seeds("--seed", 0, "--episodes", usize::MAX).unwrap_err();
+    assert!(
+        msg.ends_with("at most 9223372036854775808 episodes fit"),
+        "{msg}"
+    );
+}
+
+#[test]
+fn repeated_set_last_wins_even_over_an_invalid_value() {
+    let c = set(&[
+        "scenario.uavs=abc",
+        "scenario.uavs=3",
+        "sac.hidden=[8]",
+        "sac.hidden=[16,16]",
+    ])
+    .unwrap();
+    assert_eq!(c.scenario.uavs, 3);
+    assert_eq!(c.sac.hidden, vec![16, 16]);
+}
