@@ -5,6 +5,7 @@ pub mod agents;
 pub mod cli;
 pub mod config;
 pub mod env;
+pub mod memory;
 pub mod output;
 pub mod parallel;
 pub mod schemes;
