@@ -5,6 +5,8 @@ pub mod progress;
 pub mod simulate;
 pub mod train;
 
+use crate::memory;
+use crate::schemes::kind::Scheme;
 use clap::{Parser, Subcommand, ValueEnum};
 use std::path::PathBuf;
 
@@ -68,7 +70,7 @@ pub enum Command {
         #[arg(long, default_value_t = 1)]
         episodes: usize,
         /// Seed of the first episode; episode e uses seed + e − 1.
-        #[arg(long, default_value_t = 1)]
+        #[arg(long, default_value_t = 1, value_parser = parse_seed)]
         seed: u64,
         /// Output folder.
         #[arg(long, value_name = "DIR")]
@@ -85,7 +87,7 @@ pub enum Command {
         #[arg(long)]
         episodes: Option<usize>,
         /// Seed of the run (default: train.seed); episode e uses seed + e − 1.
-        #[arg(long)]
+        #[arg(long, value_parser = parse_seed)]
         seed: Option<u64>,
         /// Output folder (train.csv, config.toml, checkpoints/).
         #[arg(long, value_name = "DIR")]
@@ -108,7 +110,7 @@ pub enum Command {
         #[arg(long, default_value_t = 10)]
         episodes: usize,
         /// Seed of the first evaluation episode (distinct from training seeds by default).
-        #[arg(long, default_value_t = 1_000_001)]
+        #[arg(long, default_value_t = 1_000_001, value_parser = parse_seed)]
         seed: u64,
         /// Output folder.
         #[arg(long, value_name = "DIR")]
@@ -116,12 +118,39 @@ pub enum Command {
     },
 }
 
+/// A `--seed` value: an integer in `0..=MAX_SEED`, the range of the config's seed keys.
+fn parse_seed(s: &str) -> Result<u64, String> {
+    let max = crate::config::MAX_SEED;
+    match s.trim().parse::<u64>() {
+        Ok(v) if v <= max => Ok(v),
+        _ => Err(format!("a seed must be an integer in 0..={max}")),
+    }
+}
+
+/// Loads the configuration and prints its warnings (`training`: also those about training).
+fn load_config(args: &ConfigArgs, training: bool) -> anyhow::Result<crate::config::Config> {
+    let cfg = simulate::load_config(args)?;
+    for w in cfg.warnings(training) {
+        eprintln!("warning: {w}");
+    }
+    Ok(cfg)
+}
+
+/// Refuses a run whose episode seeds would pass [`crate::config::MAX_SEED`].
+fn check_run_seeds(
+    seed_key: &str,
+    seed: u64,
+    episodes_key: &str,
+    episodes: usize,
+) -> anyhow::Result<()> {
+    crate::config::check_run_seeds(seed_key, seed, episodes_key, episodes)
+        .map_err(anyhow::Error::msg)
+}
+
 /// Runs a parsed command line.
 pub fn run(cli: Cli) -> anyhow::Result<()> {
-    if cli.threads == Some(0) {
-        anyhow::bail!("--threads must be at least 1");
-    }
-    crate::parallel::init(cli.threads);
+    crate::parallel::check_threads(cli.threads).map_err(anyhow::Error::msg)?;
+    let threads = crate::parallel::init(cli.threads);
     match cli.command {
         Command::Simulate {
             config,
@@ -130,7 +159,12 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
             episodes,
             seed,
             out,
-        } => simulate::run(&config, policy, trace.as_deref(), episodes, seed, &out),
+        } => {
+            let cfg = load_config(&config, false)?;
+            check_run_seeds("--seed", seed, "--episodes", episodes)?;
+            memory::check(&cfg, &memory::Workload::Simulate { episodes, threads })?;
+            simulate::run(&cfg, policy, trace.as_deref(), episodes, seed, &out)
+        }
         Command::Train {
             config,
             scheme,
@@ -138,14 +172,26 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
             seed,
             out,
             resume,
-        } => train::run(
-            &simulate::load_config(&config)?,
-            &scheme,
-            episodes,
-            seed,
-            &out,
-            resume,
-        ),
+        } => {
+            let cfg = load_config(&config, true)?;
+            check_run_seeds(
+                if seed.is_some() {
+                    "--seed"
+                } else {
+                    "train.seed"
+                },
+                seed.unwrap_or(cfg.train.seed),
+                if episodes.is_some() {
+                    "--episodes"
+                } else {
+                    "train.episodes"
+                },
+                episodes.unwrap_or(cfg.train.episodes),
+            )?;
+            let schemes = train::schemes_to_train(&scheme)?;
+            memory::check(&cfg, &memory::Workload::Train { schemes })?;
+            train::run(&cfg, &scheme, episodes, seed, &out, resume)
+        }
         Command::Eval {
             config,
             checkpoint,
@@ -153,13 +199,21 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
             episodes,
             seed,
             out,
-        } => eval::run(
-            &simulate::load_config(&config)?,
-            &checkpoint,
-            schemes.as_deref(),
-            episodes,
-            seed,
-            &out,
-        ),
+        } => {
+            let cfg = load_config(&config, false)?;
+            check_run_seeds("--seed", seed, "--episodes", episodes)?;
+            // Networks unless --schemes names only non-learning ones.
+            let learned = schemes.as_deref().is_none_or(|list| {
+                list.split(',')
+                    .any(|n| n.trim().parse::<Scheme>().map_or(true, |s| s.is_learning()))
+            });
+            let work = memory::Workload::Eval {
+                episodes,
+                threads,
+                learned,
+            };
+            memory::check(&cfg, &work)?;
+            eval::run(&cfg, &checkpoint, schemes.as_deref(), episodes, seed, &out)
+        }
     }
 }

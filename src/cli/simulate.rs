@@ -17,18 +17,17 @@ pub fn load_config(args: &ConfigArgs) -> Result<Config> {
 }
 
 pub fn run(
-    args: &ConfigArgs,
+    cfg: &Config,
     policy: Policy,
     trace: Option<&Path>,
     episodes: usize,
     seed: u64,
     out: &Path,
 ) -> Result<()> {
-    let cfg = load_config(args)?;
     if episodes == 0 {
         bail!("--episodes must be at least 1");
     }
-    let env_params = crate::env::Params::from_config(&cfg);
+    let env_params = crate::env::Params::from_config(cfg);
     let trace = match (policy, trace) {
         (Policy::Trace, Some(dir)) => Some(TracePolicy::load(dir, &env_params)?),
         (Policy::Trace, None) => bail!("--policy trace needs --trace DIR (with actions.csv)"),
@@ -50,7 +49,7 @@ pub fn run(
         episodes as u64,
         "{bar:30} episode {pos}/{len} {msg} ETA {eta}",
     );
-    let played = play_episodes(&cfg, make, name, episodes, seed, true, |p| {
+    let played = play_episodes(cfg, make, name, episodes, seed, true, |p| {
         progress.set_message(format!("C_total {:.2}", p.summary.c_total));
         progress.inc(1);
     })?;
