@@ -6,6 +6,8 @@ pub mod progress;
 pub mod simulate;
 pub mod train;
 
+use crate::memory;
+use crate::schemes::kind::Scheme;
 use clap::{Parser, Subcommand, ValueEnum};
 use std::path::PathBuf;
 
@@ -71,7 +73,7 @@ pub enum Command {
         #[arg(long, default_value_t = 1)]
         episodes: usize,
         /// Seed of the first episode; episode e uses seed + e − 1.
-        #[arg(long, default_value_t = 1)]
+        #[arg(long, default_value_t = 1, value_parser = parse_seed)]
         seed: u64,
         /// Output folder.
         #[arg(long, value_name = "DIR")]
@@ -97,7 +99,7 @@ pub enum Command {
         #[arg(long)]
         episodes: Option<usize>,
         /// Seed of the run (default: train.seed); episode e uses seed + e − 1.
-        #[arg(long)]
+        #[arg(long, value_parser = parse_seed)]
         seed: Option<u64>,
         /// Output folder (train.csv, config.toml, checkpoints/).
         #[arg(long, value_name = "DIR")]
@@ -129,7 +131,7 @@ pub enum Command {
         #[arg(long, default_value_t = 10)]
         episodes: usize,
         /// Seed of the first evaluation episode (distinct from training seeds by default).
-        #[arg(long, default_value_t = 1_000_001)]
+        #[arg(long, default_value_t = 1_000_001, value_parser = parse_seed)]
         seed: u64,
         /// Episodes phase-division's T̄ is chosen on, with the seeds after the evaluation
         /// ones (default: --episodes); 0 chooses it on the evaluation episodes themselves.
@@ -149,6 +151,35 @@ pub enum Command {
     },
 }
 
+/// A `--seed` value: an integer in `0..=MAX_SEED`, the range of the config's seed keys.
+fn parse_seed(s: &str) -> Result<u64, String> {
+    let max = crate::config::MAX_SEED;
+    match s.trim().parse::<u64>() {
+        Ok(v) if v <= max => Ok(v),
+        _ => Err(format!("a seed must be an integer in 0..={max}")),
+    }
+}
+
+/// Loads the configuration and prints its warnings (`training`: also those about training).
+fn load_config(args: &ConfigArgs, training: bool) -> anyhow::Result<crate::config::Config> {
+    let cfg = simulate::load_config(args)?;
+    for w in cfg.warnings(training) {
+        eprintln!("warning: {w}");
+    }
+    Ok(cfg)
+}
+
+/// Refuses a run whose episode seeds would pass [`crate::config::MAX_SEED`].
+fn check_run_seeds(
+    seed_key: &str,
+    seed: u64,
+    episodes_key: &str,
+    episodes: usize,
+) -> anyhow::Result<()> {
+    crate::config::check_run_seeds(seed_key, seed, episodes_key, episodes)
+        .map_err(anyhow::Error::msg)
+}
+
 /// Runs a parsed command line.
 pub fn run(cli: Cli) -> anyhow::Result<()> {
     // `--threads` after the subcommand wins over one before it.
@@ -157,10 +188,8 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         | Command::Train { threads, .. }
         | Command::Eval { threads, .. } => threads.or(cli.threads),
     };
-    if threads == Some(0) {
-        anyhow::bail!("--threads must be at least 1");
-    }
-    crate::parallel::init(threads);
+    crate::parallel::check_threads(threads).map_err(anyhow::Error::msg)?;
+    let threads = crate::parallel::init(threads);
     match cli.command {
         Command::Simulate {
             config,
@@ -172,16 +201,11 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
             force,
             ..
         } => {
+            let cfg = load_config(&config, false)?;
+            check_run_seeds("--seed", seed, "--episodes", episodes)?;
+            memory::check(&cfg, &memory::Workload::Simulate { episodes, threads })?;
             interrupt::install_for_output(out.clone())?;
-            simulate::run(
-                &config,
-                policy,
-                trace.as_deref(),
-                episodes,
-                seed,
-                &out,
-                force,
-            )
+            simulate::run(&cfg, policy, trace.as_deref(), episodes, seed, &out, force)
         }
         Command::Train {
             config,
@@ -193,16 +217,25 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
             force,
             ..
         } => {
+            let cfg = load_config(&config, true)?;
+            check_run_seeds(
+                if seed.is_some() {
+                    "--seed"
+                } else {
+                    "train.seed"
+                },
+                seed.unwrap_or(cfg.train.seed),
+                if episodes.is_some() {
+                    "--episodes"
+                } else {
+                    "train.episodes"
+                },
+                episodes.unwrap_or(cfg.train.episodes),
+            )?;
+            let schemes = train::schemes_to_train(&scheme)?;
+            memory::check(&cfg, &memory::Workload::Train { schemes })?;
             interrupt::install_for_training()?;
-            train::run(
-                &simulate::load_config(&config)?,
-                &scheme,
-                episodes,
-                seed,
-                &out,
-                resume,
-                force,
-            )
+            train::run(&cfg, &scheme, episodes, seed, &out, resume, force)
         }
         Command::Eval {
             config,
@@ -215,9 +248,22 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
             force,
             ..
         } => {
+            let cfg = load_config(&config, false)?;
+            check_run_seeds("--seed", seed, "--episodes", episodes)?;
+            // Networks unless --schemes names only non-learning ones.
+            let learned = schemes.as_deref().is_none_or(|list| {
+                list.split(',')
+                    .any(|n| n.trim().parse::<Scheme>().map_or(true, |s| s.is_learning()))
+            });
+            let work = memory::Workload::Eval {
+                episodes,
+                threads,
+                learned,
+            };
+            memory::check(&cfg, &work)?;
             interrupt::install_for_output(out.clone())?;
             eval::run(
-                &simulate::load_config(&config)?,
+                &cfg,
                 &checkpoint,
                 schemes.as_deref(),
                 episodes,

@@ -17,7 +17,7 @@ pub fn load_config(args: &ConfigArgs) -> Result<Config> {
 }
 
 pub fn run(
-    args: &ConfigArgs,
+    cfg: &Config,
     policy: Policy,
     trace: Option<&Path>,
     episodes: usize,
@@ -25,11 +25,10 @@ pub fn run(
     out: &Path,
     force: bool,
 ) -> Result<()> {
-    let cfg = load_config(args)?;
     if episodes == 0 {
         bail!("--episodes must be at least 1");
     }
-    let env_params = crate::env::Params::from_config(&cfg);
+    let env_params = crate::env::Params::from_config(cfg);
     let trace = match (policy, trace) {
         (Policy::Trace, Some(dir)) => Some(TracePolicy::load(dir, &env_params)?),
         (Policy::Trace, None) => bail!("--policy trace needs --trace DIR (with actions.csv)"),
@@ -48,7 +47,7 @@ pub fn run(
     let mut writer = RunWriter::create(out, &cfg.to_toml_string())?;
     let name = policy.name();
     let progress = Progress::new(episodes as u64, "episode");
-    play_episodes(&cfg, make, name, episodes, seed, true, |p| {
+    play_episodes(cfg, make, name, episodes, seed, true, |p| {
         progress.update(
             p.episode as u64,
             &format!("C_total {:.2}", p.summary.c_total),
