@@ -463,7 +463,8 @@ fn phase_division_chooses_t_on_validation_episodes_and_reports_it_on_the_evaluat
     );
     // No room for the validation seeds: refused, unless T̄ is chosen on the evaluation
     // episodes or phase-division is not evaluated.
-    let max = u64::MAX.to_string();
+    // the largest seed: evaluation episode 1 uses it, validation episode 1 would need one more
+    let max = mahdrl::config::MAX_SEED.to_string();
     let (r, o) = (p(&run), p(&e("max")));
     let err = fails(&args(
         "eval",
@@ -481,7 +482,7 @@ fn phase_division_chooses_t_on_validation_episodes_and_reports_it_on_the_evaluat
     ));
     assert!(
         err.contains(
-            "--seed 18446744073709551615 with --episodes 1 leaves no room for 1 validation seeds"
+            "--seed 9223372036854775807 with --episodes 1 leaves no room for 1 validation seeds up to the largest seed 9223372036854775807"
         ),
         "{err}"
     );

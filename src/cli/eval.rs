@@ -237,12 +237,15 @@ pub fn run(
     let selection = match validation_episodes.unwrap_or(episodes) {
         0 => (episodes, seed),
         n => {
-            let first = (seed.checked_add(episodes as u64))
-                .filter(|f| f.checked_add(n as u64 - 1).is_some());
+            let first = (seed.checked_add(episodes as u64)).filter(|f| {
+                f.checked_add(n as u64 - 1)
+                    .is_some_and(|last| last <= crate::config::MAX_SEED)
+            });
             match first {
                 Some(first) => (n, first),
                 None if entries.iter().any(|e| matches!(e, Entry::Search(_))) => bail!(
-                    "--seed {seed} with --episodes {episodes} leaves no room for {n} validation seeds below 2^64; lower --seed or give --validation-episodes 0"
+                    "--seed {seed} with --episodes {episodes} leaves no room for {n} validation seeds up to the largest seed {}; lower --seed or give --validation-episodes 0",
+                    crate::config::MAX_SEED
                 ),
                 None => (episodes, seed),
             }
