@@ -320,6 +320,17 @@ pub enum NextObs {
     NextSubslot,
 }
 
+/// Which actions the DQN target's max runs over (`dqn.target_actions`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TargetActions {
+    /// Every WN (the paper's `max_a'`).
+    All,
+    /// The WNs the UAV knows to be I-nodes at the next observation (only they can be
+    /// associated; the others' Q-values are never trained).
+    KnownInodes,
+}
+
 /// `[dqn]` (MODEL.md §9).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -334,6 +345,25 @@ pub struct DqnConfig {
     pub buffer: usize,
     pub batch: usize,
     pub next_obs: NextObs,
+    /// Huber threshold δ on the TD error; 0: the paper's ½·MSE.
+    pub huber_delta: f64,
+    /// Global gradient-norm limit of each update; 0: no clipping.
+    pub grad_clip_norm: f64,
+    /// Double-DQN target (the evaluate net picks a', the target net values it).
+    pub double: bool,
+    pub target_actions: TargetActions,
+}
+
+impl DqnConfig {
+    /// The stabilisers of the DQN update these keys select.
+    pub fn stability(&self) -> crate::agents::dqn::DqnStability {
+        let on = |v: f64| (v > 0.0).then_some(v);
+        crate::agents::dqn::DqnStability {
+            huber_delta: on(self.huber_delta),
+            grad_clip_norm: on(self.grad_clip_norm),
+            double: self.double,
+        }
+    }
 }
 
 impl Default for DqnConfig {
@@ -349,6 +379,10 @@ impl Default for DqnConfig {
             buffer: 131072,
             batch: 128,
             next_obs: NextObs::SameSubslot,
+            huber_delta: 0.0,
+            grad_clip_norm: 0.0,
+            double: false,
+            target_actions: TargetActions::All,
         }
     }
 }
@@ -1125,6 +1159,14 @@ impl Config {
         unit_interval("dqn.gamma", d.gamma)?;
         at_least_one("dqn.target_sync", d.target_sync)?;
         check_replay("dqn", d.buffer, d.batch)?;
+        for (key, v) in [
+            ("dqn.huber_delta", d.huber_delta),
+            ("dqn.grad_clip_norm", d.grad_clip_norm),
+        ] {
+            ensure(v >= 0.0 && v.is_finite(), &[key], || {
+                format!("{key} = {v} must be finite and >= 0 (0: off)")
+            })?;
+        }
 
         let t = &self.train;
         at_least_one("train.episodes", t.episodes)?;

@@ -177,7 +177,12 @@ impl Dims {
 
     /// One UAV's DQN replay at capacity: o, a, r, o', done as 4-byte values.
     fn dqn_replay_bytes(&self, cfg: &Config) -> u128 {
-        let row = mul(&[2, self.obs2]).saturating_add(3);
+        // obs, next_obs, action, reward, done, and W next_valid flags with known_inodes
+        let mask = match cfg.dqn.target_actions {
+            crate::config::TargetActions::All => 0,
+            crate::config::TargetActions::KnownInodes => self.w,
+        };
+        let row = mul(&[2, self.obs2]).saturating_add(3).saturating_add(mask);
         mul(&[replay_rows(cfg.dqn.buffer), row, 4])
     }
 

@@ -167,11 +167,16 @@ fn learning_check_runs_are_bit_identical_across_backends() {
                 "--out".into(),
                 out.to_str().unwrap().into(),
             ]);
-            // every column but the last (elapsed_s)
+            // every column but elapsed_s (the 12th)
             std::fs::read_to_string(out.join("train.csv"))
                 .unwrap()
                 .lines()
-                .map(|l| l.rsplit_once(',').unwrap().0.to_string())
+                .map(|l| {
+                    let mut fields: Vec<&str> = l.split(',').collect();
+                    assert_eq!(fields.len(), 25, "{l}");
+                    fields.remove(11);
+                    fields.join(",")
+                })
                 .collect::<Vec<_>>()
         };
         let (c, f) = (run("candle"), run("fused"));

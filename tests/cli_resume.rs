@@ -110,10 +110,18 @@ fn bytes(path: &Path) -> Vec<u8> {
 }
 
 /// train.csv without its last column (elapsed_s, the only wall-clock quantity).
+/// train.csv's lines without the `elapsed_s` column (the 12th), the only one that differs
+/// between an interrupted and an uninterrupted run.
 fn without_elapsed(path: &Path) -> Vec<String> {
     read(path)
         .lines()
-        .map(|l| l.rsplit_once(',').map(|(a, _)| a).unwrap_or(l).to_string())
+        .map(|l| {
+            let mut fields: Vec<&str> = l.split(',').collect();
+            if fields.len() > 11 {
+                fields.remove(11);
+            }
+            fields.join(",")
+        })
         .collect()
 }
 
@@ -593,6 +601,44 @@ fn a_signal_stops_simulate_and_eval_leaving_only_partial_files() {
         finals.sort();
         assert!(finals.is_empty(), "{cmd}: final files left: {finals:?}");
     }
+}
+
+/// The DQN stabilisers and the masked target (its replay stores next_valid) resume exactly:
+/// an interrupted run continued with --resume equals the uninterrupted one.
+#[test]
+fn a_run_with_every_dqn_stabiliser_resumes_exactly() {
+    let tmp = tempfile::tempdir().unwrap();
+    let sets: Vec<&str> = SLOW
+        .iter()
+        .copied()
+        .chain([
+            "train.checkpoint_every=1000",
+            "dqn.huber_delta=1.0",
+            "dqn.grad_clip_norm=10.0",
+            "dqn.double=true",
+            "dqn.target_actions=\"known_inodes\"",
+            "dqn.next_obs=\"next_subslot\"",
+        ])
+        .collect();
+    let n = 12;
+    let a = tmp.path().join("a");
+    ok(&train(&sets, n, &a, &[]));
+    let want = without_elapsed(&a.join("train.csv"));
+    let b = tmp.path().join("b");
+    let mut child = spawn(&train(&sets, n, &b, &[]));
+    let lines = stderr_lines(&mut child);
+    wait_for(&mut child, "2 rows", || {
+        data_rows(&b.join("train.csv")) >= 2
+    });
+    send("INT", &child);
+    let (code, e) = finish(child, lines);
+    assert_eq!(code, Some(130), "{e}");
+    let k = data_rows(&b.join("train.csv"));
+    assert!((2..n).contains(&k), "stopped after {k} episodes");
+    ok(&train(&sets, n, &b, &["--resume"]));
+    assert_eq!(without_elapsed(&b.join("train.csv")), want);
+    let last = format!("checkpoints/ep{n:06}");
+    assert_same_checkpoint(&a.join(&last), &b.join(&last));
 }
 
 // ---------------------------------------------------------------- checksums

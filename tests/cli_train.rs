@@ -9,7 +9,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
-const TRAIN_HEADER: &str = "scheme,episode,c_total,return_sac,return_dqn,alpha,loss_q,loss_v,loss_actor,loss_dqn,epsilon,elapsed_s";
+const TRAIN_HEADER: &str = "scheme,episode,c_total,return_sac,return_dqn,alpha,loss_q,loss_v,loss_actor,loss_dqn,epsilon,elapsed_s,r_wet,r_wdc,r_es,r_sd,entropy,q_abs_mean,q_abs_max,dqn_q_abs_mean,dqn_q_abs_max,grad_norm_q,grad_norm_v,grad_norm_actor,grad_norm_dqn";
 const EVAL_HEADER: &str = "scheme,episodes,c_total_mean,c_total_std,c_total_ci95,wn_cmin_met_mean,uav_battery_ok_rate,safety_violations_mean,phase_split,run,episodes_trained,episodes_planned";
 const PHASE_SPLIT_HEADER: &str = "phase_split,episodes,c_total_mean,c_total_std,c_total_ci95,run,episodes_trained,episodes_planned,first_seed";
 const EPISODES_HEADER: &str = "scheme,seed,episode,c_total,wn_min_data,wn_cmin_met,uav_min_end_battery_j,uav_battery_ok,safety_violations";
@@ -178,10 +178,18 @@ fn assert_close(what: &str, got: f64, want: f64, tol: f64) {
 }
 
 /// train.csv without its last column (elapsed_s, the only wall-clock quantity).
+/// train.csv's lines without the `elapsed_s` column (the 12th), the only one that differs
+/// between an interrupted and an uninterrupted run.
 fn without_elapsed(path: &Path) -> Vec<String> {
     read(path)
         .lines()
-        .map(|l| l.rsplit_once(',').map(|(a, _)| a).unwrap_or(l).to_string())
+        .map(|l| {
+            let mut fields: Vec<&str> = l.split(',').collect();
+            if fields.len() > 11 {
+                fields.remove(11);
+            }
+            fields.join(",")
+        })
         .collect()
 }
 
@@ -317,7 +325,7 @@ fn train_all_writes_every_learning_scheme_with_its_columns() {
         let mut last_elapsed = 0.0;
         for (i, r) in rows.iter().enumerate() {
             let what = format!("{folder} episode {}", i + 1);
-            assert_eq!(r.len(), 12, "{what}: {r:?}");
+            assert_eq!(r.len(), 25, "{what}: {r:?}");
             assert_eq!(r[c("scheme")], scheme, "{what}");
             assert_eq!(r[c("episode")], (i + 1).to_string(), "{what}");
             assert!(finite(&what, &r[c("c_total")]) >= 0.0, "{what}: c_total");
@@ -348,6 +356,46 @@ fn train_all_writes_every_learning_scheme_with_its_columns() {
             let el = finite(&what, &r[c("elapsed_s")]);
             assert!(el >= last_elapsed, "{what}: elapsed_s decreases");
             last_elapsed = el;
+            // The weighted reward terms are per-slot means over the T slots and U UAVs, and
+            // return_sac is the UAVs' mean return: return_sac = T·(r_wet + r_wdc + r_es + r_sd).
+            let terms: f64 = ["r_wet", "r_wdc", "r_es", "r_sd"]
+                .iter()
+                .map(|t| finite(&what, &r[c(t)]))
+                .sum();
+            assert_close(&what, TINY_T as f64 * terms, num(&r[c("return_sac")]), 1e-9);
+            // ξ3·b_ES = 1e-6·(B_u[t+1] − B_U^min) > 0 while the UAVs fly above B_U^min.
+            assert!(num(&r[c("r_es")]) > 0.0, "{what}: r_es");
+            assert!(num(&r[c("r_sd")]) <= 0.0, "{what}: r_sd is a penalty");
+            for g in ["grad_norm_q", "grad_norm_actor"] {
+                assert!(finite(&what, &r[c(g)]) > 0.0, "{what}: {g}");
+            }
+            let (q_mean, q_max) = (
+                finite(&what, &r[c("q_abs_mean")]),
+                finite(&what, &r[c("q_abs_max")]),
+            );
+            if scheme == "ddpg-dqn" {
+                assert_eq!(r[c("entropy")], "NaN", "{what}: DDPG has no entropy");
+                assert_eq!(r[c("grad_norm_v")], "NaN", "{what}: DDPG has no V");
+            } else {
+                finite(&what, &r[c("entropy")]);
+                assert!(finite(&what, &r[c("grad_norm_v")]) > 0.0, "{what}");
+            }
+            assert!(
+                0.0 <= q_mean && q_mean <= q_max,
+                "{what}: |Q| {q_mean} {q_max}"
+            );
+            if num(&r[c("loss_dqn")]).is_finite() {
+                let (m, x) = (
+                    finite(&what, &r[c("dqn_q_abs_mean")]),
+                    finite(&what, &r[c("dqn_q_abs_max")]),
+                );
+                assert!(0.0 <= m && m <= x, "{what}: DQN |Q| {m} {x}");
+                assert!(finite(&what, &r[c("grad_norm_dqn")]) > 0.0, "{what}");
+            } else {
+                for k in ["dqn_q_abs_mean", "dqn_q_abs_max", "grad_norm_dqn"] {
+                    assert_eq!(r[c(k)], "NaN", "{what}: {k} without DQN updates");
+                }
+            }
         }
         if scheme != "random-wdc" {
             assert_eq!(

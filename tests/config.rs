@@ -630,3 +630,45 @@ fn repeated_set_last_wins_even_over_an_invalid_value() {
     assert_eq!(c.scenario.uavs, 3);
     assert_eq!(c.sac.hidden, vec![16, 16]);
 }
+
+#[test]
+fn dqn_stabiliser_keys_default_to_the_paper_and_map_to_the_learner() {
+    use mahdrl::agents::dqn::DqnStability;
+    use mahdrl::config::TargetActions;
+    let d = Config::default().dqn;
+    assert_eq!(
+        (d.huber_delta, d.grad_clip_norm, d.double),
+        (0.0, 0.0, false)
+    );
+    assert_eq!(d.target_actions, TargetActions::All);
+    assert!(d.stability().is_paper());
+    let c = set(&[
+        "dqn.huber_delta=1.5",
+        "dqn.grad_clip_norm=10",
+        "dqn.double=true",
+        "dqn.target_actions=\"known_inodes\"",
+    ])
+    .unwrap();
+    assert_eq!(
+        c.dqn.stability(),
+        DqnStability {
+            huber_delta: Some(1.5),
+            grad_clip_norm: Some(10.0),
+            double: true,
+        }
+    );
+    assert_eq!(c.dqn.target_actions, TargetActions::KnownInodes);
+    // the resolved configuration keeps them
+    assert_eq!(parse(&c.to_toml_string()).unwrap(), c);
+    let msg = err_msg(set(&["dqn.huber_delta=-1"]));
+    assert_contains(
+        &msg,
+        &["dqn.huber_delta = -1 must be finite and >= 0 (0: off)"],
+    );
+    for (key, bad) in [("grad_clip_norm", "inf"), ("huber_delta", "nan")] {
+        let msg = err_msg(set(&[&format!("dqn.{key}={bad}")]));
+        assert_contains(&msg, &[&format!("dqn.{key}"), "must be finite"]);
+    }
+    let msg = err_msg(set(&["dqn.target_actions=\"inodes\""]));
+    assert_contains(&msg, &["dqn.target_actions", "known_inodes"]);
+}

@@ -394,6 +394,10 @@ fn ddpg_loss_diff(a: &DdpgLosses, b: &DdpgLosses) -> Diff {
     let mut d = Diff::default();
     d.value("loss_q", a.loss_q, b.loss_q);
     d.value("loss_actor", a.loss_actor, b.loss_actor);
+    d.value("q_abs_mean", a.q_abs_mean, b.q_abs_mean);
+    d.value("q_abs_max", a.q_abs_max, b.q_abs_max);
+    d.value("grad_norm_critic", a.grad_norm_critic, b.grad_norm_critic);
+    d.value("grad_norm_actor", a.grad_norm_actor, b.grad_norm_actor);
     d
 }
 

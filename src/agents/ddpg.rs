@@ -19,7 +19,7 @@ use super::adam::Adam;
 use super::ckpt::{get_rng, put_rng, Checkpoint, TensorFile};
 use super::mlp::Mlp;
 use super::replay::ContinuousBatch;
-use super::{half_mse, normals, scalar, Result};
+use super::{abs_mean_max, half_mse, normals, scalar, Result};
 
 /// DDPG hyper-parameters.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -75,6 +75,12 @@ impl DdpgParams {
 pub struct DdpgLosses {
     pub loss_q: f64,
     pub loss_actor: f64,
+    /// Mean and max of |Q(s, a)| over the batch's stored actions.
+    pub q_abs_mean: f64,
+    pub q_abs_max: f64,
+    /// Global gradient norms before the steps.
+    pub grad_norm_critic: f64,
+    pub grad_norm_actor: f64,
 }
 
 #[derive(Debug)]
@@ -164,6 +170,11 @@ impl DdpgAgent {
     }
 
     fn critic_loss(&self, b: &ContinuousBatch) -> Result<Tensor> {
+        Ok(self.critic_loss_and_q(b)?.0)
+    }
+
+    /// The critic loss and Q(s, a).
+    fn critic_loss_and_q(&self, b: &ContinuousBatch) -> Result<(Tensor, Tensor)> {
         let a_next = self.actor_target.forward_frozen(&b.next_obs)?.tanh()?;
         let q_next = self
             .critic_target
@@ -173,7 +184,7 @@ impl DdpgAgent {
         let q = self
             .critic
             .forward(&Tensor::cat(&[&b.state, &b.action], 1)?)?;
-        half_mse(&q, &y)
+        Ok((half_mse(&q, &y)?, q))
     }
 
     fn actor_loss(&self, b: &ContinuousBatch) -> Result<Tensor> {
@@ -186,11 +197,13 @@ impl DdpgAgent {
 
     /// One DDPG step (see the module docs for the order).
     pub fn update(&mut self, batch: &ContinuousBatch) -> Result<DdpgLosses> {
-        let lq = self.critic_loss(batch)?;
+        let (lq, q) = self.critic_loss_and_q(batch)?;
         let lpi = self.actor_loss(batch)?;
         // One backward pass over both losses: the critic is frozen inside the actor loss and
         // the target is detached, so each network gets exactly its own loss's gradient.
         let grads = (&lq + &lpi)?.backward()?;
+        let grad_norm_critic = self.opt_critic.grad_norm(&grads)?;
+        let grad_norm_actor = self.opt_actor.grad_norm(&grads)?;
         self.opt_critic.step(&grads)?;
         self.opt_actor.step(&grads)?;
         self.actor_target
@@ -198,9 +211,14 @@ impl DdpgAgent {
         self.critic_target
             .soft_update_from(&self.critic, self.params.tau)?;
         self.updates += 1;
+        let (q_abs_mean, q_abs_max) = abs_mean_max(&q.flatten_all()?.to_vec1::<f32>()?);
         Ok(DdpgLosses {
             loss_q: scalar(&lq)?,
             loss_actor: scalar(&lpi)?,
+            q_abs_mean,
+            q_abs_max,
+            grad_norm_critic,
+            grad_norm_actor,
         })
     }
 

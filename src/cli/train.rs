@@ -15,8 +15,11 @@ use std::io::Write;
 use std::path::Path;
 use std::time::Instant;
 
-pub const TRAIN_HEADER: &str =
-    "scheme,episode,c_total,return_sac,return_dqn,alpha,loss_q,loss_v,loss_actor,loss_dqn,epsilon,elapsed_s";
+pub const TRAIN_HEADER: &str = concat!(
+    "scheme,episode,c_total,return_sac,return_dqn,alpha,loss_q,loss_v,loss_actor,loss_dqn,epsilon,elapsed_s",
+    ",r_wet,r_wdc,r_es,r_sd,entropy,q_abs_mean,q_abs_max,dqn_q_abs_mean,dqn_q_abs_max",
+    ",grad_norm_q,grad_norm_v,grad_norm_actor,grad_norm_dqn"
+);
 
 /// What `--scheme` names: one scheme or `all` learning schemes.
 pub fn schemes_to_train(name: &str) -> Result<Vec<Scheme>> {
@@ -93,7 +96,22 @@ fn check_new_run_dir(dir: &Path) -> Result<()> {
 
 fn fmt_row(scheme: &str, r: &TrainRow, elapsed_s: f64) -> String {
     let f = |v: f64| (v + 0.0).to_string();
-    format!(
+    let diagnostics = [
+        r.r_wet,
+        r.r_wdc,
+        r.r_es,
+        r.r_sd,
+        r.entropy,
+        r.q_abs_mean,
+        r.q_abs_max,
+        r.dqn_q_abs_mean,
+        r.dqn_q_abs_max,
+        r.grad_norm_q,
+        r.grad_norm_v,
+        r.grad_norm_actor,
+        r.grad_norm_dqn,
+    ];
+    let mut row = format!(
         "{scheme},{},{},{},{},{},{},{},{},{},{},{}",
         r.episode,
         f(r.c_total),
@@ -106,7 +124,12 @@ fn fmt_row(scheme: &str, r: &TrainRow, elapsed_s: f64) -> String {
         f(r.loss_dqn),
         f(r.epsilon),
         f(elapsed_s)
-    )
+    );
+    for v in diagnostics {
+        row.push(',');
+        row.push_str(&f(v));
+    }
+    row
 }
 
 /// Checks that `train.csv` holds the rows of episodes 1..=`done`, in order (rows after
@@ -141,10 +164,15 @@ fn truncate_train_csv(path: &Path, done: usize) -> Result<()> {
     let mut kept = String::from(TRAIN_HEADER);
     kept.push('\n');
     if let Ok(text) = std::fs::read_to_string(path) {
+        // Rows of an older mahdrl lack the diagnostic columns: NaN, never recorded.
+        let width = TRAIN_HEADER.split(',').count();
         for line in text.lines().skip(1) {
             let ep = line.split(',').nth(1).and_then(|e| e.parse::<usize>().ok());
             if matches!(ep, Some(e) if e <= done) {
                 kept.push_str(line);
+                for _ in line.split(',').count()..width {
+                    kept.push_str(",NaN");
+                }
                 kept.push('\n');
             }
         }
@@ -359,4 +387,37 @@ fn data_rows(path: &Path) -> usize {
     std::fs::read_to_string(path)
         .map(|t| t.lines().skip(1).filter(|l| !l.is_empty()).count())
         .unwrap_or(0)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn resume_pads_rows_of_an_older_train_csv_with_nan_diagnostics() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("train.csv");
+        // An older mahdrl's header and rows: the 12 columns before the diagnostics.
+        let old_header = TRAIN_HEADER
+            .split(',')
+            .take(12)
+            .collect::<Vec<_>>()
+            .join(",");
+        let row = |e: usize| format!("mahdrl,{e},1,2,3,4,5,6,7,8,0.9,{e}.5");
+        std::fs::write(
+            &path,
+            format!("{old_header}\n{}\n{}\n{}\n", row(1), row(2), row(3)),
+        )
+        .unwrap();
+        truncate_train_csv(&path, 2).unwrap();
+        let text = std::fs::read_to_string(&path).unwrap();
+        let lines: Vec<&str> = text.lines().collect();
+        assert_eq!(lines.len(), 3, "{text}");
+        assert_eq!(lines[0], TRAIN_HEADER);
+        // 25 columns: the 12 old ones, then 13 NaN diagnostics.
+        let nan13 = [",NaN"; 13].concat();
+        assert_eq!(lines[1], format!("{}{nan13}", row(1)));
+        assert_eq!(lines[2], format!("{}{nan13}", row(2)));
+        assert_eq!(TRAIN_HEADER.split(',').count(), 25);
+    }
 }

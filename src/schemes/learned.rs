@@ -5,13 +5,13 @@ use super::kind::{Mask, Scheme, Tier1Kind};
 use super::{episode_seed, Controller};
 use crate::agents::ckpt::Checkpoint;
 use crate::agents::ddpg::{DdpgAgent, DdpgParams};
-use crate::agents::dqn::{DqnAgent, DqnParams};
+use crate::agents::dqn::{DqnAgent, DqnParams, DqnStats};
 use crate::agents::exp_decay;
 use crate::agents::fused::{ContinuousSlices, FusedDdpg, FusedDqn, FusedSac};
 use crate::agents::replay::{ContinuousBatch, DqnBatch, DqnSlices};
 use crate::agents::replay::{ContinuousReplay, ContinuousTransition, DqnReplay};
 use crate::agents::sac::{SacAgent, SacParams};
-use crate::config::{Backend, Config, NextObs};
+use crate::config::{Backend, Config, NextObs, TargetActions};
 use crate::env::{Env, PreferenceOrders, Tier1Action};
 use crate::output::write_atomic;
 use anyhow::{bail, Context, Result};
@@ -31,12 +31,20 @@ pub enum Tier1Agent {
     FusedDdpg(Box<FusedDdpg>),
 }
 
-/// Losses of one tier-1 update (`loss_v` is NaN for DDPG).
+/// Losses and diagnostics of one tier-1 update (`loss_v`, the entropy and V's gradient
+/// norm are NaN for DDPG, whose critic counts as Q).
 #[derive(Debug, Clone, Copy)]
 pub struct Tier1Losses {
     pub loss_q: f64,
     pub loss_v: f64,
     pub loss_actor: f64,
+    /// `−mean(log π(a_θ|o))` of the update's sample.
+    pub entropy: f64,
+    pub q_abs_mean: f64,
+    pub q_abs_max: f64,
+    pub grad_norm_q: f64,
+    pub grad_norm_v: f64,
+    pub grad_norm_actor: f64,
 }
 
 impl From<crate::agents::sac::SacLosses> for Tier1Losses {
@@ -45,6 +53,12 @@ impl From<crate::agents::sac::SacLosses> for Tier1Losses {
             loss_q: l.loss_q,
             loss_v: l.loss_v,
             loss_actor: l.loss_actor,
+            entropy: -l.log_prob,
+            q_abs_mean: l.q_abs_mean,
+            q_abs_max: l.q_abs_max,
+            grad_norm_q: l.grad_norm_q,
+            grad_norm_v: l.grad_norm_v,
+            grad_norm_actor: l.grad_norm_actor,
         }
     }
 }
@@ -55,6 +69,12 @@ impl From<crate::agents::ddpg::DdpgLosses> for Tier1Losses {
             loss_q: l.loss_q,
             loss_v: f64::NAN,
             loss_actor: l.loss_actor,
+            entropy: f64::NAN,
+            q_abs_mean: l.q_abs_mean,
+            q_abs_max: l.q_abs_max,
+            grad_norm_q: l.grad_norm_critic,
+            grad_norm_v: f64::NAN,
+            grad_norm_actor: l.grad_norm_actor,
         }
     }
 }
@@ -159,25 +179,32 @@ impl DqnLearner {
         }
     }
 
-    pub fn update(&mut self, batch: &crate::agents::replay::DqnBatch) -> Result<f64> {
+    /// One update; returns what it measured.
+    pub fn update(&mut self, batch: &crate::agents::replay::DqnBatch) -> Result<DqnStats> {
         match self {
-            DqnLearner::Candle(d) => d.update(batch),
-            DqnLearner::Fused(d) => d.update(batch),
+            DqnLearner::Candle(d) => d.update(batch).map(|_| d.last_stats()),
+            DqnLearner::Fused(d) => d.update(batch).map(|_| d.last_stats()),
         }
     }
 
     /// An update from borrowed slices.
-    pub fn update_slices(&mut self, b: &DqnSlices<'_>) -> Result<f64> {
+    pub fn update_slices(&mut self, b: &DqnSlices<'_>) -> Result<DqnStats> {
         match self {
-            DqnLearner::Fused(d) => d.update_slices(b.obs, b.action, b.reward, b.next_obs, b.done),
-            DqnLearner::Candle(d) => d.update(&DqnBatch::from_slices(
-                b.reward.len(),
-                b.obs,
-                b.action,
-                b.reward,
-                b.next_obs,
-                b.done,
-            )?),
+            DqnLearner::Fused(d) => d.update_batch(b).map(|_| d.last_stats()),
+            DqnLearner::Candle(d) => {
+                let mut batch = DqnBatch::from_slices(
+                    b.reward.len(),
+                    b.obs,
+                    b.action,
+                    b.reward,
+                    b.next_obs,
+                    b.done,
+                )?;
+                if let Some(valid) = b.next_valid {
+                    batch = batch.with_next_valid(valid)?;
+                }
+                d.update(&batch).map(|_| d.last_stats())
+            }
         }
     }
 
@@ -329,7 +356,7 @@ impl Learners {
                     target_sync: d.target_sync as u64,
                     batch: d.batch,
                     lr: d.lr_start,
-                    stability: Default::default(),
+                    stability: d.stability(),
                 };
                 dqn.push(if fused {
                     DqnLearner::Fused(Box::new(FusedDqn::new(p, agent_seed + 1)?))
@@ -466,6 +493,25 @@ pub struct TrainRow {
     pub loss_actor: f64,
     pub loss_dqn: f64,
     pub epsilon: f64,
+    /// Diagnostics (after `elapsed_s` in `train.csv`): per-slot means over the episode and
+    /// the UAVs of the weighted tier-1 reward terms ξ1·b_WET, ξ2·b_WDC, ξ3·b_ES, ξ4·b_SD.
+    pub r_wet: f64,
+    pub r_wdc: f64,
+    pub r_es: f64,
+    pub r_sd: f64,
+    /// Means over the episode's tier-1 updates: policy entropy estimate, mean |Q(s,a)| of
+    /// the critics; the max |Q| over them.
+    pub entropy: f64,
+    pub q_abs_mean: f64,
+    pub q_abs_max: f64,
+    /// The DQN's mean and max |Q(o,a)| over the episode's updates.
+    pub dqn_q_abs_mean: f64,
+    pub dqn_q_abs_max: f64,
+    /// Mean pre-step gradient norms over the episode's updates.
+    pub grad_norm_q: f64,
+    pub grad_norm_v: f64,
+    pub grad_norm_actor: f64,
+    pub grad_norm_dqn: f64,
 }
 
 /// One UAV's share of a slot's gradient steps.
@@ -488,7 +534,7 @@ enum DqnInput<'a> {
 }
 
 impl UpdateWork<'_> {
-    fn run(self) -> Result<(Option<Tier1Losses>, Option<f64>)> {
+    fn run(self) -> Result<(Option<Tier1Losses>, Option<DqnStats>)> {
         let l1 = match &self.sac {
             Some(SacInput::Tensors(b)) => Some(self.tier1.update(b)?),
             Some(SacInput::Slices(b)) => Some(self.tier1.update_slices(b)?),
@@ -519,15 +565,17 @@ struct TrainState {
     sha256: BTreeMap<String, String>,
 }
 
-/// Running mean that reports NaN when empty.
+/// Running mean (and max) that reports NaN when empty.
 #[derive(Default, Clone, Copy)]
 struct Mean {
     sum: f64,
     n: usize,
+    max: f64,
 }
 
 impl Mean {
     fn add(&mut self, v: f64) {
+        self.max = if self.n == 0 { v } else { self.max.max(v) };
         self.sum += v;
         self.n += 1;
     }
@@ -536,6 +584,54 @@ impl Mean {
             f64::NAN
         } else {
             self.sum / self.n as f64
+        }
+    }
+    fn max(&self) -> f64 {
+        if self.n == 0 {
+            f64::NAN
+        } else {
+            self.max
+        }
+    }
+}
+
+/// Per-episode accumulators of the diagnostics in [`TrainRow`].
+#[derive(Default, Clone, Copy)]
+struct Diagnostics {
+    /// Weighted reward terms ξ_i·b_i, summed over slots and UAVs.
+    reward_terms: [f64; 4],
+    uav_slots: usize,
+    entropy: Mean,
+    q_abs_mean: Mean,
+    q_abs_max: Mean,
+    dqn_q_abs_mean: Mean,
+    dqn_q_abs_max: Mean,
+    grad_norm_q: Mean,
+    grad_norm_v: Mean,
+    grad_norm_actor: Mean,
+    grad_norm_dqn: Mean,
+}
+
+impl Diagnostics {
+    fn add_tier1(&mut self, l: &Tier1Losses) {
+        self.entropy.add(l.entropy);
+        self.q_abs_mean.add(l.q_abs_mean);
+        self.q_abs_max.add(l.q_abs_max);
+        self.grad_norm_q.add(l.grad_norm_q);
+        self.grad_norm_v.add(l.grad_norm_v);
+        self.grad_norm_actor.add(l.grad_norm_actor);
+    }
+
+    fn add_tier2(&mut self, s: &DqnStats) {
+        self.dqn_q_abs_mean.add(s.q_abs_mean);
+        self.dqn_q_abs_max.add(s.q_abs_max);
+        self.grad_norm_dqn.add(s.grad_norm);
+    }
+
+    fn reward_term(&self, i: usize) -> f64 {
+        match self.uav_slots {
+            0 => f64::NAN,
+            n => self.reward_terms[i] / n as f64,
         }
     }
 }
@@ -561,6 +657,7 @@ struct Scratch {
     loss_v: Mean,
     loss_actor: Mean,
     loss_dqn: Mean,
+    diag: Diagnostics,
 }
 
 impl Scratch {
@@ -583,6 +680,7 @@ impl Scratch {
             loss_v: Mean::default(),
             loss_actor: Mean::default(),
             loss_dqn: Mean::default(),
+            diag: Diagnostics::default(),
         }
     }
 
@@ -593,6 +691,7 @@ impl Scratch {
         self.loss_v = Mean::default();
         self.loss_actor = Mean::default();
         self.loss_dqn = Mean::default();
+        self.diag = Diagnostics::default();
     }
 }
 
@@ -636,7 +735,15 @@ impl Trainer {
         for _ in 0..u_n {
             sac_replay.push(ContinuousReplay::new(cfg.sac.buffer, u_n * obs, obs, 3)?);
             if mask.scheme.uses_dqn() {
-                dqn_replay.push(DqnReplay::new(cfg.dqn.buffer, obs2)?);
+                let valid_width = match cfg.dqn.target_actions {
+                    TargetActions::All => 0,
+                    TargetActions::KnownInodes => w_n,
+                };
+                dqn_replay.push(DqnReplay::with_action_mask(
+                    cfg.dqn.buffer,
+                    obs2,
+                    valid_width,
+                )?);
             }
         }
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
@@ -760,6 +867,15 @@ impl Trainer {
                 );
             }
             sc.ret_sac += r;
+            let parts = env.record().parts[u];
+            let xi = &self.cfg.reward.xi;
+            for (i, b) in [parts.b_wet, parts.b_wdc, parts.b_es, parts.b_sd]
+                .into_iter()
+                .enumerate()
+            {
+                sc.diag.reward_terms[i] += xi[i] * b;
+            }
+            sc.diag.uav_slots += 1;
             self.sac_replay[u].push(ContinuousTransition {
                 state: &sc.state,
                 obs: &sc.state[u * o1..(u + 1) * o1],
@@ -771,16 +887,40 @@ impl Trainer {
             })?;
         }
         if !self.learners.dqn.is_empty() {
+            let w_n = env.p.wns;
             for &(u, k, w, r) in &sc.pending {
                 let at = |k: usize| ((k - 1) * u_n + u) * o2;
-                match self.cfg.dqn.next_obs {
-                    NextObs::SameSubslot => env.tier2_obs(u, k, &mut sc.next2),
-                    NextObs::NextSubslot if k < k_n => sc
-                        .next2
-                        .copy_from_slice(&sc.obs2[at(k + 1)..at(k + 1) + o2]),
-                    NextObs::NextSubslot => env.tier2_obs(u, 1, &mut sc.next2),
+                // Only the last sub-slot's successor is the next slot, which may be terminal.
+                let (within_slot, terminal) = match self.cfg.dqn.next_obs {
+                    NextObs::SameSubslot => {
+                        env.tier2_obs(u, k, &mut sc.next2);
+                        (false, done)
+                    }
+                    NextObs::NextSubslot if k < k_n => {
+                        sc.next2
+                            .copy_from_slice(&sc.obs2[at(k + 1)..at(k + 1) + o2]);
+                        (true, false)
+                    }
+                    NextObs::NextSubslot => {
+                        env.tier2_obs(u, 1, &mut sc.next2);
+                        (false, done)
+                    }
+                };
+                let obs = &sc.obs2[at(k)..at(k) + o2];
+                let replay = &mut self.dqn_replay[u];
+                if replay.mask_dim() == 0 {
+                    replay.push(obs, w, r, &sc.next2, terminal)?;
+                } else {
+                    // u's view of the I-nodes at the next observation: F in its tier-1
+                    // observation of this slot or of the next one.
+                    let view = if within_slot {
+                        &sc.state
+                    } else {
+                        &sc.next_state
+                    };
+                    let inode_flags = &view[u * o1..u * o1 + w_n];
+                    replay.push_masked(obs, w, r, &sc.next2, inode_flags, terminal)?;
                 }
-                self.dqn_replay[u].push(&sc.obs2[at(k)..at(k) + o2], w, r, &sc.next2, done)?;
             }
         }
         let (sac_batch, dqn_batch) = (self.cfg.sac.batch, self.cfg.dqn.batch);
@@ -815,11 +955,12 @@ impl Trainer {
                 };
                 work.push(UpdateWork { tier1, sac, dqn });
             }
-            let results: Vec<Result<(Option<Tier1Losses>, Option<f64>)>> =
+            let results: Vec<Result<(Option<Tier1Losses>, Option<DqnStats>)>> =
                 work.into_par_iter().map(UpdateWork::run).collect();
             for (u, r) in results.into_iter().enumerate() {
                 let (l1, l2) = r?;
                 if let Some(l) = l1 {
+                    sc.diag.add_tier1(&l);
                     check_finite("loss_q", l.loss_q, e, t, u)?;
                     check_finite("loss_actor", l.loss_actor, e, t, u)?;
                     sc.loss_q.add(l.loss_q);
@@ -830,8 +971,9 @@ impl Trainer {
                     }
                 }
                 if let Some(l) = l2 {
-                    check_finite("loss_dqn", l, e, t, u)?;
-                    sc.loss_dqn.add(l);
+                    check_finite("loss_dqn", l.loss, e, t, u)?;
+                    sc.loss_dqn.add(l.loss);
+                    sc.diag.add_tier2(&l);
                 }
             }
         }
@@ -859,6 +1001,19 @@ impl Trainer {
             } else {
                 sc.epsilon
             },
+            r_wet: sc.diag.reward_term(0),
+            r_wdc: sc.diag.reward_term(1),
+            r_es: sc.diag.reward_term(2),
+            r_sd: sc.diag.reward_term(3),
+            entropy: sc.diag.entropy.get(),
+            q_abs_mean: sc.diag.q_abs_mean.get(),
+            q_abs_max: sc.diag.q_abs_max.max(),
+            dqn_q_abs_mean: sc.diag.dqn_q_abs_mean.get(),
+            dqn_q_abs_max: sc.diag.dqn_q_abs_max.max(),
+            grad_norm_q: sc.diag.grad_norm_q.get(),
+            grad_norm_v: sc.diag.grad_norm_v.get(),
+            grad_norm_actor: sc.diag.grad_norm_actor.get(),
+            grad_norm_dqn: sc.diag.grad_norm_dqn.get(),
         }
     }
 
@@ -1270,4 +1425,105 @@ pub fn load_controller(run: &TrainedRun, cfg: &Config) -> Result<LearnedControll
     verify_checkpoint(&dir, Coverage::Agents)?;
     learners.load(&dir)?;
     Ok(LearnedController::new(learners))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// configs/example.toml (2 UAVs, 4 WNs, K = 4) in a 30 m × 30 m area, so that WNs turn
+    /// into I-nodes and associations are confirmed, with tiny networks.
+    fn tiny(extra: &[&str]) -> Config {
+        let mut sets: Vec<String> = [
+            "scenario.uavs=2",
+            "scenario.wns=4",
+            "scenario.area_m=[30.0,30.0]",
+            "scenario.slots=6",
+            "sac.hidden=[8]",
+            "dqn.hidden=[8]",
+            "sac.batch=4",
+            "dqn.batch=4",
+            "sac.buffer=200",
+            "dqn.buffer=400",
+        ]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+        sets.extend(extra.iter().map(|s| s.to_string()));
+        Config::load(None, &sets).unwrap()
+    }
+
+    /// Every stored DQN transition as (k/K from its observation, done, next_valid row).
+    fn stored(t: &mut Trainer, u: usize) -> Vec<(f32, f32, Option<Vec<f32>>)> {
+        let r = &mut t.dqn_replay[u];
+        let idx: Vec<usize> = (0..r.len()).collect();
+        let b = r.gather(&idx).unwrap();
+        let obs = b.obs.to_vec2::<f32>().unwrap();
+        let done = b.done.to_vec2::<f32>().unwrap();
+        let valid = b.next_valid.map(|v| v.to_vec2::<f32>().unwrap());
+        (0..idx.len())
+            .map(|i| {
+                let k = *obs[i].last().unwrap();
+                (k, done[i][0], valid.as_ref().map(|v| v[i].clone()))
+            })
+            .collect()
+    }
+
+    #[test]
+    fn only_the_last_subslot_of_the_last_slot_is_terminal_with_next_subslot() {
+        // One slot, every WN an I-node from the start (battery B_I): each UAV associates in
+        // every sub-slot k = 1..4, and every transition belongs to the last slot.
+        for next_obs in ["next_subslot", "same_subslot"] {
+            let cfg = tiny(&[
+                &format!("dqn.next_obs=\"{next_obs}\""),
+                "scenario.slots=1",
+                "wn.battery0_range_j=[4e-3,4e-3]",
+            ]);
+            let mut t = Trainer::new(&cfg, Mask::new(Scheme::Mahdrl, None), 1, 3).unwrap();
+            t.train_episode().unwrap();
+            for u in 0..2 {
+                let rows = stored(&mut t, u);
+                let ks: Vec<f32> = rows.iter().map(|r| r.0).collect();
+                assert_eq!(ks, [0.25, 0.5, 0.75, 1.0], "UAV {u}: k/K of the rows");
+                let done: Vec<f32> = rows.iter().map(|r| r.1).collect();
+                // next_subslot: o^{D,t}[k+1] for k < K lies in the same slot (not terminal);
+                // only k = K's successor is the next slot, past T. same_subslot: o^{D,t+1}[k]
+                // is past T for every k.
+                let want = match next_obs {
+                    "next_subslot" => [0.0, 0.0, 0.0, 1.0],
+                    _ => [1.0; 4],
+                };
+                assert_eq!(done, want, "{next_obs}, UAV {u}");
+            }
+        }
+    }
+
+    #[test]
+    fn known_inodes_stores_each_uavs_view_of_the_inodes_with_its_transitions() {
+        // One slot; WNs 1, 2 start at B_I (I-nodes), WNs 3, 4 at 1 mJ ≤ B_E (E-nodes). Every
+        // UAV associates with an I-node in each sub-slot; the successors of k = 1..3 are in
+        // slot 1 and k = 4's after it, where WNs 1, 2 (4 mJ minus at most 4·P_W·θ, above
+        // B_E) are still I-nodes and 3, 4 (below B_I) still E-nodes: next_valid = [1,1,0,0].
+        let cfg = tiny(&[
+            "dqn.target_actions=\"known_inodes\"",
+            "dqn.next_obs=\"next_subslot\"",
+            "scenario.slots=1",
+            "scenario.wn_battery0_j=[4e-3,4e-3,1e-3,1e-3]",
+        ]);
+        let mut t = Trainer::new(&cfg, Mask::new(Scheme::Mahdrl, None), 1, 3).unwrap();
+        t.train_episode().unwrap();
+        for u in 0..2 {
+            let rows = stored(&mut t, u);
+            assert_eq!(rows.len(), 4, "UAV {u}: one association per sub-slot");
+            for (i, (_, _, valid)) in rows.iter().enumerate() {
+                let v = valid.as_ref().expect("next_valid stored");
+                assert_eq!(v, &[1.0, 1.0, 0.0, 0.0], "UAV {u}, row {i}");
+            }
+        }
+        // With the paper's target no mask is stored.
+        let cfg = tiny(&[]);
+        let mut t = Trainer::new(&cfg, Mask::new(Scheme::Mahdrl, None), 1, 3).unwrap();
+        t.train_episode().unwrap();
+        assert!(stored(&mut t, 0).iter().all(|(_, _, v)| v.is_none()));
+    }
 }

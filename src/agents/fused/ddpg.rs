@@ -25,6 +25,7 @@ use crate::agents::ckpt::{get_rng, put_rng, Checkpoint, TensorFile};
 use crate::agents::ddpg::{DdpgLosses, DdpgParams};
 use crate::agents::replay::ContinuousBatch;
 use crate::agents::Result;
+use crate::agents::{abs_mean_max, global_norm};
 
 #[derive(Debug, Clone, Default)]
 struct Work {
@@ -308,6 +309,9 @@ impl FusedDdpg {
             None,
         );
 
+        let (q_abs_mean, q_abs_max) = abs_mean_max(w.q.output());
+        let grad_norm_critic = global_norm([self.g_critic.as_slice()]);
+        let grad_norm_actor = global_norm([self.g_actor.as_slice()]);
         // steps, then the soft target updates
         self.opt_critic
             .step(self.critic.params_mut(), &self.g_critic)?;
@@ -318,7 +322,14 @@ impl FusedDdpg {
         self.critic_target
             .soft_update_from(&self.critic, self.params.tau)?;
         self.updates += 1;
-        Ok(DdpgLosses { loss_q, loss_actor })
+        Ok(DdpgLosses {
+            loss_q,
+            loss_actor,
+            q_abs_mean,
+            q_abs_max,
+            grad_norm_critic,
+            grad_norm_actor,
+        })
     }
 }
 
