@@ -9,6 +9,7 @@ pub mod memory;
 pub mod output;
 pub mod parallel;
 pub mod schemes;
+pub mod stats;
 
 /// Every binary, test and benchmark linking the crate allocates through mimalloc: candle
 /// allocates a fresh buffer per tensor op, and with glibc those 128 KiB buffers are mmap'd

@@ -10,8 +10,8 @@ use crate::schemes::heuristics::RandomPolicy;
 use crate::schemes::kind::Scheme;
 use crate::schemes::learned::{find_runs, load_controller, TrainedRun};
 use crate::schemes::{play_episodes, EvalController, PlayedEpisode};
+use crate::stats::t_975;
 use anyhow::{bail, Result};
-use statrs::distribution::{ContinuousCDF, StudentsT};
 use std::path::Path;
 
 /// `eval.csv`: the statistics of each evaluated scheme or run, then the trained run's folder
@@ -22,15 +22,6 @@ pub const EVAL_HEADER: &str = "scheme,episodes,c_total_mean,c_total_std,c_total_
 /// chosen on (seeds `first_seed` onwards).
 pub const PHASE_SPLIT_HEADER: &str =
     "phase_split,episodes,c_total_mean,c_total_std,c_total_ci95,run,episodes_trained,episodes_planned,first_seed";
-
-/// The 97.5 % quantile of Student's t with `df` degrees of freedom (the factor of a
-/// two-sided 95 % interval); NaN for `df = 0`.
-pub fn t_975(df: usize) -> f64 {
-    match StudentsT::new(0.0, 1.0, df as f64) {
-        Ok(t) if df > 0 => t.inverse_cdf(0.975),
-        _ => f64::NAN,
-    }
-}
 
 /// Per-scheme statistics of `eval.csv`.
 #[derive(Debug, Clone, PartialEq)]
@@ -171,6 +162,7 @@ fn entries<'a>(wanted: &[Scheme], learned: &[&'a TrainedRun]) -> Vec<Entry<'a>> 
 /// Evaluates on `episodes` episodes from `seed`. Phase-division's T̄ is chosen on
 /// `validation_episodes` further episodes (default `episodes`; seeds right after the
 /// evaluation ones), or with `Some(0)` on the evaluation episodes themselves.
+#[allow(clippy::too_many_arguments)]
 pub fn run(
     cfg: &Config,
     checkpoint: &Path,
@@ -442,26 +434,6 @@ mod tests {
                 safety_violations: 0,
             })
             .collect()
-    }
-
-    #[test]
-    fn t_quantile_matches_the_tables_for_every_df() {
-        // Student-t 0.975 quantiles, tabulated to six decimals.
-        for (df, want) in [
-            (1, 12.706205),
-            (2, 4.302653),
-            (3, 3.182446),
-            (5, 2.570582),
-            (10, 2.228139),
-            (30, 2.042272),
-            (31, 2.039513),
-            (100, 1.983972),
-            (1000, 1.962339),
-        ] {
-            let got = t_975(df);
-            assert!((got - want).abs() < 1e-6, "df {df}: {got} vs {want}");
-        }
-        assert!(t_975(0).is_nan());
     }
 
     #[test]
