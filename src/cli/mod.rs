@@ -4,6 +4,7 @@ pub mod eval;
 pub mod interrupt;
 pub mod progress;
 pub mod simulate;
+pub mod stats;
 pub mod train;
 
 use crate::memory;
@@ -149,6 +150,9 @@ pub enum Command {
         #[arg(long, value_name = "N")]
         threads: Option<usize>,
     },
+    /// Mean, std, t interval, IQM with stratified-bootstrap intervals and the probability
+    /// of improvement over seeds, from any tidy CSV.
+    Stats(stats::StatsArgs),
 }
 
 /// A `--seed` value: an integer in `0..=MAX_SEED`, the range of the config's seed keys.
@@ -187,6 +191,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Simulate { threads, .. }
         | Command::Train { threads, .. }
         | Command::Eval { threads, .. } => threads.or(cli.threads),
+        Command::Stats(_) => cli.threads,
     };
     crate::parallel::check_threads(threads).map_err(anyhow::Error::msg)?;
     let threads = crate::parallel::init(threads);
@@ -273,5 +278,6 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
                 force,
             )
         }
+        Command::Stats(args) => stats::run(&args),
     }
 }
