@@ -292,6 +292,8 @@ pub struct SacConfig {
     pub tau: f64,
     pub buffer: usize,
     pub batch: usize,
+    /// Floor of the auto-tuned temperature (0: none, the paper's).
+    pub alpha_min: f64,
 }
 
 impl Default for SacConfig {
@@ -306,6 +308,7 @@ impl Default for SacConfig {
             tau: 0.999,
             buffer: 131072,
             batch: 128,
+            alpha_min: 0.0,
         }
     }
 }
@@ -1144,6 +1147,16 @@ impl Config {
         positive("sac.lr", q.lr)?;
         positive("sac.alpha_lr", q.alpha_lr)?;
         positive("sac.alpha0", q.alpha0)?;
+        ensure(
+            q.alpha_min >= 0.0 && q.alpha_min.is_finite(),
+            &["sac.alpha_min"],
+            || {
+                format!(
+                    "sac.alpha_min = {} must be finite and >= 0 (0: no floor)",
+                    q.alpha_min
+                )
+            },
+        )?;
         unit_interval("sac.gamma", q.gamma)?;
         ensure((0.0..1.0).contains(&q.tau), &["sac.tau"], || {
             format!("sac.tau = {} must be in [0, 1) (keep-fraction)", q.tau)

@@ -30,6 +30,7 @@ fn params() -> SacParams {
         gamma: 0.9,
         tau: 0.99,
         batch: B,
+        alpha_min: 0.0,
     }
 }
 
@@ -239,6 +240,35 @@ fn update_losses_and_alpha_step_match_hand_computation() {
 }
 
 #[test]
+fn the_temperature_stops_at_its_floor() {
+    // H̃ = −100: dL/dlog α = −mean(log π + H̃) > 0 for any log π here, so Adam's first step
+    // lowers log α by ≈ alpha_lr = 0.5: ln 0.5 − 0.5 → α ≈ 0.30 without a floor; with
+    // alpha_min = 0.45 log α stops at f32(ln 0.45).
+    let d = data(1);
+    let mut p = params();
+    p.target_entropy = -100.0;
+    p.alpha_lr = 0.5;
+    let mut free = SacAgent::new(p.clone(), 7).unwrap();
+    free.update_with_noise(&batch(&d), &eps_tensor(&d)).unwrap();
+    close(
+        free.alpha(),
+        (0.5f64.ln() - 0.5).exp(),
+        1e-4,
+        "alpha without a floor",
+    );
+    p.alpha_min = 0.45;
+    let mut floored = SacAgent::new(p, 7).unwrap();
+    let l = floored
+        .update_with_noise(&batch(&d), &eps_tensor(&d))
+        .unwrap();
+    close(l.alpha, 0.5, 1e-7, "the update used the α before its step");
+    assert_eq!(floored.log_alpha_value(), (0.45f64.ln() as f32) as f64);
+    let mut bad = params();
+    bad.alpha_min = -1.0;
+    assert!(SacAgent::new(bad, 1).is_err());
+}
+
+#[test]
 fn actor_step_leaves_critics_untouched() {
     let mut agent = SacAgent::new(params(), 3).unwrap();
     let d = data(2);
@@ -341,6 +371,7 @@ fn learns_a_one_step_continuous_bandit() {
         gamma: 0.99,
         tau: 0.99,
         batch: 64,
+        alpha_min: 0.0,
     };
     let mut agent = SacAgent::new(p, 21).unwrap();
     let mut r = ChaCha8Rng::seed_from_u64(9);

@@ -672,3 +672,11 @@ fn dqn_stabiliser_keys_default_to_the_paper_and_map_to_the_learner() {
     let msg = err_msg(set(&["dqn.target_actions=\"inodes\""]));
     assert_contains(&msg, &["dqn.target_actions", "known_inodes"]);
 }
+
+#[test]
+fn sac_alpha_min_defaults_to_no_floor_and_is_validated() {
+    assert_eq!(Config::default().sac.alpha_min, 0.0);
+    assert_eq!(set(&["sac.alpha_min=0.05"]).unwrap().sac.alpha_min, 0.05);
+    let msg = err_msg(set(&["sac.alpha_min=-0.1"]));
+    assert_contains(&msg, &["sac.alpha_min = -0.1 must be finite and >= 0 (0: no floor)"]);
+}

@@ -342,6 +342,7 @@ fn sac_params(z: &Size) -> SacParams {
         gamma: 0.99,
         tau: 0.95,
         batch: z.batch,
+        alpha_min: 0.0,
     }
 }
 
@@ -817,6 +818,25 @@ fn sac_matches_candle_with_clamped_log_std() {
         c.actor().set_param(&last, &bias).unwrap();
     };
     run_sac_case("small, clamped log-std", &p, 5, Some(&tweak));
+}
+
+#[test]
+fn sac_matches_candle_with_the_temperature_at_its_floor() {
+    init();
+    let z = &sizes()[0];
+    // H̃ = −100 makes every α step lower log α; the floor ln 0.65 binds from the first one
+    // (log α0 = ln 0.7 minus Adam's first step of ≈ alpha_lr = 0.1).
+    let p = SacParams {
+        target_entropy: -100.0,
+        alpha_lr: 0.1,
+        alpha_min: 0.65,
+        ..sac_params(z)
+    };
+    run_sac_case("small, α at its floor", &p, 5, None);
+    let mut f = FusedSac::new(p.clone(), 5).unwrap();
+    let d = ContData::random(3, z.batch, p.state_dim, p.obs_dim, p.act_dim);
+    f.update(&d.batch()).unwrap();
+    assert_eq!(f.log_alpha_value(), (0.65f64.ln() as f32) as f64);
 }
 
 #[test]

@@ -62,6 +62,21 @@ pub struct SacParams {
     /// Keep-fraction of the target-V soft update.
     pub tau: f64,
     pub batch: usize,
+    /// Floor of the temperature: after each α step `log α ← max(log α, ln alpha_min)`
+    /// (0: none, the paper's method; absent from a checkpoint's metadata then).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub alpha_min: f64,
+}
+
+fn is_zero(v: &f64) -> bool {
+    *v == 0.0
+}
+
+impl SacParams {
+    /// `ln alpha_min` in `f32`, the floor both backends clamp `log α` to (`None`: no floor).
+    pub fn log_alpha_floor(&self) -> Option<f32> {
+        (self.alpha_min > 0.0).then(|| self.alpha_min.ln() as f32)
+    }
 }
 
 impl SacParams {
@@ -72,6 +87,9 @@ impl SacParams {
         }
         if self.alpha0 <= 0.0 {
             bail!("sac: alpha0 must be positive");
+        }
+        if !(self.alpha_min >= 0.0 && self.alpha_min.is_finite()) {
+            bail!("sac: alpha_min must be finite and >= 0");
         }
         Ok(())
     }
@@ -97,6 +115,7 @@ impl SacParams {
             gamma: 0.99,
             tau: 0.999,
             batch: 128,
+            alpha_min: 0.0,
         }
     }
 }
@@ -389,6 +408,7 @@ impl SacAgent {
         self.opt_v.step(&grads)?;
         self.opt_actor.step(&grads)?;
         self.opt_alpha.step(&grads)?;
+        self.apply_alpha_floor()?;
         self.v_target.soft_update_from(&self.v, self.params.tau)?;
         self.updates += 1;
         let (q1, q2) = (scalar(&lq1)?, scalar(&lq2)?);
@@ -442,7 +462,19 @@ impl SacAgent {
         let pt = self.policy_terms(batch, eps)?;
         let l = self.alpha_loss(&pt)?;
         self.opt_alpha.backward_step(&l)?;
+        self.apply_alpha_floor()?;
         scalar(&l)
+    }
+
+    /// `log α ← max(log α, ln alpha_min)` when a floor is set.
+    fn apply_alpha_floor(&mut self) -> Result<()> {
+        if let Some(floor) = self.params.log_alpha_floor() {
+            let v = to_flat(self.log_alpha.as_tensor())?[0];
+            if v < floor {
+                write_var(&self.log_alpha, &[floor])?;
+            }
+        }
+        Ok(())
     }
 }
 

@@ -303,6 +303,7 @@ fn sac_params(cfg: &Config, obs: usize, state: usize) -> SacParams {
         gamma: s.gamma,
         tau: s.tau,
         batch: s.batch,
+        alpha_min: s.alpha_min,
     }
 }
 

@@ -641,6 +641,11 @@ impl FusedSac {
             std::slice::from_mut(&mut self.log_alpha),
             std::slice::from_ref(&g.log_alpha),
         )?;
+        if let Some(floor) = self.params.log_alpha_floor() {
+            if self.log_alpha < floor {
+                self.log_alpha = floor;
+            }
+        }
         self.v_target.soft_update_from(&self.v, self.params.tau)?;
         self.updates += 1;
         Ok(SacLosses {
