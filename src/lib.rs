@@ -8,6 +8,7 @@ pub mod env;
 pub mod memory;
 pub mod output;
 pub mod parallel;
+pub mod plot;
 pub mod schemes;
 
 /// Every binary, test and benchmark linking the crate allocates through mimalloc: candle

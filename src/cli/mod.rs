@@ -2,6 +2,7 @@
 
 pub mod eval;
 pub mod interrupt;
+pub mod plot;
 pub mod progress;
 pub mod simulate;
 pub mod train;
@@ -149,6 +150,11 @@ pub enum Command {
         #[arg(long, value_name = "N")]
         threads: Option<usize>,
     },
+    /// Draw a figure (PNG or SVG) from the files of train, simulate or eval.
+    Plot {
+        #[command(subcommand)]
+        kind: plot::PlotCommand,
+    },
 }
 
 /// A `--seed` value: an integer in `0..=MAX_SEED`, the range of the config's seed keys.
@@ -187,10 +193,12 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Simulate { threads, .. }
         | Command::Train { threads, .. }
         | Command::Eval { threads, .. } => threads.or(cli.threads),
+        Command::Plot { .. } => cli.threads,
     };
     crate::parallel::check_threads(threads).map_err(anyhow::Error::msg)?;
     let threads = crate::parallel::init(threads);
     match cli.command {
+        Command::Plot { kind } => plot::run(kind),
         Command::Simulate {
             config,
             policy,

@@ -1,0 +1,549 @@
+//! One drawing function per figure, each taking the series of [`super::read`].
+
+use super::read::{BandSeries, Bars, Curves, NodeTraces, SlotCurves, Trajectories};
+use super::{write_figure, Figure, FAMILY};
+use anyhow::{anyhow, bail, Result};
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use plotters::style::text_anchor::{HPos, Pos, VPos};
+
+/// Line colours, one per series in turn.
+const PALETTE: [RGBColor; 10] = [
+    RGBColor(31, 119, 180),
+    RGBColor(214, 39, 40),
+    RGBColor(44, 160, 44),
+    RGBColor(255, 127, 14),
+    RGBColor(148, 103, 189),
+    RGBColor(140, 86, 75),
+    RGBColor(227, 119, 194),
+    RGBColor(127, 127, 127),
+    RGBColor(188, 189, 34),
+    RGBColor(23, 190, 207),
+];
+
+fn color(i: usize) -> RGBColor {
+    PALETTE[i % PALETTE.len()]
+}
+
+const TITLE_PX: u32 = 26;
+const LABEL_PX: u32 = 18;
+const TICK_PX: u32 = 14;
+const CAPTION_PX: u32 = 15;
+
+/// Turns a plotters error into ours.
+fn drawn<T, E: std::fmt::Display>(r: Result<T, E>) -> Result<T> {
+    r.map_err(|e| anyhow!("drawing failed: {e}"))
+}
+
+/// Draws `f` on a PNG or SVG canvas of the figure's size and writes it.
+macro_rules! render {
+    ($fig:expr, |$root:ident| $body:block) => {{
+        let fig: &Figure = $fig;
+        write_figure(
+            fig,
+            |svg| {
+                let canvas = SVGBackend::with_string(svg, fig.size).into_drawing_area();
+                let $root = &canvas;
+                (|| -> Result<()> { $body })()?;
+                drawn(canvas.present())
+            },
+            |png| {
+                let canvas = BitMapBackend::new(png, fig.size).into_drawing_area();
+                let $root = &canvas;
+                (|| -> Result<()> { $body })()?;
+                drawn(canvas.present())
+            },
+        )
+    }};
+}
+
+/// Splits `text` into lines of at most `width` pixels (estimated from the font size).
+fn wrap(text: &str, width: u32) -> Vec<String> {
+    let max_chars = ((width as f64) / (CAPTION_PX as f64 * 0.55)).max(20.0) as usize;
+    let mut lines = Vec::new();
+    let mut line = String::new();
+    for word in text.split_whitespace() {
+        if !line.is_empty() && line.chars().count() + 1 + word.chars().count() > max_chars {
+            lines.push(std::mem::take(&mut line));
+        }
+        if !line.is_empty() {
+            line.push(' ');
+        }
+        line.push_str(word);
+    }
+    if !line.is_empty() {
+        lines.push(line);
+    }
+    lines
+}
+
+/// Fills the canvas, writes `caption` under it and returns the area above the caption.
+fn with_caption<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    caption: &str,
+) -> Result<DrawingArea<DB, Shift>> {
+    drawn(root.fill(&WHITE))?;
+    let (w, h) = root.dim_in_pixel();
+    let lines = wrap(caption, w.saturating_sub(40));
+    let caption_h = 16 + lines.len() as u32 * (CAPTION_PX + 6);
+    let (upper, lower) = root.split_vertically(h.saturating_sub(caption_h));
+    let style = (FAMILY, CAPTION_PX).into_font().color(&BLACK);
+    for (i, line) in lines.iter().enumerate() {
+        drawn(lower.draw_text(line, &style, (20, 6 + i as i32 * (CAPTION_PX as i32 + 6))))?;
+    }
+    Ok(upper)
+}
+
+/// The range of `values` padded by 5 % (±1 when they are all equal).
+fn padded(values: impl Iterator<Item = f64>) -> Result<(f64, f64)> {
+    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    for v in values.filter(|v| v.is_finite()) {
+        lo = lo.min(v);
+        hi = hi.max(v);
+    }
+    if !lo.is_finite() {
+        bail!("nothing to draw: no finite value");
+    }
+    let pad = if hi > lo { 0.05 * (hi - lo) } else { 1.0 };
+    Ok((lo - pad, hi + pad))
+}
+
+/// Lines with shaded 95 % bands, one per series, on `area`.
+fn band_chart<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    title: &str,
+    x_desc: &str,
+    y_desc: &str,
+    series: &[BandSeries],
+    legend: impl Fn(&BandSeries) -> String,
+) -> Result<()> {
+    let points = || series.iter().flat_map(|s| s.points.iter());
+    let (x0, x1) = padded(points().map(|p| p.x))?;
+    let (y0, y1) = padded(points().flat_map(|p| {
+        let h = p.half.unwrap_or(0.0);
+        [p.mean - h, p.mean + h]
+    }))?;
+    let mut chart = drawn(
+        ChartBuilder::on(area)
+            .caption(title, (FAMILY, TITLE_PX))
+            .margin(15)
+            .x_label_area_size(55)
+            .y_label_area_size(85)
+            .build_cartesian_2d(x0..x1, y0..y1),
+    )?;
+    drawn(
+        chart
+            .configure_mesh()
+            .x_desc(x_desc)
+            .y_desc(y_desc)
+            .label_style((FAMILY, TICK_PX))
+            .axis_desc_style((FAMILY, LABEL_PX))
+            .draw(),
+    )?;
+    // Bands first, the lines over them: one polygon per stretch of points with a band.
+    for (i, s) in series.iter().enumerate() {
+        let fill = color(i).mix(0.2).filled();
+        for stretch in s.points.split(|p| p.half.is_none()) {
+            if stretch.is_empty() {
+                continue;
+            }
+            let upper = stretch
+                .iter()
+                .map(|p| (p.x, p.mean + p.half.unwrap_or(0.0)));
+            let lower = stretch
+                .iter()
+                .rev()
+                .map(|p| (p.x, p.mean - p.half.unwrap_or(0.0)));
+            let outline: Vec<(f64, f64)> = upper.chain(lower).collect();
+            drawn(chart.draw_series(std::iter::once(Polygon::new(outline, fill))))?;
+        }
+    }
+    for (i, s) in series.iter().enumerate() {
+        let c = color(i);
+        drawn(chart.draw_series(LineSeries::new(
+            s.points.iter().map(|p| (p.x, p.mean)),
+            c.stroke_width(2),
+        )))?
+        .label(legend(s))
+        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], c.stroke_width(2)));
+    }
+    drawn(
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::UpperLeft)
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .label_font((FAMILY, LABEL_PX))
+            .draw(),
+    )
+}
+
+/// "no band for a, b: one seed" style note, empty when every series has a band.
+fn no_band_note(series: &[BandSeries], what: &str) -> String {
+    let single: Vec<&str> = series
+        .iter()
+        .filter(|s| s.samples < 2)
+        .map(|s| s.name.as_str())
+        .collect();
+    if single.is_empty() {
+        String::new()
+    } else {
+        format!(" No band for {}: one {what} only.", single.join(", "))
+    }
+}
+
+fn plural(n: usize, one: &str) -> String {
+    if n == 1 {
+        format!("1 {one}")
+    } else {
+        format!("{n} {one}s")
+    }
+}
+
+/// The axis label of a `train.csv` column, with its unit.
+fn column_label(column: &str) -> String {
+    match column {
+        "c_total" => "C_total per episode (bits/Hz)".to_string(),
+        "elapsed_s" => "elapsed wall time (s)".to_string(),
+        "return_sac" | "return_dqn" => format!("{column} (reward units per slot)"),
+        other => format!("{other} (dimensionless)"),
+    }
+}
+
+/// Learning curves (Fig. 4).
+pub fn draw_curves(curves: &Curves, fig: &Figure) -> Result<()> {
+    let caption = format!(
+        "Line: mean across seeds (runs) of each run's rolling mean of {} over the last {} \
+         episodes. Band: 95 % Student-t interval of that mean across seeds, \
+         t(0.975, n−1)·s/√n with n seeds and s their sample standard deviation.{}",
+        curves.column,
+        curves.window,
+        no_band_note(&curves.series, "seed")
+    );
+    let title = format!("Training: {} per episode", curves.column);
+    render!(fig, |root| {
+        let area = with_caption(root, &caption)?;
+        band_chart(
+            &area,
+            &title,
+            "training episode",
+            &column_label(&curves.column),
+            &curves.series,
+            |s| format!("{} ({})", s.name, plural(s.samples, "seed")),
+        )
+    })
+}
+
+/// C_total accumulated over the slots of the test stage (Fig. 5).
+pub fn draw_slots(slots: &SlotCurves, fig: &Figure) -> Result<()> {
+    let caption = format!(
+        "Line: C_total accumulated up to each slot, mean over the evaluation episodes. \
+         Band: 95 % Student-t interval of that mean over episodes, t(0.975, n−1)·s/√n.{}",
+        no_band_note(&slots.series, "episode")
+    );
+    render!(fig, |root| {
+        let area = with_caption(root, &caption)?;
+        band_chart(
+            &area,
+            "Test stage: C_total accumulated over slots",
+            "time slot t (1 slot = scenario.slot_s seconds)",
+            "accumulated C_total (bits/Hz)",
+            &slots.series,
+            |s| format!("{} ({})", s.name, plural(s.samples, "episode")),
+        )
+    })
+}
+
+/// Bars of mean C_total per scheme with interval whiskers.
+pub fn draw_bars(bars: &Bars, fig: &Figure) -> Result<()> {
+    if bars.bars.is_empty() {
+        bail!("nothing to draw: no scheme");
+    }
+    let caption = "Bar: mean C_total per episode. Whisker: 95 % interval — for a scheme from \
+                   one eval.csv row its c_total_ci95 (Student-t over the evaluation episodes); \
+                   for several rows (e.g. one per training seed) the Student-t interval of \
+                   their c_total_mean across rows, t(0.975, n−1)·s/√n. No whisker where there \
+                   is no interval.";
+    let n = bars.bars.len();
+    let (_, y1) = padded(bars.bars.iter().flat_map(|b| {
+        let h = b.half.unwrap_or(0.0);
+        [0.0, b.mean + h, b.mean - h]
+    }))?;
+    let y0 = bars
+        .bars
+        .iter()
+        .map(|b| b.mean - b.half.unwrap_or(0.0))
+        .fold(0.0f64, f64::min);
+    let y0 = if y0 < 0.0 { y0 - 0.05 * (y1 - y0) } else { 0.0 };
+    let names: Vec<String> = bars.bars.iter().map(|b| b.name.clone()).collect();
+    render!(fig, |root| {
+        let area = with_caption(root, caption)?;
+        let mut chart = drawn(
+            ChartBuilder::on(&area)
+                .caption("Mean C_total per scheme", (FAMILY, TITLE_PX))
+                .margin(15)
+                .x_label_area_size(55)
+                .y_label_area_size(85)
+                .build_cartesian_2d(-0.6..n as f64 - 0.4, y0..y1),
+        )?;
+        drawn(
+            chart
+                .configure_mesh()
+                .disable_x_mesh()
+                .x_desc("scheme")
+                .y_desc("mean C_total per episode (bits/Hz)")
+                .x_label_formatter(&|_: &f64| String::new())
+                .label_style((FAMILY, TICK_PX))
+                .axis_desc_style((FAMILY, LABEL_PX))
+                .draw(),
+        )?;
+        let name_style = (FAMILY, TICK_PX)
+            .into_font()
+            .color(&BLACK)
+            .pos(Pos::new(HPos::Center, VPos::Top));
+        for (i, name) in names.iter().enumerate() {
+            drawn(chart.draw_series(std::iter::once(
+                EmptyElement::at((i as f64, y0))
+                    + Text::new(name.clone(), (0, 8), name_style.clone()),
+            )))?;
+        }
+        for (i, b) in bars.bars.iter().enumerate() {
+            let c = color(i);
+            let x = i as f64;
+            let label = match (b.rows, b.half) {
+                (1, _) => b.name.clone(),
+                (r, _) => format!("{} ({r} rows)", b.name),
+            };
+            drawn(chart.draw_series(std::iter::once(Rectangle::new(
+                [(x - 0.35, 0.0), (x + 0.35, b.mean)],
+                c.mix(0.8).filled(),
+            ))))?
+            .label(label)
+            .legend(move |(px, py)| Rectangle::new([(px, py - 6), (px + 18, py + 6)], c.filled()));
+        }
+        for (i, b) in bars.bars.iter().enumerate() {
+            if let Some(h) = b.half {
+                let x = i as f64;
+                let (lo, hi) = (b.mean - h, b.mean + h);
+                let whisker = vec![
+                    (x - 0.1, hi),
+                    (x + 0.1, hi),
+                    (x, hi),
+                    (x, lo),
+                    (x - 0.1, lo),
+                    (x + 0.1, lo),
+                ];
+                drawn(chart.draw_series(std::iter::once(PathElement::new(
+                    whisker,
+                    BLACK.stroke_width(2),
+                ))))?;
+            }
+        }
+        drawn(
+            chart
+                .configure_series_labels()
+                .position(SeriesLabelPosition::UpperRight)
+                .background_style(WHITE.mix(0.85))
+                .border_style(BLACK)
+                .label_font((FAMILY, LABEL_PX))
+                .draw(),
+        )
+    })
+}
+
+/// UAV trajectories with their WET slots and the WN positions (Fig. 8).
+pub fn draw_trajectories(t: &Trajectories, fig: &Figure) -> Result<()> {
+    let caption = format!(
+        "Lines: each UAV's position q_u[t] at the start of every slot (square: slot 1). \
+         Dots: slots with WET on (Z_u[t] = 1). Triangles: WN positions. Scheme {}, episode {}.",
+        t.scheme, t.episode
+    );
+    let title = format!("UAV trajectories ({}, episode {})", t.scheme, t.episode);
+    render!(fig, |root| {
+        let area = with_caption(root, &caption)?;
+        let mut chart = drawn(
+            ChartBuilder::on(&area)
+                .caption(&title, (FAMILY, TITLE_PX))
+                .margin(15)
+                .x_label_area_size(55)
+                .y_label_area_size(85)
+                .build_cartesian_2d(0.0..t.area_m[0], 0.0..t.area_m[1]),
+        )?;
+        drawn(
+            chart
+                .configure_mesh()
+                .x_desc("x (m)")
+                .y_desc("y (m)")
+                .label_style((FAMILY, TICK_PX))
+                .axis_desc_style((FAMILY, LABEL_PX))
+                .draw(),
+        )?;
+        for (i, u) in t.uavs.iter().enumerate() {
+            let c = color(i);
+            drawn(chart.draw_series(LineSeries::new(u.points.iter().copied(), c.stroke_width(2))))?
+                .label(format!("UAV {}", u.uav))
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 24, y)], c.stroke_width(2))
+                });
+            if let Some(&start) = u.points.first() {
+                drawn(chart.draw_series(std::iter::once(Cross::new(start, 0, c))))?;
+                drawn(chart.draw_series(std::iter::once(
+                    EmptyElement::at(start) + Rectangle::new([(-5, -5), (5, 5)], c.filled()),
+                )))?;
+            }
+            if !u.wet.is_empty() {
+                drawn(chart.draw_series(u.wet.iter().map(|&p| Circle::new(p, 5, c.filled()))))?
+                    .label(format!("UAV {}: WET on", u.uav))
+                    .legend(move |(x, y)| Circle::new((x + 12, y), 5, c.filled()));
+            }
+        }
+        let wn_style = BLACK.filled();
+        drawn(
+            chart.draw_series(
+                t.wn_positions
+                    .iter()
+                    .map(|&[x, y]| TriangleMarker::new((x, y), 8, wn_style)),
+            ),
+        )?
+        .label("WN")
+        .legend(move |(x, y)| TriangleMarker::new((x + 12, y), 8, wn_style));
+        let text = (FAMILY, TICK_PX).into_font().color(&BLACK);
+        for (w, &[x, y]) in t.wn_positions.iter().enumerate() {
+            drawn(chart.draw_series(std::iter::once(
+                EmptyElement::at((x, y))
+                    + Text::new(format!("WN {}", w + 1), (8, -18), text.clone()),
+            )))?;
+        }
+        drawn(
+            chart
+                .configure_series_labels()
+                .position(SeriesLabelPosition::UpperRight)
+                .background_style(WHITE.mix(0.85))
+                .border_style(BLACK)
+                .label_font((FAMILY, LABEL_PX))
+                .draw(),
+        )
+    })
+}
+
+/// WN types (top) and batteries (bottom) over one episode (Fig. 7).
+pub fn draw_nodes(n: &NodeTraces, fig: &Figure) -> Result<()> {
+    if n.wns.iter().all(|w| w.slots.is_empty()) {
+        bail!("nothing to draw: no slot");
+    }
+    let caption = format!(
+        "Top: each WN's type F_w[t] at the start of slot t, drawn as a step between the WN's \
+         E-node (low) and I-node (high) levels. Bottom: battery B_w[t] at the start of slot t. \
+         Scheme {}, episode {}.",
+        n.scheme, n.episode
+    );
+    let title = format!(
+        "WN types and batteries ({}, episode {})",
+        n.scheme, n.episode
+    );
+    let slots = || n.wns.iter().flat_map(|w| w.slots.iter().map(|&s| s as f64));
+    let (x0, x1) = padded(slots())?;
+    let (b0, b1) = padded(
+        n.wns
+            .iter()
+            .flat_map(|w| w.battery_j.iter().map(|b| b * 1e3)),
+    )?;
+    let count = n.wns.len();
+    let level = |w: usize| 4 * (count - w) as i32; // WN 1 on top: E at the level, I two above
+    render!(fig, |root| {
+        let area = with_caption(root, &caption)?;
+        let area = drawn(area.titled(&title, (FAMILY, TITLE_PX)))?;
+        let (_, h) = area.dim_in_pixel();
+        let (top, bottom) = area.split_vertically(h / 2);
+        let mut types = drawn(
+            ChartBuilder::on(&top)
+                .margin(15)
+                .x_label_area_size(50)
+                .y_label_area_size(110)
+                .build_cartesian_2d(x0..x1, -1..level(1) + 3),
+        )?;
+        drawn(
+            types
+                .configure_mesh()
+                .disable_y_mesh()
+                .x_desc("time slot t")
+                .y_desc("WN type (low: E-node, high: I-node)")
+                .y_labels(4 * count + 4)
+                .y_label_formatter(&|v: &i32| {
+                    let w = count as i32 - v.div_euclid(4);
+                    if v.rem_euclid(4) == 1 && w >= 1 {
+                        format!("WN {w}")
+                    } else {
+                        String::new()
+                    }
+                })
+                .label_style((FAMILY, TICK_PX))
+                .axis_desc_style((FAMILY, LABEL_PX))
+                .draw(),
+        )?;
+        for (i, w) in n.wns.iter().enumerate() {
+            let c = color(i);
+            let base = level(w.wn);
+            let mut steps: Vec<(f64, i32)> = Vec::new();
+            for (k, (&s, &inode)) in w.slots.iter().zip(&w.inode).enumerate() {
+                let y = base + 2 * i32::from(inode);
+                if k > 0 {
+                    steps.push((s as f64, steps[steps.len() - 1].1));
+                }
+                steps.push((s as f64, y));
+            }
+            drawn(types.draw_series(LineSeries::new(steps, c.stroke_width(2))))?
+                .label(format!("WN {}", w.wn))
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 24, y)], c.stroke_width(2))
+                });
+        }
+        drawn(
+            types
+                .configure_series_labels()
+                .position(SeriesLabelPosition::UpperRight)
+                .background_style(WHITE.mix(0.85))
+                .border_style(BLACK)
+                .label_font((FAMILY, TICK_PX))
+                .draw(),
+        )?;
+        let mut battery = drawn(
+            ChartBuilder::on(&bottom)
+                .margin(15)
+                .x_label_area_size(50)
+                .y_label_area_size(110)
+                .build_cartesian_2d(x0..x1, b0..b1),
+        )?;
+        drawn(
+            battery
+                .configure_mesh()
+                .x_desc("time slot t")
+                .y_desc("battery B_w (mJ)")
+                .label_style((FAMILY, TICK_PX))
+                .axis_desc_style((FAMILY, LABEL_PX))
+                .draw(),
+        )?;
+        for (i, w) in n.wns.iter().enumerate() {
+            let c = color(i);
+            let pts = w
+                .slots
+                .iter()
+                .zip(&w.battery_j)
+                .map(|(&s, &b)| (s as f64, b * 1e3));
+            drawn(battery.draw_series(LineSeries::new(pts, c.stroke_width(2))))?
+                .label(format!("WN {}", w.wn))
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 24, y)], c.stroke_width(2))
+                });
+        }
+        drawn(
+            battery
+                .configure_series_labels()
+                .position(SeriesLabelPosition::UpperRight)
+                .background_style(WHITE.mix(0.85))
+                .border_style(BLACK)
+                .label_font((FAMILY, TICK_PX))
+                .draw(),
+        )
+    })
+}
