@@ -171,6 +171,7 @@ fn entries<'a>(wanted: &[Scheme], learned: &[&'a TrainedRun]) -> Vec<Entry<'a>> 
 /// Evaluates on `episodes` episodes from `seed`. Phase-division's T̄ is chosen on
 /// `validation_episodes` further episodes (default `episodes`; seeds right after the
 /// evaluation ones), or with `Some(0)` on the evaluation episodes themselves.
+#[allow(clippy::too_many_arguments)]
 pub fn run(
     cfg: &Config,
     checkpoint: &Path,
