@@ -8,6 +8,7 @@ pub mod env;
 pub mod memory;
 pub mod output;
 pub mod parallel;
+pub mod plot;
 pub mod schemes;
 pub mod stats;
 

@@ -2,6 +2,7 @@
 
 pub mod eval;
 pub mod interrupt;
+pub mod plot;
 pub mod progress;
 pub mod simulate;
 pub mod stats;
@@ -153,6 +154,11 @@ pub enum Command {
     /// Mean, std, t interval, IQM with stratified-bootstrap intervals and the probability
     /// of improvement over seeds, from any tidy CSV.
     Stats(stats::StatsArgs),
+    /// Draw a figure (PNG or SVG) from the files of train, simulate or eval.
+    Plot {
+        #[command(subcommand)]
+        kind: plot::PlotCommand,
+    },
 }
 
 /// A `--seed` value: an integer in `0..=MAX_SEED`, the range of the config's seed keys.
@@ -192,10 +198,12 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         | Command::Train { threads, .. }
         | Command::Eval { threads, .. } => threads.or(cli.threads),
         Command::Stats(_) => cli.threads,
+        Command::Plot { .. } => cli.threads,
     };
     crate::parallel::check_threads(threads).map_err(anyhow::Error::msg)?;
     let threads = crate::parallel::init(threads);
     match cli.command {
+        Command::Plot { kind } => plot::run(kind),
         Command::Simulate {
             config,
             policy,
