@@ -411,6 +411,9 @@ pub struct TrainConfig {
     pub checkpoint_every: usize,
     /// Our addition: the training backend.
     pub backend: Backend,
+    /// Warm-up: for the run's first this many slots tier 1 takes uniform random actions and
+    /// makes no gradient step (as SB3's `learning_starts`); 0: none, the paper's.
+    pub random_steps: usize,
 }
 
 impl Default for TrainConfig {
@@ -421,6 +424,7 @@ impl Default for TrainConfig {
             updates_per_slot: 1,
             checkpoint_every: 50,
             backend: Backend::Fused,
+            random_steps: 0,
         }
     }
 }

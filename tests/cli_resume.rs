@@ -603,7 +603,8 @@ fn a_signal_stops_simulate_and_eval_leaving_only_partial_files() {
     }
 }
 
-/// The DQN stabilisers and the masked target (its replay stores next_valid) resume exactly:
+/// The DQN stabilisers, the masked target (its replay stores next_valid), the tier-1 warm-up
+/// and the temperature floor resume exactly:
 /// an interrupted run continued with --resume equals the uninterrupted one.
 #[test]
 fn a_run_with_every_dqn_stabiliser_resumes_exactly() {
@@ -618,6 +619,10 @@ fn a_run_with_every_dqn_stabiliser_resumes_exactly() {
             "dqn.double=true",
             "dqn.target_actions=\"known_inodes\"",
             "dqn.next_obs=\"next_subslot\"",
+            // warm-up over episodes 1, 2 and half of 3 (200-slot episodes): the resumed
+            // run continues it from its own slot count
+            "train.random_steps=500",
+            "sac.alpha_min=0.5",
         ])
         .collect();
     let n = 12;

@@ -826,9 +826,16 @@ impl Trainer {
         let v_max = env.p.v_max;
         let mask = self.learners.mask;
         let t = env.slot();
+        // The run's 0-based slot count: episodes are T slots long, so it needs no state.
+        let run_slot = self.episodes_done * env.p.slots + (t - 1);
+        let warm_up = run_slot < self.cfg.train.random_steps;
         env.central_state(&mut sc.state);
         for u in 0..u_n {
-            sc.squashed[u] = self.learners.tier1[u].act(&sc.state[u * o1..(u + 1) * o1], true)?;
+            sc.squashed[u] = if warm_up {
+                std::array::from_fn(|_| self.rng.random_range(-1.0f32..1.0))
+            } else {
+                self.learners.tier1[u].act(&sc.state[u * o1..(u + 1) * o1], true)?
+            };
             sc.actions[u] = Tier1Action::from_squashed(sc.squashed[u], v_max);
         }
         mask.tier1(env, &mut sc.actions);
@@ -938,7 +945,7 @@ impl Trainer {
                 .iter_mut()
                 .zip(self.sac_replay.iter_mut())
             {
-                let sac = match replay.len() >= sac_batch {
+                let sac = match !warm_up && replay.len() >= sac_batch {
                     true if fused => Some(SacInput::Slices(replay.sample_slices(sac_batch, rng)?)),
                     true => Some(SacInput::Tensors(replay.sample(sac_batch, rng)?)),
                     false => None,
@@ -1526,5 +1533,44 @@ mod tests {
         let mut t = Trainer::new(&cfg, Mask::new(Scheme::Mahdrl, None), 1, 3).unwrap();
         t.train_episode().unwrap();
         assert!(stored(&mut t, 0).iter().all(|(_, _, v)| v.is_none()));
+    }
+    #[test]
+    fn random_warm_up_makes_no_tier1_step_for_its_slots_and_counts_across_episodes() {
+        // T = 6, random_steps = 9: episode 1 (slots 0–5 of the run) and slots 6–8 of
+        // episode 2 are warm-up; tier 1's first step is at run slot 9 (episode 2, slot 4),
+        // its replay holding 9 ≥ batch 4 transitions by then.
+        let cfg = tiny(&["train.random_steps=9"]);
+        let mut t = Trainer::new(&cfg, Mask::new(Scheme::Mahdrl, None), 3, 3).unwrap();
+        let first = t.train_episode().unwrap();
+        assert!(
+            first.loss_q.is_nan() && first.loss_actor.is_nan(),
+            "{first:?}"
+        );
+        assert!(first.entropy.is_nan());
+        let second = t.train_episode().unwrap();
+        assert!(second.loss_q.is_finite(), "{second:?}");
+        // Episode 2 averages 3 tier-1 steps (slots 4–6) per UAV; without the warm-up the
+        // same run steps from slot 4 of episode 1 on.
+        let mut plain = Trainer::new(&tiny(&[]), Mask::new(Scheme::Mahdrl, None), 3, 3).unwrap();
+        assert!(plain.train_episode().unwrap().loss_q.is_finite());
+        // the stored warm-up actions are draws in (−1, 1)³ from the trainer's RNG, not the
+        // policy's actions of the same seed
+        let idx: Vec<usize> = (0..6).collect();
+        let actions = |t: &mut Trainer| {
+            t.sac_replay[0]
+                .gather(&idx)
+                .unwrap()
+                .action
+                .to_vec2::<f32>()
+                .unwrap()
+        };
+        let (warm, policy) = (actions(&mut t), actions(&mut plain));
+        assert!(
+            warm.iter().flatten().all(|x| (-1.0..1.0).contains(x)),
+            "{warm:?}"
+        );
+        for (w, p) in warm.iter().zip(&policy) {
+            assert_ne!(w, p);
+        }
     }
 }
