@@ -24,6 +24,25 @@ pub struct Config {
     pub dqn: DqnConfig,
     pub train: TrainConfig,
     pub schemes: SchemesConfig,
+    pub observe: ObserveConfig,
+}
+
+/// `[observe]`: our additions to the tier-1 observation of MODEL.md §7 (both off: the
+/// paper's `o_u^S`). They are appended after its 3W + 3 entries.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields, default)]
+pub struct ObserveConfig {
+    /// The slot index t/T (b_WDC and the terminal at T depend on t).
+    pub slot_index: bool,
+    /// The vector from the UAV to every WN, ((x_w − x_u)/X, (y_w − y_u)/Y).
+    pub wn_offsets: bool,
+}
+
+impl ObserveConfig {
+    /// Entries added to `o_u^S` for `wns` WNs.
+    pub fn extra_len(&self, wns: usize) -> usize {
+        usize::from(self.slot_index) + if self.wn_offsets { 2 * wns } else { 0 }
+    }
 }
 
 /// `[scenario]` (MODEL.md §1).

@@ -131,7 +131,9 @@ impl Dims {
     fn of(cfg: &Config) -> Self {
         let s = &cfg.scenario;
         let (u, w) = (n(s.uavs), n(s.wns));
-        let obs = mul(&[3, w]).saturating_add(3);
+        let obs = mul(&[3, w])
+            .saturating_add(3)
+            .saturating_add(n(cfg.observe.extra_len(s.wns.min(usize::MAX / 4))));
         Self {
             u,
             w,

@@ -687,7 +687,13 @@ fn sac_alpha_min_defaults_to_no_floor_and_is_validated() {
 #[test]
 fn train_random_steps_defaults_to_none() {
     assert_eq!(Config::default().train.random_steps, 0);
-    assert_eq!(set(&["train.random_steps=3000"]).unwrap().train.random_steps, 3000);
+    assert_eq!(
+        set(&["train.random_steps=3000"])
+            .unwrap()
+            .train
+            .random_steps,
+        3000
+    );
     let msg = err_msg(set(&["train.random_steps=-1"]));
     assert_contains(&msg, &["train.random_steps"]);
 }

@@ -62,6 +62,8 @@ pub struct Params {
     pub wet_ratio: WetRatio,
     pub uav_start: Option<Vec<[f64; 2]>>,
     pub wn_battery0_j: Option<Vec<f64>>,
+    /// Extras appended to the tier-1 observation.
+    pub observe: crate::config::ObserveConfig,
 }
 
 impl Params {
@@ -103,6 +105,7 @@ impl Params {
             wet_ratio: c.reward.wet_ratio,
             uav_start: s.uav_start.clone(),
             wn_battery0_j: s.wn_battery0_j.clone(),
+            observe: c.observe,
         }
     }
 
@@ -633,7 +636,7 @@ impl Env {
     }
 
     pub fn tier1_obs_len(&self) -> usize {
-        observe::tier1_len(self.p.wns)
+        observe::tier1_len(self.p.wns) + self.p.observe.extra_len(self.p.wns)
     }
 
     pub fn tier2_obs_len(&self) -> usize {
@@ -644,10 +647,20 @@ impl Env {
         self.p.uavs * self.tier1_obs_len()
     }
 
-    /// `o_u^S[t]`, scaled (§7).
+    /// `o_u^S[t]`, scaled (§7), then the `[observe]` extras.
     pub fn tier1_obs(&self, u: usize, out: &mut [f32]) {
+        let (base, extras) = out.split_at_mut(observe::tier1_len(self.p.wns));
+        observe::fill_tier1_extras(
+            extras,
+            &self.p.observe,
+            self.slot,
+            self.p.slots,
+            self.uav_xy[u],
+            &self.wn_xy,
+            self.p.area_m,
+        );
         observe::fill_tier1(
-            out,
+            base,
             &self.p.input_scale(),
             &self.is_inode,
             self.seen_batteries_j(u),

@@ -16,6 +16,37 @@ pub fn tier1_len(wns: usize) -> usize {
     3 * wns + 3
 }
 
+/// Length of the tier-1 observation of a configuration: 3W + 3 plus its `[observe]` extras.
+pub fn tier1_len_of(cfg: &crate::config::Config) -> usize {
+    tier1_len(cfg.scenario.wns) + cfg.observe.extra_len(cfg.scenario.wns)
+}
+
+/// The `[observe]` extras after `o_u^S`, in this order: t/T, then
+/// ((x_w − x_u)/X, (y_w − y_u)/Y) for w = 1..W.
+#[allow(clippy::too_many_arguments)]
+pub fn fill_tier1_extras(
+    out: &mut [f32],
+    extras: &crate::config::ObserveConfig,
+    slot: usize,
+    slots: usize,
+    uav_xy: [f64; 2],
+    wn_xy: &[[f64; 2]],
+    area_m: [f64; 2],
+) {
+    assert_eq!(out.len(), extras.extra_len(wn_xy.len()));
+    let mut i = 0;
+    if extras.slot_index {
+        out[0] = (slot as f64 / slots as f64) as f32;
+        i = 1;
+    }
+    if extras.wn_offsets {
+        for (w, p) in wn_xy.iter().enumerate() {
+            out[i + 2 * w] = ((p[0] - uav_xy[0]) / area_m[0]) as f32;
+            out[i + 2 * w + 1] = ((p[1] - uav_xy[1]) / area_m[1]) as f32;
+        }
+    }
+}
+
 /// Length of the tier-2 observation `o_u^{D,t}[k]`: W + 3.
 pub fn tier2_len(wns: usize) -> usize {
     wns + 3

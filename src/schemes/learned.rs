@@ -238,6 +238,13 @@ pub struct Shape {
     pub subslots: usize,
     pub sac_hidden: Vec<usize>,
     pub dqn_hidden: Vec<usize>,
+    /// The tier-1 observation extras (absent from `state.json` when off).
+    #[serde(default, skip_serializing_if = "is_default")]
+    pub observe: crate::config::ObserveConfig,
+}
+
+fn is_default<T: Default + PartialEq>(v: &T) -> bool {
+    *v == T::default()
 }
 
 impl Shape {
@@ -248,6 +255,7 @@ impl Shape {
             subslots: cfg.scenario.subslots,
             sac_hidden: cfg.sac.hidden.clone(),
             dqn_hidden: cfg.dqn.hidden.clone(),
+            observe: cfg.observe,
         }
     }
 
@@ -271,6 +279,22 @@ impl Shape {
                 "sac.hidden {:?} vs {:?}",
                 self.sac_hidden, other.sac_hidden
             ));
+        }
+        for (key, a, b) in [
+            (
+                "observe.slot_index",
+                self.observe.slot_index,
+                other.observe.slot_index,
+            ),
+            (
+                "observe.wn_offsets",
+                self.observe.wn_offsets,
+                other.observe.wn_offsets,
+            ),
+        ] {
+            if a != b {
+                d.push(format!("{key} {a} vs {b}"));
+            }
         }
         if self.dqn_hidden != other.dqn_hidden {
             d.push(format!(
@@ -311,7 +335,7 @@ impl Learners {
     /// Fresh agents; UAV u's networks are initialised from `seed` with distinct streams.
     pub fn new(cfg: &Config, mask: Mask, seed: u64) -> Result<Self> {
         let (u_n, w_n) = (cfg.scenario.uavs, cfg.scenario.wns);
-        let obs = crate::env::observe::tier1_len(w_n);
+        let obs = crate::env::observe::tier1_len_of(&cfg);
         let state = u_n * obs;
         let mut tier1 = Vec::with_capacity(u_n);
         let mut dqn = Vec::new();
@@ -729,7 +753,7 @@ impl Trainer {
         mask.scheme.check(cfg)?;
         let cfg = mask.scheme.adjust_config(cfg);
         let (u_n, w_n) = (cfg.scenario.uavs, cfg.scenario.wns);
-        let obs = crate::env::observe::tier1_len(w_n);
+        let obs = crate::env::observe::tier1_len_of(&cfg);
         let obs2 = crate::env::observe::tier2_len(w_n);
         let mut sac_replay = Vec::new();
         let mut dqn_replay = Vec::new();
