@@ -335,7 +335,7 @@ impl Learners {
     /// Fresh agents; UAV u's networks are initialised from `seed` with distinct streams.
     pub fn new(cfg: &Config, mask: Mask, seed: u64) -> Result<Self> {
         let (u_n, w_n) = (cfg.scenario.uavs, cfg.scenario.wns);
-        let obs = crate::env::observe::tier1_len_of(&cfg);
+        let obs = crate::env::observe::tier1_len_of(cfg);
         let state = u_n * obs;
         let mut tier1 = Vec::with_capacity(u_n);
         let mut dqn = Vec::new();
