@@ -2,7 +2,7 @@
 //! checkpoint shape naming them.
 
 use mahdrl::config::{Config, ObserveConfig};
-use mahdrl::env::observe::{fill_tier1_extras, tier1_len, tier1_len_of};
+use mahdrl::env::observe::{fill_tier1_extras, tier1_len_of};
 use mahdrl::env::Env;
 
 fn cfg(extra: &[&str]) -> Config {
