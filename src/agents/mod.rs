@@ -72,15 +72,34 @@ pub(crate) fn huber_target(q: f32, y: f32, delta: f32) -> f32 {
     q - (q - y).clamp(-delta, delta)
 }
 
-/// `sqrt(Σ g²)` over every gradient, summed in `f64` in the order given.
+/// `sqrt(Σ g²)` over every gradient in `f64`: element i of the concatenation goes to
+/// accumulator i mod 8, and the 8 are added in order at the end, so the result does not
+/// depend on how the gradients are split into slices (both backends split them
+/// differently) and the sum is not one long dependency chain.
 pub(crate) fn global_norm<'a>(grads: impl IntoIterator<Item = &'a [f32]>) -> f64 {
-    let mut s = 0.0f64;
+    const LANES: usize = 8;
+    let mut acc = [0.0f64; LANES];
+    let mut i = 0usize;
     for g in grads {
-        for &x in g {
-            s += x as f64 * x as f64;
+        // the head up to the next multiple of 8 of the running index, then whole chunks
+        let head = ((LANES - i % LANES) % LANES).min(g.len());
+        for &x in &g[..head] {
+            acc[i % LANES] += x as f64 * x as f64;
+            i += 1;
+        }
+        let mut chunks = g[head..].chunks_exact(LANES);
+        for c in &mut chunks {
+            for (a, &x) in acc.iter_mut().zip(c) {
+                *a += x as f64 * x as f64;
+            }
+        }
+        i += g.len() - head - chunks.remainder().len();
+        for &x in chunks.remainder() {
+            acc[i % LANES] += x as f64 * x as f64;
+            i += 1;
         }
     }
-    s.sqrt()
+    acc.iter().sum::<f64>().sqrt()
 }
 
 /// The factor `max_norm / (norm + 1e−6)` by which gradients of global norm `norm` are
@@ -121,7 +140,35 @@ pub(crate) fn normals(rng: &mut rand_chacha::ChaCha8Rng, n: usize) -> Vec<f32> {
 
 #[cfg(test)]
 mod tests {
-    use super::exp_decay;
+    use super::{exp_decay, global_norm};
+
+    #[test]
+    fn global_norm_does_not_depend_on_the_slicing() {
+        // 3² + 4² = 25 → 5
+        assert_eq!(global_norm([[3.0f32, 4.0].as_slice()]), 5.0);
+        let v: Vec<f32> = (0..1000)
+            .map(|i| ((i * 37 % 101) as f32 - 50.0) * 1e-3)
+            .collect();
+        let whole = global_norm([v.as_slice()]);
+        let exact = v.iter().map(|&x| x as f64 * x as f64).sum::<f64>().sqrt();
+        assert!((whole - exact).abs() < 1e-12 * exact);
+        for cuts in [
+            vec![1, 7, 9, 500],
+            vec![3],
+            vec![8, 16, 999],
+            vec![0, 0, 13],
+        ] {
+            let mut parts = Vec::new();
+            let mut at = 0;
+            for &c in &cuts {
+                parts.push(&v[at..c]);
+                at = c;
+            }
+            parts.push(&v[at..]);
+            assert_eq!(global_norm(parts), whole, "cuts {cuts:?}");
+        }
+        assert_eq!(global_norm(std::iter::empty::<&[f32]>()), 0.0);
+    }
 
     #[test]
     fn exp_decay_endpoints_and_midpoint() {
