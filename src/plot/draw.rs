@@ -57,6 +57,23 @@ macro_rules! render {
     }};
 }
 
+/// The legend box every figure uses, at `position`, labels `font_px` high.
+fn draw_legend<'a, DB: DrawingBackend + 'a, CT: CoordTranslate>(
+    chart: &mut ChartContext<'a, DB, CT>,
+    position: SeriesLabelPosition,
+    font_px: u32,
+) -> Result<()> {
+    drawn(
+        chart
+            .configure_series_labels()
+            .position(position)
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .label_font((FAMILY, font_px))
+            .draw(),
+    )
+}
+
 /// Splits `text` into lines of at most `width` pixels (estimated from the font size).
 fn wrap(text: &str, width: u32) -> Vec<String> {
     let max_chars = ((width as f64) / (CAPTION_PX as f64 * 0.55)).max(20.0) as usize;
@@ -167,15 +184,7 @@ fn band_chart<DB: DrawingBackend>(
         .label(legend(s))
         .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], c.stroke_width(2)));
     }
-    drawn(
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperLeft)
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .label_font((FAMILY, LABEL_PX))
-            .draw(),
-    )
+    draw_legend(&mut chart, SeriesLabelPosition::UpperLeft, LABEL_PX)
 }
 
 /// "no band for a, b: one seed" style note, empty when every series has a band.
@@ -339,15 +348,7 @@ pub fn draw_bars(bars: &Bars, fig: &Figure) -> Result<()> {
                 ))))?;
             }
         }
-        drawn(
-            chart
-                .configure_series_labels()
-                .position(SeriesLabelPosition::UpperRight)
-                .background_style(WHITE.mix(0.85))
-                .border_style(BLACK)
-                .label_font((FAMILY, LABEL_PX))
-                .draw(),
-        )
+        draw_legend(&mut chart, SeriesLabelPosition::UpperRight, LABEL_PX)
     })
 }
 
@@ -414,15 +415,7 @@ pub fn draw_trajectories(t: &Trajectories, fig: &Figure) -> Result<()> {
                     + Text::new(format!("WN {}", w + 1), (8, -18), text.clone()),
             )))?;
         }
-        drawn(
-            chart
-                .configure_series_labels()
-                .position(SeriesLabelPosition::UpperRight)
-                .background_style(WHITE.mix(0.85))
-                .border_style(BLACK)
-                .label_font((FAMILY, LABEL_PX))
-                .draw(),
-        )
+        draw_legend(&mut chart, SeriesLabelPosition::UpperRight, LABEL_PX)
     })
 }
 
@@ -498,15 +491,7 @@ pub fn draw_nodes(n: &NodeTraces, fig: &Figure) -> Result<()> {
                     PathElement::new(vec![(x, y), (x + 24, y)], c.stroke_width(2))
                 });
         }
-        drawn(
-            types
-                .configure_series_labels()
-                .position(SeriesLabelPosition::UpperRight)
-                .background_style(WHITE.mix(0.85))
-                .border_style(BLACK)
-                .label_font((FAMILY, TICK_PX))
-                .draw(),
-        )?;
+        draw_legend(&mut types, SeriesLabelPosition::UpperRight, TICK_PX)?;
         let mut battery = drawn(
             ChartBuilder::on(&bottom)
                 .margin(15)
@@ -536,14 +521,6 @@ pub fn draw_nodes(n: &NodeTraces, fig: &Figure) -> Result<()> {
                     PathElement::new(vec![(x, y), (x + 24, y)], c.stroke_width(2))
                 });
         }
-        drawn(
-            battery
-                .configure_series_labels()
-                .position(SeriesLabelPosition::UpperRight)
-                .background_style(WHITE.mix(0.85))
-                .border_style(BLACK)
-                .label_font((FAMILY, TICK_PX))
-                .draw(),
-        )
+        draw_legend(&mut battery, SeriesLabelPosition::UpperRight, TICK_PX)
     })
 }
