@@ -3,6 +3,7 @@
 use super::read::{BandSeries, Bars, Curves, NodeTraces, SlotCurves, Trajectories};
 use super::{write_figure, Figure, FAMILY};
 use anyhow::{anyhow, bail, Result};
+use plotters::coord::ranged1d::ValueFormatter;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
@@ -55,6 +56,28 @@ macro_rules! render {
             },
         )
     }};
+}
+
+/// The grid, tick labels and axis descriptions every figure uses.
+fn draw_mesh<'a, DB, X, Y>(
+    chart: &mut ChartContext<'a, DB, Cartesian2d<X, Y>>,
+    x_desc: impl Into<String>,
+    y_desc: impl Into<String>,
+) -> Result<()>
+where
+    DB: DrawingBackend + 'a,
+    X: Ranged<ValueType = f64> + ValueFormatter<f64>,
+    Y: Ranged<ValueType = f64> + ValueFormatter<f64>,
+{
+    drawn(
+        chart
+            .configure_mesh()
+            .x_desc(x_desc)
+            .y_desc(y_desc)
+            .label_style((FAMILY, TICK_PX))
+            .axis_desc_style((FAMILY, LABEL_PX))
+            .draw(),
+    )
 }
 
 /// The legend box every figure uses, at `position`, labels `font_px` high.
@@ -148,15 +171,7 @@ fn band_chart<DB: DrawingBackend>(
             .y_label_area_size(85)
             .build_cartesian_2d(x0..x1, y0..y1),
     )?;
-    drawn(
-        chart
-            .configure_mesh()
-            .x_desc(x_desc)
-            .y_desc(y_desc)
-            .label_style((FAMILY, TICK_PX))
-            .axis_desc_style((FAMILY, LABEL_PX))
-            .draw(),
-    )?;
+    draw_mesh(&mut chart, x_desc, y_desc)?;
     // Bands first, the lines over them: one polygon per stretch of points with a band.
     for (i, s) in series.iter().enumerate() {
         let fill = color(i).mix(0.2).filled();
@@ -370,15 +385,7 @@ pub fn draw_trajectories(t: &Trajectories, fig: &Figure) -> Result<()> {
                 .y_label_area_size(85)
                 .build_cartesian_2d(0.0..t.area_m[0], 0.0..t.area_m[1]),
         )?;
-        drawn(
-            chart
-                .configure_mesh()
-                .x_desc("x (m)")
-                .y_desc("y (m)")
-                .label_style((FAMILY, TICK_PX))
-                .axis_desc_style((FAMILY, LABEL_PX))
-                .draw(),
-        )?;
+        draw_mesh(&mut chart, "x (m)", "y (m)")?;
         for (i, u) in t.uavs.iter().enumerate() {
             let c = color(i);
             drawn(chart.draw_series(LineSeries::new(u.points.iter().copied(), c.stroke_width(2))))?
@@ -499,15 +506,7 @@ pub fn draw_nodes(n: &NodeTraces, fig: &Figure) -> Result<()> {
                 .y_label_area_size(110)
                 .build_cartesian_2d(x0..x1, b0..b1),
         )?;
-        drawn(
-            battery
-                .configure_mesh()
-                .x_desc("time slot t")
-                .y_desc("battery B_w (mJ)")
-                .label_style((FAMILY, TICK_PX))
-                .axis_desc_style((FAMILY, LABEL_PX))
-                .draw(),
-        )?;
+        draw_mesh(&mut battery, "time slot t", "battery B_w (mJ)")?;
         for (i, w) in n.wns.iter().enumerate() {
             let c = color(i);
             let pts = w
