@@ -11,7 +11,7 @@ use anyhow::{anyhow, bail};
 use candle_core::backprop::GradStore;
 use candle_core::{Tensor, Var};
 
-use super::ckpt::TensorFile;
+use super::ckpt::{OptState, TensorFile};
 use super::mlp::zip_inplace;
 use super::Result;
 
@@ -36,21 +36,41 @@ impl AdamConfig {
     }
 }
 
-/// The per-step scalars of the fused update.
-#[derive(Debug, Clone, Copy)]
-struct Coeffs {
-    b1: f32,
-    one_m_b1: f32,
-    b2: f32,
-    one_m_b2: f32,
-    step_size: f32,
-    inv_sqrt_bc2: f32,
-    eps: f32,
+/// The per-step scalars of the update, computed in `f64` and rounded to `f32` (both backends).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AdamCoeffs {
+    pub b1: f32,
+    pub one_m_b1: f32,
+    pub b2: f32,
+    pub one_m_b2: f32,
+    pub step_size: f32,
+    pub inv_sqrt_bc2: f32,
+    pub eps: f32,
 }
 
-/// One fused Adam pass over a parameter slice (`p`, `g`, `m`, `v` of equal length).
-#[inline]
-fn fused(p: &mut [f32], g: &[f32], m: &mut [f32], v: &mut [f32], c: Coeffs) {
+impl AdamCoeffs {
+    /// Scalars of step `t` (1-based) under `cfg`.
+    pub fn new(cfg: &AdamConfig, t: u64) -> Self {
+        let t = t as i32;
+        let bc1 = 1.0 - cfg.beta1.powi(t);
+        let bc2 = 1.0 - cfg.beta2.powi(t);
+        Self {
+            b1: cfg.beta1 as f32,
+            one_m_b1: (1.0 - cfg.beta1) as f32,
+            b2: cfg.beta2 as f32,
+            one_m_b2: (1.0 - cfg.beta2) as f32,
+            step_size: (cfg.lr / bc1) as f32,
+            inv_sqrt_bc2: (1.0 / bc2.sqrt()) as f32,
+            eps: cfg.eps as f32,
+        }
+    }
+}
+
+crate::agents::simd_fn! {
+/// One fused Adam pass over equal-length slices (parameters, gradients, moments): the
+/// update of the module docs, element by element (both backends).
+pub fn adam_update(p: &mut [f32], g: &[f32], m: &mut [f32], v: &mut [f32], c: AdamCoeffs) {
+    assert!(p.len() == g.len() && p.len() == m.len() && p.len() == v.len());
     for (((p, &g), m), v) in p.iter_mut().zip(g).zip(m.iter_mut()).zip(v.iter_mut()) {
         let mi = c.b1 * *m + c.one_m_b1 * g;
         let vi = c.b2 * *v + c.one_m_b2 * g * g;
@@ -58,6 +78,7 @@ fn fused(p: &mut [f32], g: &[f32], m: &mut [f32], v: &mut [f32], c: Coeffs) {
         *v = vi;
         *p -= c.step_size * mi / (vi.sqrt() * c.inv_sqrt_bc2 + c.eps);
     }
+}
 }
 
 /// Adam over a fixed list of named `Var`s.
@@ -127,33 +148,20 @@ impl Adam {
         &self.v
     }
 
-    fn coeffs(&self) -> Coeffs {
-        let t = self.step as i32;
-        let bc1 = 1.0 - self.cfg.beta1.powi(t);
-        let bc2 = 1.0 - self.cfg.beta2.powi(t);
-        Coeffs {
-            b1: self.cfg.beta1 as f32,
-            one_m_b1: (1.0 - self.cfg.beta1) as f32,
-            b2: self.cfg.beta2 as f32,
-            one_m_b2: (1.0 - self.cfg.beta2) as f32,
-            step_size: (self.cfg.lr / bc1) as f32,
-            inv_sqrt_bc2: (1.0 / bc2.sqrt()) as f32,
-            eps: self.cfg.eps as f32,
-        }
-    }
-
     /// One Adam step from the gradients in `grads`. Parameters without a gradient in the
     /// store (not reached by the loss) are left untouched, moments included; the step
     /// counter advances once per call.
     pub fn step(&mut self, grads: &GradStore) -> Result<()> {
         self.step += 1;
-        let c = self.coeffs();
+        let c = AdamCoeffs::new(&self.cfg, self.step);
         for i in 0..self.vars.len() {
             let Some(g) = grads.get(self.vars[i].as_tensor()) else {
                 continue;
             };
             let (m, v) = (&mut self.m[i], &mut self.v[i]);
-            zip_inplace(self.vars[i].as_tensor(), g, |p, g| fused(p, g, m, v, c))?;
+            zip_inplace(self.vars[i].as_tensor(), g, |p, g| {
+                adam_update(p, g, m, v, c)
+            })?;
         }
         Ok(())
     }
@@ -168,10 +176,12 @@ impl Adam {
             );
         }
         self.step += 1;
-        let c = self.coeffs();
+        let c = AdamCoeffs::new(&self.cfg, self.step);
         for (i, g) in grads.iter().enumerate() {
             let (m, v) = (&mut self.m[i], &mut self.v[i]);
-            zip_inplace(self.vars[i].as_tensor(), g, |p, g| fused(p, g, m, v, c))?;
+            zip_inplace(self.vars[i].as_tensor(), g, |p, g| {
+                adam_update(p, g, m, v, c)
+            })?;
         }
         Ok(())
     }
@@ -198,31 +208,74 @@ impl Adam {
     /// learning rate (metadata `{prefix}.step`, `{prefix}.lr`). Parameters are not stored.
     pub fn export(&self, prefix: &str, file: &mut TensorFile) -> Result<()> {
         for (i, n) in self.names.iter().enumerate() {
-            let dims = self.vars[i].dims();
-            file.put_f32(format!("{prefix}.m.{n}"), dims, self.m[i].clone())?;
-            file.put_f32(format!("{prefix}.v.{n}"), dims, self.v[i].clone())?;
+            put_moments(file, prefix, n, self.vars[i].dims(), &self.m[i], &self.v[i])?;
         }
-        file.set_meta(format!("{prefix}.step"), self.step.to_string());
-        file.set_meta(format!("{prefix}.lr"), format!("{:?}", self.cfg.lr));
+        put_counters(file, prefix, self.step, self.cfg.lr);
         Ok(())
     }
 
     /// Restores what [`Adam::export`] stored (shapes must match).
     pub fn import(&mut self, prefix: &str, file: &TensorFile) -> Result<()> {
         for (i, n) in self.names.iter().enumerate() {
-            let dims = self.vars[i].dims().to_vec();
-            let m = file.f32_shaped(&format!("{prefix}.m.{n}"), &dims)?;
-            let v = file.f32_shaped(&format!("{prefix}.v.{n}"), &dims)?;
+            let (m, v) = get_moments(file, prefix, n, self.vars[i].dims())?;
             self.m[i].copy_from_slice(m);
             self.v[i].copy_from_slice(v);
         }
-        self.step = file.meta_parse(&format!("{prefix}.step"))?;
-        self.cfg.lr = file
-            .meta(&format!("{prefix}.lr"))?
-            .parse()
-            .map_err(|e| anyhow!("adam {prefix}.lr: {e}"))?;
+        (self.step, self.cfg.lr) = get_counters(file, prefix)?;
         Ok(())
     }
+}
+
+impl OptState for Adam {
+    fn export(&self, prefix: &str, file: &mut TensorFile) -> Result<()> {
+        Adam::export(self, prefix, file)
+    }
+    fn import(&mut self, prefix: &str, file: &TensorFile) -> Result<()> {
+        Adam::import(self, prefix, file)
+    }
+}
+
+/// Stores one parameter's moments as `{prefix}.m.{name}` and `{prefix}.v.{name}` of
+/// shape `shape` (the optimiser checkpoint keys of both backends).
+pub(crate) fn put_moments(
+    file: &mut TensorFile,
+    prefix: &str,
+    name: &str,
+    shape: &[usize],
+    m: &[f32],
+    v: &[f32],
+) -> Result<()> {
+    file.put_f32(format!("{prefix}.m.{name}"), shape, m.to_vec())?;
+    file.put_f32(format!("{prefix}.v.{name}"), shape, v.to_vec())
+}
+
+/// The moments [`put_moments`] stored (the shape must be `shape`).
+pub(crate) fn get_moments<'f>(
+    file: &'f TensorFile,
+    prefix: &str,
+    name: &str,
+    shape: &[usize],
+) -> Result<(&'f [f32], &'f [f32])> {
+    Ok((
+        file.f32_shaped(&format!("{prefix}.m.{name}"), shape)?,
+        file.f32_shaped(&format!("{prefix}.v.{name}"), shape)?,
+    ))
+}
+
+/// Stores the step counter and learning rate as metadata `{prefix}.step`, `{prefix}.lr`.
+pub(crate) fn put_counters(file: &mut TensorFile, prefix: &str, step: u64, lr: f64) {
+    file.set_meta(format!("{prefix}.step"), step.to_string());
+    file.set_meta(format!("{prefix}.lr"), format!("{lr:?}"));
+}
+
+/// `(step, lr)` as [`put_counters`] stored them.
+pub(crate) fn get_counters(file: &TensorFile, prefix: &str) -> Result<(u64, f64)> {
+    let step = file.meta_parse(&format!("{prefix}.step"))?;
+    let lr = file
+        .meta(&format!("{prefix}.lr"))?
+        .parse()
+        .map_err(|e| anyhow!("adam {prefix}.lr: {e}"))?;
+    Ok((step, lr))
 }
 
 #[cfg(test)]

@@ -242,7 +242,6 @@ impl TensorFile {
     }
 }
 
-/// Stores a ChaCha8 RNG state as JSON metadata under `key`.
 /// Anything stored in a [`TensorFile`]: agents (weights, optimiser moments, RNG, counters)
 /// and replay memories. Both backends write the same keys, so a file written by one loads
 /// in the other.
@@ -292,6 +291,7 @@ pub fn check_agent_header<P: serde::de::DeserializeOwned + std::fmt::Debug>(
     Ok(())
 }
 
+/// Stores a ChaCha8 RNG state as JSON metadata under `key`.
 pub fn put_rng(file: &mut TensorFile, key: &str, rng: &rand_chacha::ChaCha8Rng) -> Result<()> {
     file.set_meta(key, serde_json::to_string(rng)?);
     Ok(())
@@ -300,6 +300,148 @@ pub fn put_rng(file: &mut TensorFile, key: &str, rng: &rand_chacha::ChaCha8Rng) 
 /// Restores a ChaCha8 RNG state stored by [`put_rng`].
 pub fn get_rng(file: &TensorFile, key: &str) -> Result<rand_chacha::ChaCha8Rng> {
     serde_json::from_str(file.meta(key)?).with_context(|| format!("parsing RNG state `{key}`"))
+}
+
+// ---------------------------------------------------------------------------------------
+// The learners' checkpoint layout (both backends)
+// ---------------------------------------------------------------------------------------
+
+/// A network as a checkpoint holds it: every parameter under its full name
+/// (`{prefix}.{layer}.weight`/`.bias`). Implemented by both backends' MLPs.
+pub trait NetState {
+    fn export(&self, file: &mut TensorFile) -> Result<()>;
+    fn import(&mut self, file: &TensorFile) -> Result<()>;
+}
+
+/// An optimiser as a checkpoint holds it, under a key prefix (moments, step counter,
+/// learning rate). Implemented by both backends' Adam.
+pub trait OptState {
+    fn export(&self, prefix: &str, file: &mut TensorFile) -> Result<()>;
+    fn import(&mut self, prefix: &str, file: &TensorFile) -> Result<()>;
+}
+
+/// What a learner's checkpoint holds besides its networks (whose keys come from their
+/// prefixes): metadata `kind` and `params` (the hyper-parameters as JSON), one Adam state
+/// per prefix in `optimizers`, one-value `f32` arrays `scalars`, the RNG under `rng`, and
+/// an update counter as metadata `counter`. Both backends read and write it through
+/// [`AgentLayout::export`] and [`AgentLayout::import`], so a file written by one loads in
+/// the other.
+#[derive(Debug)]
+pub struct AgentLayout {
+    pub kind: &'static str,
+    pub optimizers: &'static [&'static str],
+    pub scalars: &'static [&'static str],
+    pub counter: &'static str,
+}
+
+/// SAC (networks actor, v, v_target, q1, q2): Adam of the actor, V, Q1+Q2 and log α;
+/// `log_alpha`; `updates`.
+pub const SAC_LAYOUT: AgentLayout = AgentLayout {
+    kind: "sac",
+    optimizers: &["opt.actor", "opt.v", "opt.q", "opt.alpha"],
+    scalars: &["log_alpha"],
+    counter: "updates",
+};
+
+/// DQN (networks q_eval, q_target): Adam of the evaluate net; `grad_steps`.
+pub const DQN_LAYOUT: AgentLayout = AgentLayout {
+    kind: "dqn",
+    optimizers: &["opt.q"],
+    scalars: &[],
+    counter: "grad_steps",
+};
+
+/// DDPG (networks actor, critic, actor_target, critic_target): Adam of the actor and the
+/// critic; `updates`.
+pub const DDPG_LAYOUT: AgentLayout = AgentLayout {
+    kind: "ddpg",
+    optimizers: &["opt.actor", "opt.critic"],
+    scalars: &[],
+    counter: "updates",
+};
+
+/// A learner's state to store: `optimizers` and `scalars` in the order of the layout's
+/// keys.
+pub struct SavedAgent<'a, P, N, O> {
+    pub params: &'a P,
+    pub nets: &'a [&'a N],
+    pub optimizers: &'a [&'a O],
+    pub scalars: &'a [f32],
+    pub rng: &'a rand_chacha::ChaCha8Rng,
+    pub counter: u64,
+}
+
+/// A learner's state to restore into (`params`: the learner's own, which the stored ones
+/// must match in shape by `same_shape`).
+pub struct RestoredAgent<'a, 'n, P, N, O> {
+    pub params: &'a P,
+    pub same_shape: fn(&P, &P) -> bool,
+    pub nets: &'a mut [&'n mut N],
+    pub optimizers: &'a mut [&'n mut O],
+    pub scalars: &'a mut [f32],
+}
+
+impl AgentLayout {
+    /// Stores `state` under this layout's keys.
+    pub fn export<P: serde::Serialize, N: NetState, O: OptState>(
+        &self,
+        state: SavedAgent<'_, P, N, O>,
+        file: &mut TensorFile,
+    ) -> Result<()> {
+        self.check_counts(state.optimizers.len(), state.scalars.len())?;
+        file.set_meta("kind", self.kind);
+        file.set_meta("params", serde_json::to_string(state.params)?);
+        for net in state.nets {
+            net.export(file)?;
+        }
+        for (key, &v) in self.scalars.iter().zip(state.scalars) {
+            file.put_f32(*key, &[1], vec![v])?;
+        }
+        for (prefix, opt) in self.optimizers.iter().zip(state.optimizers) {
+            opt.export(prefix, file)?;
+        }
+        put_rng(file, "rng", state.rng)?;
+        file.set_meta(self.counter, state.counter.to_string());
+        Ok(())
+    }
+
+    /// Checks the header ([`check_agent_header`]), restores the networks, scalars and
+    /// optimisers in place, and returns the stored RNG and counter.
+    pub fn import<P, N, O>(
+        &self,
+        state: RestoredAgent<'_, '_, P, N, O>,
+        file: &TensorFile,
+    ) -> Result<(rand_chacha::ChaCha8Rng, u64)>
+    where
+        P: serde::de::DeserializeOwned + std::fmt::Debug,
+        N: NetState,
+        O: OptState,
+    {
+        self.check_counts(state.optimizers.len(), state.scalars.len())?;
+        check_agent_header(file, self.kind, state.params, state.same_shape)?;
+        for net in state.nets.iter_mut() {
+            net.import(file)?;
+        }
+        for (key, v) in self.scalars.iter().zip(state.scalars.iter_mut()) {
+            *v = file.f32_shaped(key, &[1])?[0];
+        }
+        for (prefix, opt) in self.optimizers.iter().zip(state.optimizers.iter_mut()) {
+            opt.import(prefix, file)?;
+        }
+        Ok((get_rng(file, "rng")?, file.meta_parse(self.counter)?))
+    }
+
+    fn check_counts(&self, optimizers: usize, scalars: usize) -> Result<()> {
+        if optimizers != self.optimizers.len() || scalars != self.scalars.len() {
+            bail!(
+                "{} checkpoint: {optimizers} optimisers and {scalars} scalars for a layout of {} and {}",
+                self.kind,
+                self.optimizers.len(),
+                self.scalars.len()
+            );
+        }
+        Ok(())
+    }
 }
 
 #[cfg(test)]

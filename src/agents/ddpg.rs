@@ -8,7 +8,6 @@
 //! the pre-step parameters; then Adam steps the critic and the actor, and finally both
 //! targets are soft-updated.
 
-use crate::agents::ckpt::check_agent_header;
 use anyhow::bail;
 use candle_core::Tensor;
 use rand::SeedableRng;
@@ -16,7 +15,7 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use super::adam::Adam;
-use super::ckpt::{get_rng, put_rng, Checkpoint, TensorFile};
+use super::ckpt::{Checkpoint, RestoredAgent, SavedAgent, TensorFile, DDPG_LAYOUT};
 use super::mlp::Mlp;
 use super::replay::ContinuousBatch;
 use super::{abs_mean_max, half_mse, normals, scalar, Result};
@@ -67,6 +66,14 @@ impl DdpgParams {
             batch: 128,
             noise_std: 0.1,
         }
+    }
+}
+
+/// `a ← clamp(a + σ·ε, −1, 1)` componentwise: the Gaussian exploration noise on `μ(o)`
+/// (both backends' `act`).
+pub(crate) fn add_exploration_noise(action: &mut [f32], noise: &[f32], sigma: f32) {
+    for (x, &e) in action.iter_mut().zip(noise) {
+        *x = (*x + sigma * e).clamp(-1.0, 1.0);
     }
 }
 
@@ -160,11 +167,8 @@ impl DdpgAgent {
             .map(|x| x.tanh())
             .collect();
         if explore {
-            let sigma = self.params.noise_std as f32;
-            let n = normals(&mut self.rng, a.len());
-            for (x, e) in a.iter_mut().zip(n) {
-                *x = (*x + sigma * e).clamp(-1.0, 1.0);
-            }
+            let noise = normals(&mut self.rng, a.len());
+            add_exploration_noise(&mut a, &noise, self.params.noise_std as f32);
         }
         Ok(a)
     }
@@ -238,37 +242,42 @@ impl DdpgAgent {
 }
 
 impl Checkpoint for DdpgAgent {
+    /// Everything needed to resume exactly ([`DDPG_LAYOUT`]).
     fn export(&self, file: &mut TensorFile) -> Result<()> {
-        file.set_meta("kind", "ddpg");
-        file.set_meta("params", serde_json::to_string(&self.params)?);
-        for net in [
-            &self.actor,
-            &self.critic,
-            &self.actor_target,
-            &self.critic_target,
-        ] {
-            net.export(file)?;
-        }
-        self.opt_actor.export("opt.actor", file)?;
-        self.opt_critic.export("opt.critic", file)?;
-        put_rng(file, "rng", &self.rng)?;
-        file.set_meta("updates", self.updates.to_string());
-        Ok(())
+        DDPG_LAYOUT.export(
+            SavedAgent {
+                params: &self.params,
+                nets: &[
+                    &self.actor,
+                    &self.critic,
+                    &self.actor_target,
+                    &self.critic_target,
+                ],
+                optimizers: &[&self.opt_actor, &self.opt_critic],
+                scalars: &[],
+                rng: &self.rng,
+                counter: self.updates,
+            },
+            file,
+        )
     }
+    /// Restores [`DdpgAgent::export`]; the network shapes must match this agent's.
     fn import(&mut self, file: &TensorFile) -> Result<()> {
-        check_agent_header(file, "ddpg", &self.params, DdpgParams::same_shape)?;
-        for net in [
-            &self.actor,
-            &self.critic,
-            &self.actor_target,
-            &self.critic_target,
-        ] {
-            net.import(file)?;
-        }
-        self.opt_actor.import("opt.actor", file)?;
-        self.opt_critic.import("opt.critic", file)?;
-        self.rng = get_rng(file, "rng")?;
-        self.updates = file.meta_parse("updates")?;
+        (self.rng, self.updates) = DDPG_LAYOUT.import(
+            RestoredAgent {
+                params: &self.params,
+                same_shape: DdpgParams::same_shape,
+                nets: &mut [
+                    &mut self.actor,
+                    &mut self.critic,
+                    &mut self.actor_target,
+                    &mut self.critic_target,
+                ],
+                optimizers: &mut [&mut self.opt_actor, &mut self.opt_critic],
+                scalars: &mut [],
+            },
+            file,
+        )?;
         Ok(())
     }
 }

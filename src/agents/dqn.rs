@@ -18,14 +18,13 @@
 //! Every update also records [`DqnStats`] (loss, pre-clip gradient norm, |Q(o,a)| over the
 //! batch) for the training diagnostics.
 
-use crate::agents::ckpt::check_agent_header;
 use anyhow::bail;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use super::adam::Adam;
-use super::ckpt::{get_rng, put_rng, Checkpoint, TensorFile};
+use super::ckpt::{Checkpoint, RestoredAgent, SavedAgent, TensorFile, DQN_LAYOUT};
 use super::mlp::Mlp;
 use super::replay::DqnBatch;
 use super::{abs_mean_max, clip_factor, global_norm, half_mse, huber_target, huber_value};
@@ -69,6 +68,17 @@ pub(crate) fn next_value(target: &[f32], pick: Option<&[f32]>, valid: Option<&[f
         }
     }
     best.map_or(0.0, |b| target[b])
+}
+
+/// Index of the largest Q-value, the first one on ties (both backends' `greedy`).
+pub(crate) fn argmax_first(q: &[f32]) -> usize {
+    let mut best = 0;
+    for (i, &v) in q.iter().enumerate() {
+        if v > q[best] {
+            best = i;
+        }
+    }
+    best
 }
 
 /// What one DQN update measured (before its step).
@@ -232,14 +242,7 @@ impl DqnAgent {
 
     /// Index of the largest Q-value (first one on ties).
     pub fn greedy(&self, obs: &[f32]) -> Result<usize> {
-        let q = self.q_values(obs)?;
-        let mut best = 0;
-        for (i, &v) in q.iter().enumerate() {
-            if v > q[best] {
-                best = i;
-            }
-        }
-        Ok(best)
+        Ok(argmax_first(&self.q_values(obs)?))
     }
 
     /// One gradient step; returns the loss before the step. The target is hard-copied from
@@ -339,23 +342,32 @@ impl DqnAgent {
 }
 
 impl Checkpoint for DqnAgent {
+    /// Everything needed to resume exactly ([`DQN_LAYOUT`]).
     fn export(&self, file: &mut TensorFile) -> Result<()> {
-        file.set_meta("kind", "dqn");
-        file.set_meta("params", serde_json::to_string(&self.params)?);
-        self.eval.export(file)?;
-        self.target.export(file)?;
-        self.opt.export("opt.q", file)?;
-        put_rng(file, "rng", &self.rng)?;
-        file.set_meta("grad_steps", self.grad_steps.to_string());
-        Ok(())
+        DQN_LAYOUT.export(
+            SavedAgent {
+                params: &self.params,
+                nets: &[&self.eval, &self.target],
+                optimizers: &[&self.opt],
+                scalars: &[],
+                rng: &self.rng,
+                counter: self.grad_steps,
+            },
+            file,
+        )
     }
+    /// Restores [`DqnAgent::export`]; the network shapes must match this agent's.
     fn import(&mut self, file: &TensorFile) -> Result<()> {
-        check_agent_header(file, "dqn", &self.params, DqnParams::same_shape)?;
-        self.eval.import(file)?;
-        self.target.import(file)?;
-        self.opt.import("opt.q", file)?;
-        self.rng = get_rng(file, "rng")?;
-        self.grad_steps = file.meta_parse("grad_steps")?;
+        (self.rng, self.grad_steps) = DQN_LAYOUT.import(
+            RestoredAgent {
+                params: &self.params,
+                same_shape: DqnParams::same_shape,
+                nets: &mut [&mut self.eval, &mut self.target],
+                optimizers: &mut [&mut self.opt],
+                scalars: &mut [],
+            },
+            file,
+        )?;
         Ok(())
     }
 }

@@ -11,7 +11,7 @@ use candle_core::{
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 
-use super::ckpt::TensorFile;
+use super::ckpt::{NetState, TensorFile};
 use super::{Result, DEVICE};
 
 // ---------------------------------------------------------------------------------------
@@ -456,6 +456,15 @@ impl Mlp {
             write_var(&v, data)?;
         }
         Ok(())
+    }
+}
+
+impl NetState for Mlp {
+    fn export(&self, file: &mut TensorFile) -> Result<()> {
+        Mlp::export(self, file)
+    }
+    fn import(&mut self, file: &TensorFile) -> Result<()> {
+        Mlp::import(self, file)
     }
 }
 

@@ -12,6 +12,44 @@
 //! exploration, policy noise) comes from `rand_chacha::ChaCha8Rng` streams owned by the
 //! agents, so runs are reproducible and checkpoints resume exactly.
 
+/// Defines a function whose body is compiled twice, for the baseline target and with
+/// AVX2 enabled, and runs the AVX2 build when the CPU supports it (a cached atomic load
+/// per call). The elementwise kernels (Adam, bias+ReLU, ReLU masks, soft updates) are
+/// otherwise vectorised for SSE2 only. (AVX2 rather than AVX-512: `avx512f` as a
+/// `target_feature` needs Rust 1.89, above this crate's MSRV, and on Zen 4 the two run
+/// these memory-bound loops at the same speed.) Only the instruction set changes: Rust
+/// never contracts `a·b + c` into an FMA, and vector `sqrt`, `÷`, `max` are exactly
+/// rounded like their scalar forms, so both builds give bit-identical results.
+///
+/// `simd_fn! { features("avx2", "fma"); fn … }` enables (and checks for) other features;
+/// with `fma`, an explicit `f32::mul_add` becomes one instruction instead of a library
+/// call, exactly rounded either way.
+macro_rules! simd_fn {
+    (features($($feat:tt),+); $(#[$m:meta])* $vis:vis fn $name:ident($($arg:ident : $ty:ty),* $(,)?) $body:block) => {
+        $(#[$m])*
+        $vis fn $name($($arg: $ty),*) {
+            #[inline(always)]
+            fn imp($($arg: $ty),*) $body
+            #[cfg(target_arch = "x86_64")]
+            {
+                #[target_feature($(enable = $feat),+)]
+                unsafe fn fast($($arg: $ty),*) {
+                    imp($($arg),*)
+                }
+                if true $(&& std::arch::is_x86_feature_detected!($feat))+ {
+                    // SAFETY: the CPU supports the features `fast` is compiled for.
+                    return unsafe { fast($($arg),*) };
+                }
+            }
+            imp($($arg),*)
+        }
+    };
+    ($(#[$m:meta])* $vis:vis fn $name:ident($($arg:ident : $ty:ty),* $(,)?) $body:block) => {
+        $crate::agents::simd_fn! { features("avx2"); $(#[$m])* $vis fn $name($($arg: $ty),*) $body }
+    };
+}
+pub(crate) use simd_fn;
+
 pub mod adam;
 pub mod ckpt;
 pub mod ddpg;
@@ -130,12 +168,20 @@ pub(crate) fn scalar(t: &candle_core::Tensor) -> Result<f64> {
     Ok(t.flatten_all()?.to_vec1::<f32>()?[0] as f64)
 }
 
-/// `n` standard-normal `f32` draws from `rng`.
+/// `n` standard-normal `f32` draws from `rng` (as [`fill_normals`]).
 pub(crate) fn normals(rng: &mut rand_chacha::ChaCha8Rng, n: usize) -> Vec<f32> {
+    let mut out = vec![0.0; n];
+    fill_normals(rng, &mut out);
+    out
+}
+
+/// Fills `out` with standard-normal `f32` draws from `rng`, in order (both backends draw
+/// their policy and exploration noise this way, so they consume the stream identically).
+pub(crate) fn fill_normals(rng: &mut rand_chacha::ChaCha8Rng, out: &mut [f32]) {
     use rand::Rng;
-    (0..n)
-        .map(|_| rng.sample::<f32, _>(rand_distr::StandardNormal))
-        .collect()
+    for x in out {
+        *x = rng.sample::<f32, _>(rand_distr::StandardNormal);
+    }
 }
 
 #[cfg(test)]

@@ -15,7 +15,6 @@ use candle_core::Tensor;
 use rand::Rng;
 
 use super::ckpt::{Checkpoint, TensorFile};
-use super::fused::ContinuousSlices;
 use super::{Result, DEVICE};
 
 /// Ring-buffer bookkeeping shared by the buffers.
@@ -379,6 +378,54 @@ impl ContinuousReplay {
         ] {
             c.clear();
         }
+    }
+}
+
+/// Checks that `len` values split into `b` rows of `width`.
+pub(crate) fn check_rows(what: &str, len: usize, b: usize, width: usize) -> Result<()> {
+    if len != b * width {
+        bail!("batch field {what}: {len} values, expected {b}×{width}");
+    }
+    Ok(())
+}
+
+/// A continuous-action batch as plain row-major slices (`B` rows): `state [B,S]`,
+/// `obs [B,O]`, `action [B,A]`, `reward [B]`, `next_state [B,S]`, `next_obs [B,O]`,
+/// `done [B]` (1.0 = terminal) — the fields of a `ContinuousBatch` without tensors.
+#[derive(Debug, Clone, Copy)]
+pub struct ContinuousSlices<'a> {
+    pub state: &'a [f32],
+    pub obs: &'a [f32],
+    pub action: &'a [f32],
+    pub reward: &'a [f32],
+    pub next_state: &'a [f32],
+    pub next_obs: &'a [f32],
+    pub done: &'a [f32],
+}
+
+impl ContinuousSlices<'_> {
+    /// Number of rows.
+    pub fn len(&self) -> usize {
+        self.reward.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.reward.is_empty()
+    }
+
+    /// Checks every field against `(state_dim, obs_dim, act_dim)`.
+    pub fn check(&self, s: usize, o: usize, a: usize) -> Result<()> {
+        let b = self.len();
+        if b == 0 {
+            bail!("empty batch");
+        }
+        check_rows("state", self.state.len(), b, s)?;
+        check_rows("obs", self.obs.len(), b, o)?;
+        check_rows("action", self.action.len(), b, a)?;
+        check_rows("next_state", self.next_state.len(), b, s)?;
+        check_rows("next_obs", self.next_obs.len(), b, o)?;
+        check_rows("done", self.done.len(), b, 1)?;
+        Ok(())
     }
 }
 

@@ -25,7 +25,6 @@
 //! Log-probability of the tanh-squashed Gaussian (change of variables, stable form):
 //! `log π(a) = Σᵢ [log N(uᵢ; μᵢ, σᵢ) − 2(ln2 − uᵢ − softplus(−2uᵢ))]`, `a = tanh(u)`.
 
-use crate::agents::ckpt::check_agent_header;
 use anyhow::bail;
 use candle_core::{Tensor, Var, D};
 use rand::SeedableRng;
@@ -33,7 +32,7 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use super::adam::Adam;
-use super::ckpt::{get_rng, put_rng, Checkpoint, TensorFile};
+use super::ckpt::{Checkpoint, RestoredAgent, SavedAgent, TensorFile, SAC_LAYOUT};
 use super::mlp::{to_flat, write_var, Mlp};
 use super::replay::SacBatch;
 use super::{abs_mean_max, half_mse, normals, scalar, Result, DEVICE};
@@ -43,7 +42,29 @@ pub const LOG_STD_MIN: f32 = -20.0;
 /// Upper clamp of the actor's log-std.
 pub const LOG_STD_MAX: f32 = 2.0;
 
-const HALF_LN_2PI: f64 = 0.918_938_533_204_672_7;
+/// `½·ln(2π)`, the constant of the Gaussian log-density.
+pub(crate) const HALF_LN_2PI: f64 = 0.918_938_533_204_672_7;
+
+/// `clamp(x, LOG_STD_MIN, LOG_STD_MAX)`: the actor's log-std as the policy uses it.
+#[inline]
+pub(crate) fn clamp_log_std(x: f32) -> f32 {
+    x.clamp(LOG_STD_MIN, LOG_STD_MAX)
+}
+
+/// The actor's head `[mean | log_std]` (`2·act_dim` values) of one observation as
+/// `(mean, clamped log_std)` (both backends' `policy`).
+pub(crate) fn split_head(head: &[f32], act_dim: usize) -> (Vec<f32>, Vec<f32>) {
+    let mean = head[..act_dim].to_vec();
+    let log_std = head[act_dim..].iter().map(|&x| clamp_log_std(x)).collect();
+    (mean, log_std)
+}
+
+/// One action component of the tanh-squashed Gaussian policy:
+/// `tanh(mean + exp(clamp(log_std))·ε)` (both backends' `act`).
+#[inline]
+pub(crate) fn squashed_sample(mean: f32, log_std: f32, eps: f32) -> f32 {
+    (mean + clamp_log_std(log_std).exp() * eps).tanh()
+}
 
 /// SAC hyper-parameters.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -293,14 +314,10 @@ impl SacAgent {
 
     /// Actor head for one observation: `(mean, clamped log_std)`.
     pub fn policy(&self, obs: &[f32]) -> Result<(Vec<f32>, Vec<f32>)> {
-        let out = self.actor.forward_vec(obs)?;
-        let a = self.params.act_dim;
-        let mean = out[..a].to_vec();
-        let log_std = out[a..]
-            .iter()
-            .map(|x| x.clamp(LOG_STD_MIN, LOG_STD_MAX))
-            .collect();
-        Ok((mean, log_std))
+        Ok(split_head(
+            &self.actor.forward_vec(obs)?,
+            self.params.act_dim,
+        ))
     }
 
     /// Action for one observation: `tanh(mean)` when `deterministic`, otherwise
@@ -315,7 +332,7 @@ impl SacAgent {
             .iter()
             .zip(&log_std)
             .zip(&eps)
-            .map(|((m, l), e)| (m + l.exp() * e).tanh())
+            .map(|((&m, &l), &e)| squashed_sample(m, l, e))
             .collect())
     }
 
@@ -479,36 +496,46 @@ impl SacAgent {
 }
 
 impl Checkpoint for SacAgent {
-    /// Everything needed to resume exactly: the five networks, the four Adam states,
-    /// log α, the RNG and the update counter.
+    /// Everything needed to resume exactly ([`SAC_LAYOUT`]): the five networks, the four
+    /// Adam states, log α, the RNG and the update counter.
     fn export(&self, file: &mut TensorFile) -> Result<()> {
-        file.set_meta("kind", "sac");
-        file.set_meta("params", serde_json::to_string(&self.params)?);
-        for net in [&self.actor, &self.v, &self.v_target, &self.q1, &self.q2] {
-            net.export(file)?;
-        }
-        file.put_f32("log_alpha", &[1], to_flat(self.log_alpha.as_tensor())?)?;
-        self.opt_actor.export("opt.actor", file)?;
-        self.opt_v.export("opt.v", file)?;
-        self.opt_q.export("opt.q", file)?;
-        self.opt_alpha.export("opt.alpha", file)?;
-        put_rng(file, "rng", &self.rng)?;
-        file.set_meta("updates", self.updates.to_string());
-        Ok(())
+        let log_alpha = to_flat(self.log_alpha.as_tensor())?[0];
+        SAC_LAYOUT.export(
+            SavedAgent {
+                params: &self.params,
+                nets: &[&self.actor, &self.v, &self.v_target, &self.q1, &self.q2],
+                optimizers: &[&self.opt_actor, &self.opt_v, &self.opt_q, &self.opt_alpha],
+                scalars: &[log_alpha],
+                rng: &self.rng,
+                counter: self.updates,
+            },
+            file,
+        )
     }
     /// Restores [`SacAgent::export`]; the network shapes must match this agent's.
     fn import(&mut self, file: &TensorFile) -> Result<()> {
-        check_agent_header(file, "sac", &self.params, SacParams::same_shape)?;
-        for net in [&self.actor, &self.v, &self.v_target, &self.q1, &self.q2] {
-            net.import(file)?;
-        }
-        write_var(&self.log_alpha, file.f32_shaped("log_alpha", &[1])?)?;
-        self.opt_actor.import("opt.actor", file)?;
-        self.opt_v.import("opt.v", file)?;
-        self.opt_q.import("opt.q", file)?;
-        self.opt_alpha.import("opt.alpha", file)?;
-        self.rng = get_rng(file, "rng")?;
-        self.updates = file.meta_parse("updates")?;
-        Ok(())
+        let mut log_alpha = [0.0f32];
+        (self.rng, self.updates) = SAC_LAYOUT.import(
+            RestoredAgent {
+                params: &self.params,
+                same_shape: SacParams::same_shape,
+                nets: &mut [
+                    &mut self.actor,
+                    &mut self.v,
+                    &mut self.v_target,
+                    &mut self.q1,
+                    &mut self.q2,
+                ],
+                optimizers: &mut [
+                    &mut self.opt_actor,
+                    &mut self.opt_v,
+                    &mut self.opt_q,
+                    &mut self.opt_alpha,
+                ],
+                scalars: &mut log_alpha,
+            },
+            file,
+        )?;
+        write_var(&self.log_alpha, &log_alpha)
     }
 }

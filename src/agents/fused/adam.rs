@@ -9,55 +9,13 @@
 //! `(name, shape)` for checkpoints (`{prefix}.m.{name}`, `{prefix}.v.{name}`, metadata
 //! `{prefix}.step` and `{prefix}.lr`, exactly the candle optimiser's keys).
 
-use anyhow::{anyhow, bail};
+use anyhow::bail;
 
-use crate::agents::adam::AdamConfig;
-use crate::agents::ckpt::TensorFile;
+use crate::agents::adam::{
+    adam_update, get_counters, get_moments, put_counters, put_moments, AdamCoeffs, AdamConfig,
+};
+use crate::agents::ckpt::{OptState, TensorFile};
 use crate::agents::Result;
-
-/// The per-step scalars of the update (as the candle optimiser computes them).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct AdamCoeffs {
-    pub b1: f32,
-    pub one_m_b1: f32,
-    pub b2: f32,
-    pub one_m_b2: f32,
-    pub step_size: f32,
-    pub inv_sqrt_bc2: f32,
-    pub eps: f32,
-}
-
-impl AdamCoeffs {
-    /// Scalars of step `t` (1-based) under `cfg`.
-    pub fn new(cfg: &AdamConfig, t: u64) -> Self {
-        let t = t as i32;
-        let bc1 = 1.0 - cfg.beta1.powi(t);
-        let bc2 = 1.0 - cfg.beta2.powi(t);
-        Self {
-            b1: cfg.beta1 as f32,
-            one_m_b1: (1.0 - cfg.beta1) as f32,
-            b2: cfg.beta2 as f32,
-            one_m_b2: (1.0 - cfg.beta2) as f32,
-            step_size: (cfg.lr / bc1) as f32,
-            inv_sqrt_bc2: (1.0 / bc2.sqrt()) as f32,
-            eps: cfg.eps as f32,
-        }
-    }
-}
-
-super::simd_fn! {
-/// One fused Adam pass over equal-length slices (parameters, gradients, moments).
-pub fn adam_update(p: &mut [f32], g: &[f32], m: &mut [f32], v: &mut [f32], c: AdamCoeffs) {
-    assert!(p.len() == g.len() && p.len() == m.len() && p.len() == v.len());
-    for (((p, &g), m), v) in p.iter_mut().zip(g).zip(m.iter_mut()).zip(v.iter_mut()) {
-        let mi = c.b1 * *m + c.one_m_b1 * g;
-        let vi = c.b2 * *v + c.one_m_b2 * g * g;
-        *m = mi;
-        *v = vi;
-        *p -= c.step_size * mi / (vi.sqrt() * c.inv_sqrt_bc2 + c.eps);
-    }
-}
-}
 
 /// Adam over a fixed list of named parameters stored back to back.
 #[derive(Debug, Clone, PartialEq)]
@@ -181,38 +139,38 @@ impl FusedAdam {
     pub fn export(&self, prefix: &str, file: &mut TensorFile) -> Result<()> {
         for (i, n) in self.names.iter().enumerate() {
             let r = self.span(i);
-            file.put_f32(
-                format!("{prefix}.m.{n}"),
+            put_moments(
+                file,
+                prefix,
+                n,
                 &self.shapes[i],
-                self.m[r.clone()].to_vec(),
-            )?;
-            file.put_f32(
-                format!("{prefix}.v.{n}"),
-                &self.shapes[i],
-                self.v[r].to_vec(),
+                &self.m[r.clone()],
+                &self.v[r],
             )?;
         }
-        file.set_meta(format!("{prefix}.step"), self.step.to_string());
-        file.set_meta(format!("{prefix}.lr"), format!("{:?}", self.cfg.lr));
+        put_counters(file, prefix, self.step, self.cfg.lr);
         Ok(())
     }
 
     /// Restores what [`FusedAdam::export`] (or the candle `Adam::export`) stored.
     pub fn import(&mut self, prefix: &str, file: &TensorFile) -> Result<()> {
         for i in 0..self.names.len() {
-            let n = &self.names[i];
             let r = self.span(i);
-            let m = file.f32_shaped(&format!("{prefix}.m.{n}"), &self.shapes[i])?;
-            let v = file.f32_shaped(&format!("{prefix}.v.{n}"), &self.shapes[i])?;
+            let (m, v) = get_moments(file, prefix, &self.names[i], &self.shapes[i])?;
             self.m[r.clone()].copy_from_slice(m);
             self.v[r].copy_from_slice(v);
         }
-        self.step = file.meta_parse(&format!("{prefix}.step"))?;
-        self.cfg.lr = file
-            .meta(&format!("{prefix}.lr"))?
-            .parse()
-            .map_err(|e| anyhow!("adam {prefix}.lr: {e}"))?;
+        (self.step, self.cfg.lr) = get_counters(file, prefix)?;
         Ok(())
+    }
+}
+
+impl OptState for FusedAdam {
+    fn export(&self, prefix: &str, file: &mut TensorFile) -> Result<()> {
+        FusedAdam::export(self, prefix, file)
+    }
+    fn import(&mut self, prefix: &str, file: &TensorFile) -> Result<()> {
+        FusedAdam::import(self, prefix, file)
     }
 }
 

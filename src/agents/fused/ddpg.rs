@@ -10,7 +10,6 @@
 
 #![allow(clippy::needless_range_loop)] // row/column index arithmetic mirrors the formulas
 
-use crate::agents::ckpt::check_agent_header;
 use rand_chacha::ChaCha8Rng;
 
 use rand::SeedableRng;
@@ -18,14 +17,14 @@ use rand::SeedableRng;
 use super::adam::FusedAdam;
 use super::linear::{BackScratch, FusedMlp, InputGrad, MlpCache, WeightsT};
 use super::{
-    concat_rows, fill_normals, half_mse_grad_scale, half_mse_value, mean_value, td_target,
-    with_continuous, ContinuousSlices,
+    concat_rows, half_mse_grad_scale, half_mse_value, mean_value, td_target, with_continuous,
+    ContinuousSlices,
 };
-use crate::agents::ckpt::{get_rng, put_rng, Checkpoint, TensorFile};
-use crate::agents::ddpg::{DdpgLosses, DdpgParams};
+use crate::agents::ckpt::{Checkpoint, RestoredAgent, SavedAgent, TensorFile, DDPG_LAYOUT};
+use crate::agents::ddpg::{add_exploration_noise, DdpgLosses, DdpgParams};
 use crate::agents::replay::ContinuousBatch;
 use crate::agents::Result;
-use crate::agents::{abs_mean_max, global_norm};
+use crate::agents::{abs_mean_max, fill_normals, global_norm};
 
 #[derive(Debug, Clone, Default)]
 struct Work {
@@ -183,20 +182,16 @@ impl FusedDdpg {
         }
         if explore {
             let sigma = self.params.noise_std as f32;
-            let mut noise = [0.0f32; 64];
-            if out.len() <= noise.len() {
-                let n = &mut noise[..out.len()];
-                fill_normals(&mut self.rng, n);
-                for (x, e) in out.iter_mut().zip(n.iter()) {
-                    *x = (*x + sigma * e).clamp(-1.0, 1.0);
-                }
+            let mut on_stack = [0.0f32; 64];
+            let mut on_heap;
+            let noise: &mut [f32] = if out.len() <= on_stack.len() {
+                &mut on_stack[..out.len()]
             } else {
-                let mut n = vec![0.0; out.len()];
-                fill_normals(&mut self.rng, &mut n);
-                for (x, e) in out.iter_mut().zip(n) {
-                    *x = (*x + sigma * e).clamp(-1.0, 1.0);
-                }
-            }
+                on_heap = vec![0.0; out.len()];
+                &mut on_heap
+            };
+            fill_normals(&mut self.rng, noise);
+            add_exploration_noise(out, noise, sigma);
         }
         Ok(())
     }
@@ -334,39 +329,42 @@ impl FusedDdpg {
 }
 
 impl Checkpoint for FusedDdpg {
-    /// Same keys and metadata as `DdpgAgent::export`.
+    /// Same keys and metadata as `DdpgAgent::export` ([`DDPG_LAYOUT`]).
     fn export(&self, file: &mut TensorFile) -> Result<()> {
-        file.set_meta("kind", "ddpg");
-        file.set_meta("params", serde_json::to_string(&self.params)?);
-        for net in [
-            &self.actor,
-            &self.critic,
-            &self.actor_target,
-            &self.critic_target,
-        ] {
-            net.export(file)?;
-        }
-        self.opt_actor.export("opt.actor", file)?;
-        self.opt_critic.export("opt.critic", file)?;
-        put_rng(file, "rng", &self.rng)?;
-        file.set_meta("updates", self.updates.to_string());
-        Ok(())
+        DDPG_LAYOUT.export(
+            SavedAgent {
+                params: &self.params,
+                nets: &[
+                    &self.actor,
+                    &self.critic,
+                    &self.actor_target,
+                    &self.critic_target,
+                ],
+                optimizers: &[&self.opt_actor, &self.opt_critic],
+                scalars: &[],
+                rng: &self.rng,
+                counter: self.updates,
+            },
+            file,
+        )
     }
     /// Restores a checkpoint written by either backend.
     fn import(&mut self, file: &TensorFile) -> Result<()> {
-        check_agent_header(file, "ddpg", &self.params, DdpgParams::same_shape)?;
-        for net in [
-            &mut self.actor,
-            &mut self.critic,
-            &mut self.actor_target,
-            &mut self.critic_target,
-        ] {
-            net.import(file)?;
-        }
-        self.opt_actor.import("opt.actor", file)?;
-        self.opt_critic.import("opt.critic", file)?;
-        self.rng = get_rng(file, "rng")?;
-        self.updates = file.meta_parse("updates")?;
+        (self.rng, self.updates) = DDPG_LAYOUT.import(
+            RestoredAgent {
+                params: &self.params,
+                same_shape: DdpgParams::same_shape,
+                nets: &mut [
+                    &mut self.actor,
+                    &mut self.critic,
+                    &mut self.actor_target,
+                    &mut self.critic_target,
+                ],
+                optimizers: &mut [&mut self.opt_actor, &mut self.opt_critic],
+                scalars: &mut [],
+            },
+            file,
+        )?;
         Ok(())
     }
 }

@@ -6,17 +6,16 @@
 
 #![allow(clippy::needless_range_loop)] // row/column index arithmetic mirrors the formulas
 
-use crate::agents::ckpt::check_agent_header;
 use anyhow::bail;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
 use super::adam::FusedAdam;
 use super::linear::{BackScratch, FusedMlp, MlpCache};
-use super::{check_rows, contiguous, half_mse_grad_scale, half_mse_value, td_target, view};
-use crate::agents::ckpt::{get_rng, put_rng, Checkpoint, TensorFile};
-use crate::agents::dqn::{next_value, DqnParams, DqnStats};
-use crate::agents::replay::{DqnBatch, DqnSlices};
+use super::{contiguous, half_mse_grad_scale, half_mse_value, td_target, view};
+use crate::agents::ckpt::{Checkpoint, RestoredAgent, SavedAgent, TensorFile, DQN_LAYOUT};
+use crate::agents::dqn::{argmax_first, next_value, DqnParams, DqnStats};
+use crate::agents::replay::{check_rows, DqnBatch, DqnSlices};
 use crate::agents::Result;
 use crate::agents::{abs_mean_max, clip_factor, global_norm, huber_target, huber_value};
 
@@ -165,14 +164,7 @@ impl FusedDqn {
 
     /// Index of the largest Q-value (first one on ties).
     pub fn greedy(&self, obs: &[f32]) -> Result<usize> {
-        let q = self.q_values(obs)?;
-        let mut best = 0;
-        for (i, &v) in q.iter().enumerate() {
-            if v > q[best] {
-                best = i;
-            }
-        }
-        Ok(best)
+        Ok(argmax_first(&self.q_values(obs)?))
     }
 
     /// One gradient step on a replay batch; returns the loss before the step.
@@ -310,25 +302,32 @@ impl FusedDqn {
 }
 
 impl Checkpoint for FusedDqn {
-    /// Same keys and metadata as `DqnAgent::export`.
+    /// Same keys and metadata as `DqnAgent::export` ([`DQN_LAYOUT`]).
     fn export(&self, file: &mut TensorFile) -> Result<()> {
-        file.set_meta("kind", "dqn");
-        file.set_meta("params", serde_json::to_string(&self.params)?);
-        self.eval.export(file)?;
-        self.target.export(file)?;
-        self.opt.export("opt.q", file)?;
-        put_rng(file, "rng", &self.rng)?;
-        file.set_meta("grad_steps", self.grad_steps.to_string());
-        Ok(())
+        DQN_LAYOUT.export(
+            SavedAgent {
+                params: &self.params,
+                nets: &[&self.eval, &self.target],
+                optimizers: &[&self.opt],
+                scalars: &[],
+                rng: &self.rng,
+                counter: self.grad_steps,
+            },
+            file,
+        )
     }
     /// Restores a checkpoint written by either backend.
     fn import(&mut self, file: &TensorFile) -> Result<()> {
-        check_agent_header(file, "dqn", &self.params, DqnParams::same_shape)?;
-        self.eval.import(file)?;
-        self.target.import(file)?;
-        self.opt.import("opt.q", file)?;
-        self.rng = get_rng(file, "rng")?;
-        self.grad_steps = file.meta_parse("grad_steps")?;
+        (self.rng, self.grad_steps) = DQN_LAYOUT.import(
+            RestoredAgent {
+                params: &self.params,
+                same_shape: DqnParams::same_shape,
+                nets: &mut [&mut self.eval, &mut self.target],
+                optimizers: &mut [&mut self.opt],
+                scalars: &mut [],
+            },
+            file,
+        )?;
         Ok(())
     }
 }

@@ -10,7 +10,7 @@ use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 
 use super::matmul;
-use crate::agents::ckpt::TensorFile;
+use crate::agents::ckpt::{NetState, TensorFile};
 use crate::agents::mlp::Mlp;
 use crate::agents::replay::gather_rows;
 use crate::agents::Result;
@@ -1083,6 +1083,15 @@ pub(crate) fn soft_update(t: &mut [f32], o: &[f32], keep: f64) {
         *x = (keep * *x as f64 + c * y as f64) as f32;
     }
 }
+}
+
+impl NetState for FusedMlp {
+    fn export(&self, file: &mut TensorFile) -> Result<()> {
+        FusedMlp::export(self, file)
+    }
+    fn import(&mut self, file: &TensorFile) -> Result<()> {
+        FusedMlp::import(self, file)
+    }
 }
 
 #[cfg(test)]

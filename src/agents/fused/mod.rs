@@ -46,43 +46,7 @@
 //! [`Mlp`]: crate::agents::mlp::Mlp
 //! [`Adam`]: crate::agents::adam::Adam
 
-/// Defines a function whose body is compiled twice, for the baseline target and with
-/// AVX2 enabled, and runs the AVX2 build when the CPU supports it (a cached atomic load
-/// per call). The elementwise kernels (Adam, bias+ReLU, ReLU masks, soft updates) are
-/// otherwise vectorised for SSE2 only. (AVX2 rather than AVX-512: `avx512f` as a
-/// `target_feature` needs Rust 1.89, above this crate's MSRV, and on Zen 4 the two run
-/// these memory-bound loops at the same speed.) Only the instruction set changes: Rust
-/// never contracts `a·b + c` into an FMA, and vector `sqrt`, `÷`, `max` are exactly
-/// rounded like their scalar forms, so both builds give bit-identical results.
-///
-/// `simd_fn! { features("avx2", "fma"); fn … }` enables (and checks for) other features;
-/// with `fma`, an explicit `f32::mul_add` becomes one instruction instead of a library
-/// call, exactly rounded either way.
-macro_rules! simd_fn {
-    (features($($feat:tt),+); $(#[$m:meta])* $vis:vis fn $name:ident($($arg:ident : $ty:ty),* $(,)?) $body:block) => {
-        $(#[$m])*
-        $vis fn $name($($arg: $ty),*) {
-            #[inline(always)]
-            fn imp($($arg: $ty),*) $body
-            #[cfg(target_arch = "x86_64")]
-            {
-                #[target_feature($(enable = $feat),+)]
-                unsafe fn fast($($arg: $ty),*) {
-                    imp($($arg),*)
-                }
-                if true $(&& std::arch::is_x86_feature_detected!($feat))+ {
-                    // SAFETY: the CPU supports the features `fast` is compiled for.
-                    return unsafe { fast($($arg),*) };
-                }
-            }
-            imp($($arg),*)
-        }
-    };
-    ($(#[$m:meta])* $vis:vis fn $name:ident($($arg:ident : $ty:ty),* $(,)?) $body:block) => {
-        $crate::agents::fused::simd_fn! { features("avx2"); $(#[$m])* $vis fn $name($($arg: $ty),*) $body }
-    };
-}
-pub(crate) use simd_fn;
+pub(crate) use crate::agents::simd_fn;
 
 pub mod adam;
 pub mod ddpg;
@@ -90,6 +54,10 @@ pub mod dqn;
 pub mod linear;
 pub mod sac;
 
+/// Re-exported from [`crate::agents::replay`], where it lives beside [`DqnSlices`].
+///
+/// [`DqnSlices`]: crate::agents::replay::DqnSlices
+pub use crate::agents::replay::ContinuousSlices;
 pub use adam::FusedAdam;
 pub use ddpg::FusedDdpg;
 pub use dqn::FusedDqn;
@@ -257,14 +225,6 @@ pub(crate) fn view(t: &Tensor) -> Result<TensorView<'_>> {
     Ok(TensorView { guard, range })
 }
 
-/// Checks that `len` values split into `b` rows of `width`.
-pub(crate) fn check_rows(what: &str, len: usize, b: usize, width: usize) -> Result<()> {
-    if len != b * width {
-        bail!("batch field {what}: {len} values, expected {b}×{width}");
-    }
-    Ok(())
-}
-
 /// Largest elementwise relative difference `|a − b| / max(|a|, |b|, floor)` between two
 /// slices (`f64::INFINITY` if the lengths differ). Handy for comparing backends.
 pub fn max_rel_diff(a: &[f32], b: &[f32], floor: f64) -> f64 {
@@ -282,55 +242,6 @@ pub fn max_rel_diff(a: &[f32], b: &[f32], floor: f64) -> f64 {
             }
         })
         .fold(0.0, f64::max)
-}
-
-/// Draws `out.len()` standard-normal `f32` values from `rng`, in the same order as the
-/// candle backend's `normals` (so both consume the stream identically).
-pub(crate) fn fill_normals(rng: &mut rand_chacha::ChaCha8Rng, out: &mut [f32]) {
-    use rand::Rng;
-    for x in out {
-        *x = rng.sample::<f32, _>(rand_distr::StandardNormal);
-    }
-}
-
-/// A continuous-action batch as plain row-major slices (`B` rows): `state [B,S]`,
-/// `obs [B,O]`, `action [B,A]`, `reward [B]`, `next_state [B,S]`, `next_obs [B,O]`,
-/// `done [B]` (1.0 = terminal) — the fields of a `ContinuousBatch` without tensors.
-#[derive(Debug, Clone, Copy)]
-pub struct ContinuousSlices<'a> {
-    pub state: &'a [f32],
-    pub obs: &'a [f32],
-    pub action: &'a [f32],
-    pub reward: &'a [f32],
-    pub next_state: &'a [f32],
-    pub next_obs: &'a [f32],
-    pub done: &'a [f32],
-}
-
-impl ContinuousSlices<'_> {
-    /// Number of rows.
-    pub fn len(&self) -> usize {
-        self.reward.len()
-    }
-
-    pub fn is_empty(&self) -> bool {
-        self.reward.is_empty()
-    }
-
-    /// Checks every field against `(state_dim, obs_dim, act_dim)`.
-    pub fn check(&self, s: usize, o: usize, a: usize) -> Result<()> {
-        let b = self.len();
-        if b == 0 {
-            bail!("empty batch");
-        }
-        check_rows("state", self.state.len(), b, s)?;
-        check_rows("obs", self.obs.len(), b, o)?;
-        check_rows("action", self.action.len(), b, a)?;
-        check_rows("next_state", self.next_state.len(), b, s)?;
-        check_rows("next_obs", self.next_obs.len(), b, o)?;
-        check_rows("done", self.done.len(), b, 1)?;
-        Ok(())
-    }
 }
 
 /// Runs `f` on the data of a `ContinuousBatch`, borrowed from its tensors (no copy when

@@ -16,7 +16,6 @@
 
 #![allow(clippy::needless_range_loop)] // row/column index arithmetic mirrors the formulas
 
-use crate::agents::ckpt::check_agent_header;
 use anyhow::bail;
 use candle_core::Tensor;
 use rand::SeedableRng;
@@ -25,16 +24,17 @@ use rand_chacha::ChaCha8Rng;
 use super::adam::FusedAdam;
 use super::linear::{BackScratch, FusedMlp, InputGrad, MlpCache, RowSubset, WeightsT};
 use super::{
-    concat_rows, contiguous, fill_normals, half_mse_grad_scale, half_mse_value, mean_value,
-    td_target, view, with_continuous, ContinuousSlices,
+    concat_rows, contiguous, half_mse_grad_scale, half_mse_value, mean_value, td_target, view,
+    with_continuous, ContinuousSlices,
 };
-use crate::agents::ckpt::{get_rng, put_rng, Checkpoint, TensorFile};
-use crate::agents::global_norm;
+use crate::agents::ckpt::{Checkpoint, RestoredAgent, SavedAgent, TensorFile, SAC_LAYOUT};
 use crate::agents::replay::SacBatch;
-use crate::agents::sac::{q_abs_stats, SacLosses, SacParams, LOG_STD_MAX, LOG_STD_MIN};
+use crate::agents::sac::{
+    q_abs_stats, split_head, squashed_sample, SacLosses, SacParams, HALF_LN_2PI, LOG_STD_MAX,
+    LOG_STD_MIN,
+};
+use crate::agents::{fill_normals, global_norm};
 use crate::agents::{Result, DEVICE};
-
-const HALF_LN_2PI: f64 = 0.918_938_533_204_672_7;
 
 /// Preallocated buffers of one update (`B` rows).
 #[derive(Debug, Clone, Default)]
@@ -293,14 +293,10 @@ impl FusedSac {
 
     /// Actor head for one observation: `(mean, clamped log_std)`.
     pub fn policy(&self, obs: &[f32]) -> Result<(Vec<f32>, Vec<f32>)> {
-        let out = self.actor.forward_vec(obs)?;
-        let a = self.params.act_dim;
-        let mean = out[..a].to_vec();
-        let log_std = out[a..]
-            .iter()
-            .map(|x| x.clamp(LOG_STD_MIN, LOG_STD_MAX))
-            .collect();
-        Ok((mean, log_std))
+        Ok(split_head(
+            &self.actor.forward_vec(obs)?,
+            self.params.act_dim,
+        ))
     }
 
     /// Action for one observation into `out` (length `act_dim`), without allocating:
@@ -328,8 +324,7 @@ impl FusedSac {
         // ε drawn before use, in component order (as candle's `normals`)
         fill_normals(&mut self.rng, out);
         for i in 0..a {
-            let l = head[a + i].clamp(LOG_STD_MIN, LOG_STD_MAX);
-            out[i] = (head[i] + l.exp() * out[i]).tanh();
+            out[i] = squashed_sample(head[i], head[a + i], out[i]);
         }
         Ok(())
     }
@@ -667,41 +662,43 @@ impl FusedSac {
 }
 
 impl Checkpoint for FusedSac {
-    /// Same keys and metadata as `SacAgent::export`.
+    /// Same keys and metadata as `SacAgent::export` ([`SAC_LAYOUT`]).
     fn export(&self, file: &mut TensorFile) -> Result<()> {
-        file.set_meta("kind", "sac");
-        file.set_meta("params", serde_json::to_string(&self.params)?);
-        for net in [&self.actor, &self.v, &self.v_target, &self.q1, &self.q2] {
-            net.export(file)?;
-        }
-        file.put_f32("log_alpha", &[1], vec![self.log_alpha])?;
-        self.opt_actor.export("opt.actor", file)?;
-        self.opt_v.export("opt.v", file)?;
-        self.opt_q.export("opt.q", file)?;
-        self.opt_alpha.export("opt.alpha", file)?;
-        put_rng(file, "rng", &self.rng)?;
-        file.set_meta("updates", self.updates.to_string());
-        Ok(())
+        SAC_LAYOUT.export(
+            SavedAgent {
+                params: &self.params,
+                nets: &[&self.actor, &self.v, &self.v_target, &self.q1, &self.q2],
+                optimizers: &[&self.opt_actor, &self.opt_v, &self.opt_q, &self.opt_alpha],
+                scalars: &[self.log_alpha],
+                rng: &self.rng,
+                counter: self.updates,
+            },
+            file,
+        )
     }
     /// Restores a checkpoint written by either backend (shapes must match).
     fn import(&mut self, file: &TensorFile) -> Result<()> {
-        check_agent_header(file, "sac", &self.params, SacParams::same_shape)?;
-        for net in [
-            &mut self.actor,
-            &mut self.v,
-            &mut self.v_target,
-            &mut self.q1,
-            &mut self.q2,
-        ] {
-            net.import(file)?;
-        }
-        self.log_alpha = file.f32_shaped("log_alpha", &[1])?[0];
-        self.opt_actor.import("opt.actor", file)?;
-        self.opt_v.import("opt.v", file)?;
-        self.opt_q.import("opt.q", file)?;
-        self.opt_alpha.import("opt.alpha", file)?;
-        self.rng = get_rng(file, "rng")?;
-        self.updates = file.meta_parse("updates")?;
+        (self.rng, self.updates) = SAC_LAYOUT.import(
+            RestoredAgent {
+                params: &self.params,
+                same_shape: SacParams::same_shape,
+                nets: &mut [
+                    &mut self.actor,
+                    &mut self.v,
+                    &mut self.v_target,
+                    &mut self.q1,
+                    &mut self.q2,
+                ],
+                optimizers: &mut [
+                    &mut self.opt_actor,
+                    &mut self.opt_v,
+                    &mut self.opt_q,
+                    &mut self.opt_alpha,
+                ],
+                scalars: std::slice::from_mut(&mut self.log_alpha),
+            },
+            file,
+        )?;
         Ok(())
     }
 }
