@@ -154,9 +154,6 @@ impl DdpgAgent {
     pub fn updates(&self) -> u64 {
         self.updates
     }
-    pub fn rng_mut(&mut self) -> &mut ChaCha8Rng {
-        &mut self.rng
-    }
 
     /// `μ(o)`, plus (when `explore`) N(0, σ²) noise from the agent's RNG, clipped to [−1, 1].
     pub fn act(&mut self, obs: &[f32], explore: bool) -> Result<Vec<f32>> {
@@ -227,6 +224,7 @@ impl DdpgAgent {
     }
 
     /// Only the critic step (nothing else changes); returns the critic loss.
+    #[doc(hidden)] // a test seam: tests/agents_ddpg.rs checks each loss's step on its own
     pub fn critic_step(&mut self, batch: &ContinuousBatch) -> Result<f64> {
         let l = self.critic_loss(batch)?;
         self.opt_critic.backward_step(&l)?;
@@ -234,6 +232,7 @@ impl DdpgAgent {
     }
 
     /// Only the actor step (critic and targets unchanged); returns the actor loss.
+    #[doc(hidden)] // a test seam: tests/agents_ddpg.rs checks each loss's step on its own
     pub fn actor_step(&mut self, batch: &ContinuousBatch) -> Result<f64> {
         let l = self.actor_loss(batch)?;
         self.opt_actor.backward_step(&l)?;

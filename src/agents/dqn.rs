@@ -2,8 +2,8 @@
 //! (obs → hidden → n_actions), loss `½·mean((Q(o,a) − sg[r + γ(1−done)·maxₐ' Q̄(o',a')])²)`,
 //! Adam with a settable learning rate (decayed per episode by the caller), and a hard target
 //! copy after every `target_sync`-th gradient step. Exploration (ε-greedy over the
-//! association procedure) is the caller's business; the agent's RNG is available for it
-//! through [`DqnAgent::rng_mut`] so that it is checkpointed with the agent.
+//! association procedure) is the caller's business: the trainer draws it from its own
+//! checkpointed RNG stream; the agent's RNG seeds the networks and nothing else.
 //!
 //! Stabilisers ([`DqnStability`], all off in the paper's method):
 //! * **Huber loss** `mean(huber_δ(Q(o,a) − y))`: its gradient `clamp(Q − y, −δ, δ)/B` is
@@ -230,7 +230,9 @@ impl DqnAgent {
     pub fn set_lr(&mut self, lr: f64) {
         self.opt.set_lr(lr);
     }
-    /// The agent's RNG (for ε-greedy exploration by the caller).
+    /// The agent's RNG: no update draws from it (ε-greedy exploration is the trainer's,
+    /// from its own stream); it is checkpointed with the agent.
+    #[doc(hidden)] // for the checkpoint tests, which check that it round-trips
     pub fn rng_mut(&mut self) -> &mut ChaCha8Rng {
         &mut self.rng
     }

@@ -2,15 +2,28 @@
 //! tier-2 DQN, and their building blocks. Nothing here knows about radio physics; every
 //! learner sees plain `f32` vectors.
 //!
-//! * [`mlp`]: Linear+ReLU stacks with seeded PyTorch-style init, soft/hard target updates.
-//! * [`adam`]: fused in-place Adam (no weight decay).
-//! * [`replay`]: contiguous ring-buffer replay memories.
-//! * [`sac`], [`dqn`], [`ddpg`]: the agents.
-//! * [`ckpt`]: the safetensors container used by every checkpoint.
+//! Two backends compute the same learners bit for bit: candle (graphs and autodiff, the
+//! reference) and [`fused`] (hand-written forward and backward passes on preallocated
+//! buffers, the faster default). What both share is written once, outside [`fused`]:
 //!
-//! Everything runs in `f32` on candle's CPU device. All randomness (initialisation,
-//! exploration, policy noise) comes from `rand_chacha::ChaCha8Rng` streams owned by the
-//! agents, so runs are reproducible and checkpoints resume exactly.
+//! * [`sac`], [`dqn`], [`ddpg`]: the hyper-parameters ([`sac::SacParams`], …), the loss
+//!   definitions (module docs), the loss reports, the policy / greedy / exploration math,
+//!   and the candle agents.
+//! * [`adam`]: the Adam kernel and its per-step coefficients, the optimiser checkpoint
+//!   keys, and the candle optimiser.
+//! * [`replay`]: ring-buffer replay memories and the batches they sample, as tensors or as
+//!   plain slices ([`replay::ContinuousSlices`], [`replay::DqnSlices`]).
+//! * [`ckpt`]: the safetensors container and every learner's checkpoint layout
+//!   ([`ckpt::AgentLayout`]), so a file written by one backend loads in the other.
+//! * [`mlp`]: the candle Linear+ReLU stack with seeded PyTorch-style init, soft/hard target
+//!   updates; [`fused::FusedMlp`] draws the same initial weights.
+//! * [`fused`]: the fused backend's networks, Adam and agents.
+//! * [`flops`]: operation counts of one update (for the benches).
+//!
+//! Everything runs in `f32` on the CPU. The agents' randomness (initialisation, SAC's policy
+//! noise, DDPG's exploration noise) comes from `rand_chacha::ChaCha8Rng` streams they own
+//! and checkpoint, so runs are reproducible and resume exactly; DQN's ε-greedy exploration
+//! and replay sampling are the trainer's, from its own stream.
 
 /// Defines a function whose body is compiled twice, for the baseline target and with
 /// AVX2 enabled, and runs the AVX2 build when the CPU supports it (a cached atomic load

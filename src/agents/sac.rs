@@ -307,11 +307,6 @@ impl SacAgent {
             .unwrap_or(f64::NAN)
     }
 
-    /// The agent's RNG (policy noise); exposed so callers can draw reproducible noise.
-    pub fn rng_mut(&mut self) -> &mut ChaCha8Rng {
-        &mut self.rng
-    }
-
     /// Actor head for one observation: `(mean, clamped log_std)`.
     pub fn policy(&self, obs: &[f32]) -> Result<(Vec<f32>, Vec<f32>)> {
         Ok(split_head(
@@ -451,6 +446,7 @@ impl SacAgent {
     }
 
     /// Only the Q1/Q2 step of an update (nothing else changes); returns `½(L_Q1 + L_Q2)`.
+    #[doc(hidden)] // a test seam: tests/agents_sac.rs checks each loss's step on its own
     pub fn q_step(&mut self, batch: &SacBatch) -> Result<f64> {
         let (l1, l2) = self.q_losses(batch)?;
         let g = (&l1 + &l2)?.backward()?;
@@ -459,6 +455,7 @@ impl SacAgent {
     }
 
     /// Only the V step of an update (V̄ is not touched); returns `L_V`.
+    #[doc(hidden)] // a test seam: tests/agents_sac.rs checks each loss's step on its own
     pub fn v_step(&mut self, batch: &SacBatch, eps: &Tensor) -> Result<f64> {
         let pt = self.policy_terms(batch, eps)?;
         let l = self.v_loss(batch, &pt, self.alpha())?;
@@ -467,6 +464,7 @@ impl SacAgent {
     }
 
     /// Only the actor step of an update (Q, V, V̄ and α unchanged); returns `L_π`.
+    #[doc(hidden)] // a test seam: tests/agents_sac.rs checks each loss's step on its own
     pub fn actor_step(&mut self, batch: &SacBatch, eps: &Tensor) -> Result<f64> {
         let pt = self.policy_terms(batch, eps)?;
         let l = Self::actor_loss(&pt, self.alpha())?;
@@ -475,6 +473,7 @@ impl SacAgent {
     }
 
     /// Only the temperature step of an update; returns `L_α`.
+    #[doc(hidden)] // a test seam: tests/agents_sac.rs checks each loss's step on its own
     pub fn alpha_step(&mut self, batch: &SacBatch, eps: &Tensor) -> Result<f64> {
         let pt = self.policy_terms(batch, eps)?;
         let l = self.alpha_loss(&pt)?;

@@ -26,29 +26,38 @@ use crate::agents::replay::ContinuousBatch;
 use crate::agents::Result;
 use crate::agents::{abs_mean_max, fill_normals, global_norm};
 
+/// Preallocated buffers of one update (`B` rows; `[B, A]`: one value per row and action
+/// component).
 #[derive(Debug, Clone, Default)]
 struct Work {
     batch: usize,
+    /// The target actor on `o'` (before the tanh), `μ̄(o')` `[B, A]`, `[s', μ̄(o')]`, and
+    /// the target critic on it.
     actor_next: MlpCache,
-    a_next: Vec<f32>,
-    sa_next: Vec<f32>,
+    next_action: Vec<f32>,
+    next_state_action: Vec<f32>,
     q_next: MlpCache,
-    sa: Vec<f32>,
+    /// `[s, a]` and the critic on it.
+    state_action: Vec<f32>,
     q: MlpCache,
+    /// The actor on `o` (before the tanh) and `μ(o)`, `[B, A]`.
     actor: MlpCache,
-    act: Vec<f32>,
+    policy_action: Vec<f32>,
     /// `[s, μ(o)]`, only where the critic's first layer does not split.
-    sa_pi: Vec<f32>,
-    q_pi: MlpCache,
+    state_policy_action: Vec<f32>,
+    /// The critic on `[s, μ(o)]`.
+    q_policy: MlpCache,
     /// `s·W₀[..S]` of the critic, shared by its `[s, a]` and `[s, μ(o)]` passes.
     critic_lead: Vec<f32>,
     /// The critic's transposed weights, shared by its two backward passes.
     critic_t: WeightsT,
-    diff: Vec<f32>,
-    g_q: Vec<f32>,
-    g_q_pi: Vec<f32>,
-    da: Vec<f32>,
-    g_actor: Vec<f32>,
+    /// `Q(s, a) − y` `[B]`, `∂L_Q/∂Q(s, a)` `[B]`, `∂L_π/∂Q(s, μ(o))` `[B]`.
+    q_error: Vec<f32>,
+    d_q: Vec<f32>,
+    d_q_policy: Vec<f32>,
+    /// `∂L_π/∂μ(o)` `[B, A]` and `∂L_π/∂(actor output)` `[B, A]`.
+    d_action: Vec<f32>,
+    d_actor_out: Vec<f32>,
     scratch: BackScratch,
 }
 
@@ -118,22 +127,22 @@ impl FusedDdpg {
         self.work = Work {
             batch: b,
             actor_next: self.actor_target.cache(b),
-            a_next: vec![0.0; b * a],
-            sa_next: vec![0.0; b * (s + a)],
+            next_action: vec![0.0; b * a],
+            next_state_action: vec![0.0; b * (s + a)],
             q_next: self.critic_target.cache(b),
-            sa: vec![0.0; b * (s + a)],
+            state_action: vec![0.0; b * (s + a)],
             q: self.critic.cache(b),
             actor: self.actor.cache(b),
-            act: vec![0.0; b * a],
-            sa_pi: vec![0.0; b * (s + a)],
-            q_pi: self.critic.cache(b),
+            policy_action: vec![0.0; b * a],
+            state_policy_action: vec![0.0; b * (s + a)],
+            q_policy: self.critic.cache(b),
             critic_lead: vec![0.0; b * self.critic.sizes()[1]],
             critic_t: WeightsT::default(),
-            diff: vec![0.0; b],
-            g_q: vec![0.0; b],
-            g_q_pi: vec![0.0; b],
-            da: vec![0.0; b * a],
-            g_actor: vec![0.0; b * a],
+            q_error: vec![0.0; b],
+            d_q: vec![0.0; b],
+            d_q_policy: vec![0.0; b],
+            d_action: vec![0.0; b * a],
+            d_actor_out: vec![0.0; b * a],
             scratch: BackScratch::for_nets(&[&self.actor, &self.critic], b),
         };
     }
@@ -156,9 +165,6 @@ impl FusedDdpg {
     pub fn updates(&self) -> u64 {
         self.updates
     }
-    pub fn rng_mut(&mut self) -> &mut ChaCha8Rng {
-        &mut self.rng
-    }
 
     /// Sets the learning rate of both optimisers (moments kept).
     pub fn set_lr(&mut self, lr: f64) {
@@ -167,6 +173,7 @@ impl FusedDdpg {
     }
 
     /// Gradients of the last update per parameter name (actor, then critic).
+    #[doc(hidden)] // for the backend gate (tests/fused_gate.rs)
     pub fn last_grads(&self) -> Vec<(String, &[f32])> {
         let mut out = self.actor.split_named(&self.g_actor);
         out.extend(self.critic.split_named(&self.g_critic));
@@ -224,13 +231,19 @@ impl FusedDdpg {
         // critic loss
         self.actor_target
             .forward_batch(bt.next_obs, b, &mut w.actor_next);
-        for (d, &z) in w.a_next.iter_mut().zip(w.actor_next.output()) {
+        for (d, &z) in w.next_action.iter_mut().zip(w.actor_next.output()) {
             *d = z.tanh();
         }
-        concat_rows(&mut w.sa_next, bt.next_state, s, &w.a_next, a);
+        concat_rows(
+            &mut w.next_state_action,
+            bt.next_state,
+            s,
+            &w.next_action,
+            a,
+        );
         self.critic_target
-            .forward_batch(&w.sa_next, b, &mut w.q_next);
-        concat_rows(&mut w.sa, bt.state, s, bt.action, a);
+            .forward_batch(&w.next_state_action, b, &mut w.q_next);
+        concat_rows(&mut w.state_action, bt.state, s, bt.action, a);
         // Q(s, a) and Q(s, μ(o)) share the state part of the critic's first layer
         let split = self.critic.first_layer_splits(b, s);
         if split {
@@ -239,66 +252,78 @@ impl FusedDdpg {
             self.critic
                 .forward_batch_from_lead(&w.critic_lead, bt.action, b, &mut w.q);
         } else {
-            self.critic.forward_batch(&w.sa, b, &mut w.q);
+            self.critic.forward_batch(&w.state_action, b, &mut w.q);
         }
         {
             let (qn, q) = (w.q_next.output(), w.q.output());
             for r in 0..b {
-                w.diff[r] = q[r] - td_target(bt.reward[r], bt.done[r], qn[r], gamma);
+                w.q_error[r] = q[r] - td_target(bt.reward[r], bt.done[r], qn[r], gamma);
             }
         }
-        let loss_q = half_mse_value(&w.diff);
+        let loss_q = half_mse_value(&w.q_error);
 
         // actor loss −mean(Q(s, tanh(actor(o))))
         self.actor.forward_batch(bt.obs, b, &mut w.actor);
-        for (d, &z) in w.act.iter_mut().zip(w.actor.output()) {
+        for (d, &z) in w.policy_action.iter_mut().zip(w.actor.output()) {
             *d = z.tanh();
         }
         if split {
-            self.critic
-                .forward_batch_from_lead(&w.critic_lead, &w.act, b, &mut w.q_pi);
+            self.critic.forward_batch_from_lead(
+                &w.critic_lead,
+                &w.policy_action,
+                b,
+                &mut w.q_policy,
+            );
         } else {
-            concat_rows(&mut w.sa_pi, bt.state, s, &w.act, a);
-            self.critic.forward_batch(&w.sa_pi, b, &mut w.q_pi);
+            concat_rows(&mut w.state_policy_action, bt.state, s, &w.policy_action, a);
+            self.critic
+                .forward_batch(&w.state_policy_action, b, &mut w.q_policy);
         }
-        let loss_actor = -mean_value(w.q_pi.output());
+        let loss_actor = -mean_value(w.q_policy.output());
 
         // gradients at the pre-step parameters
         let c = half_mse_grad_scale(b);
         for r in 0..b {
-            w.g_q[r] = (w.diff[r] * c) * 2.0 + 0.0;
+            w.d_q[r] = (w.q_error[r] * c) * 2.0 + 0.0;
         }
         self.critic.transpose_weights(&mut w.critic_t);
         self.critic.backward_transposed(
-            &w.sa,
+            &w.state_action,
             &w.q,
-            &w.g_q,
+            &w.d_q,
             &mut w.scratch,
             &w.critic_t,
             Some(&mut self.g_critic),
             None,
         );
-        let gq = (0.0f32 - 1.0) * (1.0 / b as f64) as f32 + 0.0;
-        w.g_q_pi.fill(gq);
+        // ∂L_π/∂Q(s, μ(o)) = −1/B
+        let d_q_policy = (0.0f32 - 1.0) * (1.0 / b as f64) as f32 + 0.0;
+        w.d_q_policy.fill(d_q_policy);
         self.critic.backward_transposed(
             &[],
-            &w.q_pi,
-            &w.g_q_pi,
+            &w.q_policy,
+            &w.d_q_policy,
             &mut w.scratch,
             &w.critic_t,
             None,
             Some(InputGrad {
                 first_col: s,
-                out: &mut w.da,
+                out: &mut w.d_action,
             }),
         );
-        for ((g, &da), &y) in w.g_actor.iter_mut().zip(&w.da).zip(&w.act) {
-            *g = 0.0 - da * ((y * y) * 1.0 + -1.0);
+        // μ(o) = tanh(z): ∂L/∂z = ∂L/∂μ·(1 − μ²), in candle's order −(∂L/∂μ·(μ² − 1))
+        for ((d_out, &d_action), &mu) in w
+            .d_actor_out
+            .iter_mut()
+            .zip(&w.d_action)
+            .zip(&w.policy_action)
+        {
+            *d_out = 0.0 - d_action * ((mu * mu) * 1.0 + -1.0);
         }
         self.actor.backward(
             bt.obs,
             &w.actor,
-            &w.g_actor,
+            &w.d_actor_out,
             &mut w.scratch,
             Some(&mut self.g_actor),
             None,

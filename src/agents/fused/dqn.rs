@@ -34,7 +34,7 @@ struct Work {
     /// `Q(o, a) − y'`, the error the gradient is taken of (`= diff` without Huber).
     grad_diff: Vec<f32>,
     /// `∂L/∂Q(o, ·)`, `[B, n_actions]`.
-    gout: Vec<f32>,
+    d_q: Vec<f32>,
     scratch: BackScratch,
 }
 
@@ -106,7 +106,7 @@ impl FusedDqn {
             q_taken: vec![0.0; b],
             diff: vec![0.0; b],
             grad_diff: vec![0.0; b],
-            gout: vec![0.0; b * na],
+            d_q: vec![0.0; b * na],
             scratch: self.eval.back_scratch(b),
         };
     }
@@ -119,10 +119,6 @@ impl FusedDqn {
     }
     pub fn target_net(&self) -> &FusedMlp {
         &self.target
-    }
-    /// Mutable access to the evaluate net (tests, tools).
-    pub fn eval_net_mut(&mut self) -> &mut FusedMlp {
-        &mut self.eval
     }
     /// Gradient steps taken so far.
     pub fn grad_steps(&self) -> u64 {
@@ -139,7 +135,9 @@ impl FusedDqn {
     pub fn set_lr(&mut self, lr: f64) {
         self.opt.set_lr(lr);
     }
-    /// The agent's RNG (for ε-greedy exploration by the caller).
+    /// The agent's RNG: no update draws from it (ε-greedy exploration is the trainer's,
+    /// from its own stream); it is checkpointed with the agent.
+    #[doc(hidden)] // for the checkpoint tests, which check that it round-trips
     pub fn rng_mut(&mut self) -> &mut ChaCha8Rng {
         &mut self.rng
     }
@@ -148,6 +146,7 @@ impl FusedDqn {
     }
 
     /// Gradients of the last update per parameter name (zeros before the first one).
+    #[doc(hidden)] // for the backend gate (tests/fused_gate.rs)
     pub fn last_grads(&self) -> Vec<(String, &[f32])> {
         self.eval.split_named(&self.grads)
     }
@@ -245,20 +244,20 @@ impl FusedDqn {
             self.eval.forward_batch(next_obs, b, &mut w.next_eval);
         }
         self.eval.forward_batch(obs, b, &mut w.cur);
-        let (qn, q) = (w.next.output(), w.cur.output());
+        let (q_next, q) = (w.next.output(), w.cur.output());
         for i in 0..b {
             let row = i * na..(i + 1) * na;
-            let m = next_value(
-                &qn[row.clone()],
+            let next_q = next_value(
+                &q_next[row.clone()],
                 st.double.then(|| &w.next_eval.output()[row.clone()]),
                 batch.next_valid.map(|v| &v[row.clone()]),
             );
-            let y = td_target(reward[i], done[i], m, gamma);
-            let qa = q[i * na + action[i] as usize];
-            w.q_taken[i] = qa;
-            w.diff[i] = qa - y;
+            let y = td_target(reward[i], done[i], next_q, gamma);
+            let q_taken = q[i * na + action[i] as usize];
+            w.q_taken[i] = q_taken;
+            w.diff[i] = q_taken - y;
             w.grad_diff[i] = match st.huber_delta {
-                Some(delta) => qa - huber_target(qa, y, delta as f32),
+                Some(delta) => q_taken - huber_target(q_taken, y, delta as f32),
                 None => w.diff[i],
             };
         }
@@ -269,14 +268,14 @@ impl FusedDqn {
 
         // ∂L/∂Q(o, a) = ((Q − y')·c)·2, scattered into the taken actions' columns
         let c = half_mse_grad_scale(b);
-        w.gout.fill(0.0);
+        w.d_q.fill(0.0);
         for i in 0..b {
-            w.gout[i * na + action[i] as usize] = (w.grad_diff[i] * c) * 2.0 + 0.0;
+            w.d_q[i * na + action[i] as usize] = (w.grad_diff[i] * c) * 2.0 + 0.0;
         }
         self.eval.backward(
             obs,
             &w.cur,
-            &w.gout,
+            &w.d_q,
             &mut w.scratch,
             Some(&mut self.grads),
             None,

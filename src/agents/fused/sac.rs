@@ -5,6 +5,12 @@
 //! steps of Q1+Q2, V, the actor and log α, then the soft update of V̄ — see the candle
 //! module's docs for the formulas. Checkpoints use the candle agent's keys.
 //!
+//! One update is written in the order of the math, one function per step, each loss with
+//! its backward: `sample_policy` (a_θ, log π), `q_on_policy_sample` (min Q(s, a_θ)),
+//! `v_loss`, `q_losses`, `actor_loss`, `alpha_loss`, `apply_steps`. Every elementwise
+//! expression keeps candle's operation order and rounding (the `·1.0 + 0.0` of its affine
+//! ops included), so the results are bit-identical.
+//!
 //! Gradients computed: Q1, Q2 and V parameter gradients from their MSE losses; the actor's
 //! from `L_π`, through the frozen Q nets, of which only the gradient w.r.t. the action
 //! columns of `[s, a]` is formed (no parameter gradients, no state columns), each net on
@@ -36,57 +42,74 @@ use crate::agents::sac::{
 use crate::agents::{fill_normals, global_norm};
 use crate::agents::{Result, DEVICE};
 
-/// Preallocated buffers of one update (`B` rows).
+/// Preallocated buffers of one update (`B` rows; `[B, A]`: one value per row and action
+/// component).
 #[derive(Debug, Clone, Default)]
 struct Work {
     batch: usize,
+    /// The policy noise ε, `[B, A]`.
     eps: Vec<f32>,
-    /// `[s, a_θ]` and `[s, a]`, `[B, S+A]` (`sa_pi` only where the first layer does not
-    /// split, see [`FusedMlp::first_layer_splits`]).
-    sa_pi: Vec<f32>,
-    sa: Vec<f32>,
+    /// `[s, a_θ]` and `[s, a]`, `[B, S+A]` (`state_policy_action` only where the first
+    /// layer does not split, see [`FusedMlp::first_layer_splits`]).
+    state_policy_action: Vec<f32>,
+    state_action: Vec<f32>,
     /// `s·W₀[..S]` of Q1 and Q2, `[B, h₁]`: shared by their `[s, a]` and `[s, a_θ]` passes.
-    q1_lead: Vec<f32>,
-    q2_lead: Vec<f32>,
+    q1_state_part: Vec<f32>,
+    q2_state_part: Vec<f32>,
     /// Rows whose actor-loss gradient flows through Q1 (resp. Q2): min(Q1, Q2) picks one,
     /// both on a tie.
-    rows1: Vec<usize>,
-    rows2: Vec<usize>,
-    sub: RowSubset,
+    q1_min_rows: Vec<usize>,
+    q2_min_rows: Vec<usize>,
+    row_subset: RowSubset,
+    /// Forward caches: actor(o), Qm(s, a_θ), Qm(s, a), V(s), V̄(s').
     actor: MlpCache,
-    q1_pi: MlpCache,
-    q2_pi: MlpCache,
+    q1_policy: MlpCache,
+    q2_policy: MlpCache,
     q1: MlpCache,
     q2: MlpCache,
     v: MlpCache,
-    v_next: MlpCache,
-    // per (row, action component), `[B, A]`: the sampling intermediates the backward needs
-    mx: Vec<f32>,
-    ls: Vec<f32>,
+    v_target_next: MlpCache,
+    // The sample a_θ = tanh(u), u = μ + σ·ε, and what its backward reads, `[B, A]`:
+    /// `max(ℓ_raw, LOG_STD_MIN)`, the lower clamp of the actor's raw log-std output.
+    log_std_floored: Vec<f32>,
+    /// `ℓ = min(max(ℓ_raw, LOG_STD_MIN), LOG_STD_MAX)`.
+    log_std: Vec<f32>,
+    /// `σ = exp(ℓ)`.
     std: Vec<f32>,
-    act: Vec<f32>,
-    x: Vec<f32>,
-    qe: Vec<f32>,
-    q1e: Vec<f32>,
-    // per row
-    logp: Vec<f32>,
-    qmin: Vec<f32>,
+    /// `a_θ = tanh(u)`.
+    policy_action: Vec<f32>,
+    /// `x = −2u`, the argument of the softplus in `log(1 − tanh²u)`.
+    neg_2u: Vec<f32>,
+    /// `exp(−|x|)` and `1 + exp(−|x|)`.
+    exp_neg_abs: Vec<f32>,
+    one_plus_exp: Vec<f32>,
+    // `[B]`:
+    /// `log π(a_θ|o)`.
+    log_prob: Vec<f32>,
+    /// `min(Q1, Q2)(s, a_θ)`.
+    q_min: Vec<f32>,
+    /// `Qm(s, a) − y` and `V(s) − y_V`.
+    q1_error: Vec<f32>,
+    q2_error: Vec<f32>,
+    v_error: Vec<f32>,
+    /// The per-row terms of the actor and α losses (one at a time).
+    loss_terms: Vec<f32>,
+    /// `∂L_Qm/∂Qm(s, a)`, `∂L_V/∂V(s)`.
     d_q1: Vec<f32>,
     d_q2: Vec<f32>,
     d_v: Vec<f32>,
-    tmp: Vec<f32>,
-    g_q1: Vec<f32>,
-    g_q2: Vec<f32>,
-    g_v: Vec<f32>,
-    g_q1_pi: Vec<f32>,
-    g_q2_pi: Vec<f32>,
-    da1: Vec<f32>,
-    da2: Vec<f32>,
-    g_actor: Vec<f32>,
+    /// `∂L_π/∂Qm(s, a_θ)`.
+    d_q1_policy: Vec<f32>,
+    d_q2_policy: Vec<f32>,
+    /// `∂L_π/∂a_θ` through Q1 and through Q2, `[B, A]`.
+    d_action_q1: Vec<f32>,
+    d_action_q2: Vec<f32>,
+    /// `∂L_π/∂[μ | ℓ_raw]`, the gradient at the actor's output, `[B, 2A]`.
+    d_actor_head: Vec<f32>,
     scratch: BackScratch,
     /// Q1's and Q2's transposed weights, shared by their trained and frozen backward passes.
-    q1_t: WeightsT,
-    q2_t: WeightsT,
+    q1_weights_t: WeightsT,
+    q2_weights_t: WeightsT,
 }
 
 /// Gradients of the last update, one flat vector per trained network.
@@ -176,51 +199,51 @@ impl FusedSac {
             return;
         }
         let (s, a) = (self.params.state_dim, self.params.act_dim);
-        let ba = vec![0.0; b * a];
-        let row = vec![0.0; b];
+        let per_component = vec![0.0; b * a];
+        let per_row = vec![0.0; b];
         // one scratch serves every net
         let scratch = BackScratch::for_nets(&[&self.actor, &self.v, &self.q1], b);
         self.work = Work {
             batch: b,
-            eps: ba.clone(),
-            sa_pi: vec![0.0; b * (s + a)],
-            sa: vec![0.0; b * (s + a)],
-            q1_lead: vec![0.0; b * self.q1.sizes()[1]],
-            q2_lead: vec![0.0; b * self.q2.sizes()[1]],
-            rows1: Vec::with_capacity(b),
-            rows2: Vec::with_capacity(b),
-            sub: RowSubset::default(),
+            eps: per_component.clone(),
+            state_policy_action: vec![0.0; b * (s + a)],
+            state_action: vec![0.0; b * (s + a)],
+            q1_state_part: vec![0.0; b * self.q1.sizes()[1]],
+            q2_state_part: vec![0.0; b * self.q2.sizes()[1]],
+            q1_min_rows: Vec::with_capacity(b),
+            q2_min_rows: Vec::with_capacity(b),
+            row_subset: RowSubset::default(),
             actor: self.actor.cache(b),
-            q1_pi: self.q1.cache(b),
-            q2_pi: self.q2.cache(b),
+            q1_policy: self.q1.cache(b),
+            q2_policy: self.q2.cache(b),
             q1: self.q1.cache(b),
             q2: self.q2.cache(b),
             v: self.v.cache(b),
-            v_next: self.v_target.cache(b),
-            mx: ba.clone(),
-            ls: ba.clone(),
-            std: ba.clone(),
-            act: ba.clone(),
-            x: ba.clone(),
-            qe: ba.clone(),
-            q1e: ba.clone(),
-            logp: row.clone(),
-            qmin: row.clone(),
-            d_q1: row.clone(),
-            d_q2: row.clone(),
-            d_v: row.clone(),
-            tmp: row.clone(),
-            g_q1: row.clone(),
-            g_q2: row.clone(),
-            g_v: row.clone(),
-            g_q1_pi: row.clone(),
-            g_q2_pi: row,
-            da1: ba.clone(),
-            da2: ba,
-            g_actor: vec![0.0; b * 2 * a],
+            v_target_next: self.v_target.cache(b),
+            log_std_floored: per_component.clone(),
+            log_std: per_component.clone(),
+            std: per_component.clone(),
+            policy_action: per_component.clone(),
+            neg_2u: per_component.clone(),
+            exp_neg_abs: per_component.clone(),
+            one_plus_exp: per_component.clone(),
+            log_prob: per_row.clone(),
+            q_min: per_row.clone(),
+            q1_error: per_row.clone(),
+            q2_error: per_row.clone(),
+            v_error: per_row.clone(),
+            loss_terms: per_row.clone(),
+            d_q1: per_row.clone(),
+            d_q2: per_row.clone(),
+            d_v: per_row.clone(),
+            d_q1_policy: per_row.clone(),
+            d_q2_policy: per_row,
+            d_action_q1: per_component.clone(),
+            d_action_q2: per_component,
+            d_actor_head: vec![0.0; b * 2 * a],
             scratch,
-            q1_t: WeightsT::default(),
-            q2_t: WeightsT::default(),
+            q1_weights_t: WeightsT::default(),
+            q2_weights_t: WeightsT::default(),
         };
     }
 
@@ -241,10 +264,6 @@ impl FusedSac {
     }
     pub fn q2(&self) -> &FusedMlp {
         &self.q2
-    }
-    /// Mutable access to the actor (tests, tools).
-    pub fn actor_mut(&mut self) -> &mut FusedMlp {
-        &mut self.actor
     }
     /// Number of completed updates.
     pub fn updates(&self) -> u64 {
@@ -272,13 +291,9 @@ impl FusedSac {
         self.opt_alpha.set_lr(lr);
     }
 
-    /// The agent's RNG (policy noise).
-    pub fn rng_mut(&mut self) -> &mut ChaCha8Rng {
-        &mut self.rng
-    }
-
     /// Gradients of the last update per parameter name (actor, v, q1, q2, then
     /// `log_alpha`); zeros before the first update.
+    #[doc(hidden)] // for the backend gate (tests/fused_gate.rs)
     pub fn last_grads(&self) -> Vec<(String, &[f32])> {
         let mut out = self.actor.split_named(&self.grads.actor);
         out.extend(self.v.split_named(&self.grads.v));
@@ -366,7 +381,7 @@ impl FusedSac {
     }
 
     /// [`FusedSac::update_slices`] with caller-supplied noise `eps [B, act_dim]`.
-    pub fn update_slices_with_noise(
+    fn update_slices_with_noise(
         &mut self,
         batch: &ContinuousSlices<'_>,
         eps: &[f32],
@@ -385,264 +400,21 @@ impl FusedSac {
         self.step_core(batch)
     }
 
-    /// The update proper (noise already in `work.eps`).
-    fn step_core(&mut self, bt: &ContinuousSlices<'_>) -> Result<SacLosses> {
-        let b = bt.len();
-        let (s, a) = (self.params.state_dim, self.params.act_dim);
+    /// The update proper (noise already in `work.eps`), in the order of the module docs of
+    /// [`crate::agents::sac`]: the policy sample, the four losses each with its backward
+    /// (all at the pre-step parameters), then the Adam steps and the soft update of V̄.
+    fn step_core(&mut self, batch: &ContinuousSlices<'_>) -> Result<SacLosses> {
+        // α before its step: a constant inside the losses
         let alpha = self.alpha();
-        let alpha_f = alpha as f32;
-        let gamma = self.params.gamma as f32;
-        let inv_b = (1.0 / b as f64) as f32;
-        let w = &mut self.work;
-
-        // ---- policy terms: a_θ = tanh(μ + σ·ε), log π(a_θ|o) (candle's op order)
-        self.actor.forward_batch(bt.obs, b, &mut w.actor);
-        let out = w.actor.output();
-        let ln2 = std::f64::consts::LN_2 as f32;
-        let neg_half_ln_2pi = (-HALF_LN_2PI) as f32;
-        for r in 0..b {
-            let mut logp = 0.0f32;
-            for i in 0..a {
-                let k = r * a + i;
-                let mean = out[r * 2 * a + i];
-                let raw = out[r * 2 * a + a + i];
-                let mx = if raw < LOG_STD_MIN { LOG_STD_MIN } else { raw };
-                let ls = if mx > LOG_STD_MAX { LOG_STD_MAX } else { mx };
-                let std = ls.exp();
-                let e = w.eps[k];
-                let u = mean + std * e;
-                let act = u.tanh();
-                let log_n = (((e * e) * -0.5 + 0.0) - ls) * 1.0 + neg_half_ln_2pi;
-                let x = u * -2.0 + 0.0;
-                let qe = (-x.abs()).exp();
-                let q1e = qe * 1.0 + 1.0;
-                let sp = x.max(0.0) + q1e.ln();
-                let log_det = ((-u - sp) * 1.0 + ln2) * 2.0 + 0.0;
-                logp += log_n - log_det;
-                w.mx[k] = mx;
-                w.ls[k] = ls;
-                w.std[k] = std;
-                w.act[k] = act;
-                w.x[k] = x;
-                w.qe[k] = qe;
-                w.q1e[k] = q1e;
-            }
-            w.logp[r] = logp;
-        }
-        // Q(s, a_θ) and, below, Q(s, a) share their first layer's state part s·W₀[..S]
-        let split = self.q1.first_layer_splits(b, s);
-        if split {
-            self.q1.first_layer_lead(bt.state, s, s, b, &mut w.q1_lead);
-            self.q2.first_layer_lead(bt.state, s, s, b, &mut w.q2_lead);
-            self.q1
-                .forward_batch_from_lead(&w.q1_lead, &w.act, b, &mut w.q1_pi);
-            self.q2
-                .forward_batch_from_lead(&w.q2_lead, &w.act, b, &mut w.q2_pi);
-        } else {
-            concat_rows(&mut w.sa_pi, bt.state, s, &w.act, a);
-            self.q1.forward_batch(&w.sa_pi, b, &mut w.q1_pi);
-            self.q2.forward_batch(&w.sa_pi, b, &mut w.q2_pi);
-        }
-        {
-            let (q1p, q2p) = (w.q1_pi.output(), w.q2_pi.output());
-            for r in 0..b {
-                w.qmin[r] = if q1p[r] > q2p[r] { q2p[r] } else { q1p[r] };
-            }
-        }
-
-        // ---- L_Q1, L_Q2 against r + γ(1−done)·V̄(s')
-        self.v_target.forward_batch(bt.next_state, b, &mut w.v_next);
-        concat_rows(&mut w.sa, bt.state, s, bt.action, a);
-        if split {
-            self.q1
-                .forward_batch_from_lead(&w.q1_lead, bt.action, b, &mut w.q1);
-            self.q2
-                .forward_batch_from_lead(&w.q2_lead, bt.action, b, &mut w.q2);
-        } else {
-            self.q1.forward_batch(&w.sa, b, &mut w.q1);
-            self.q2.forward_batch(&w.sa, b, &mut w.q2);
-        }
-        {
-            let (vn, q1, q2) = (w.v_next.output(), w.q1.output(), w.q2.output());
-            for r in 0..b {
-                let y = td_target(bt.reward[r], bt.done[r], vn[r], gamma);
-                w.d_q1[r] = q1[r] - y;
-                w.d_q2[r] = q2[r] - y;
-            }
-        }
-        let loss_q1 = half_mse_value(&w.d_q1);
-        let loss_q2 = half_mse_value(&w.d_q2);
-
-        // ---- L_V against min Q(s, a_θ) − α·log π
-        self.v.forward_batch(bt.state, b, &mut w.v);
-        {
-            let v = w.v.output();
-            for r in 0..b {
-                w.d_v[r] = v[r] - (w.qmin[r] - (w.logp[r] * alpha_f + 0.0));
-            }
-        }
-        let loss_v = half_mse_value(&w.d_v);
-
-        // ---- L_π = mean(α·log π − min Q), L_α = mean(−log α·(log π + H̃))
-        for r in 0..b {
-            w.tmp[r] = (w.logp[r] * alpha_f + 0.0) - w.qmin[r];
-        }
-        let loss_actor = mean_value(&w.tmp);
-        let h = self.params.target_entropy as f32;
-        let la = self.log_alpha;
-        for r in 0..b {
-            w.tmp[r] = -((w.logp[r] * 1.0 + h) * la);
-        }
-        let loss_alpha = mean_value(&w.tmp);
-        let log_prob = mean_value(&w.logp);
-        let (q_abs_mean, q_abs_max) = q_abs_stats(w.q1.output(), w.q2.output());
-
-        // ---- gradients, all at the pre-step parameters
-        // Q1, Q2, V: ((pred − target)·c)·2
-        let c = half_mse_grad_scale(b);
-        for r in 0..b {
-            w.g_q1[r] = (w.d_q1[r] * c) * 2.0 + 0.0;
-            w.g_q2[r] = (w.d_q2[r] * c) * 2.0 + 0.0;
-            w.g_v[r] = (w.d_v[r] * c) * 2.0 + 0.0;
-        }
-        let g = &mut self.grads;
-        self.q1.transpose_weights(&mut w.q1_t);
-        self.q1.backward_transposed(
-            &w.sa,
-            &w.q1,
-            &w.g_q1,
-            &mut w.scratch,
-            &w.q1_t,
-            Some(&mut g.q1),
-            None,
-        );
-        self.q2.transpose_weights(&mut w.q2_t);
-        self.q2.backward_transposed(
-            &w.sa,
-            &w.q2,
-            &w.g_q2,
-            &mut w.scratch,
-            &w.q2_t,
-            Some(&mut g.q2),
-            None,
-        );
-        self.v
-            .backward(bt.state, &w.v, &w.g_v, &mut w.scratch, Some(&mut g.v), None);
-
-        // actor: ∂L_π/∂min Q = −1/B, split by candle's minimum mask (ties halve)
-        let gm = 1.0f32 * inv_b + 0.0;
-        {
-            let (q1p, q2p) = (w.q1_pi.output(), w.q2_pi.output());
-            w.rows1.clear();
-            w.rows2.clear();
-            for r in 0..b {
-                let m1 = if w.qmin[r] == q1p[r] { 1.0f32 } else { 0.0 };
-                let m2 = if w.qmin[r] == q2p[r] { 1.0f32 } else { 0.0 };
-                if m1 != 0.0 {
-                    w.rows1.push(r);
-                }
-                if m2 != 0.0 {
-                    w.rows2.push(r);
-                }
-                let dq = 0.0 - gm;
-                w.g_q1_pi[r] = (m1 * dq) / (m2 * 1.0 + 1.0);
-                w.g_q2_pi[r] = (m2 * dq) / (m1 * 1.0 + 1.0);
-            }
-        }
-        // the frozen Q nets: gradient w.r.t. the action columns of [s, a_θ] only, each on
-        // the rows whose minimum it is (the others' gradient is zero)
-        self.q2.input_grad_rows(
-            &w.q2_pi,
-            &w.g_q2_pi,
-            &w.rows2,
-            &mut w.scratch,
-            &w.q2_t,
-            &mut w.sub,
-            InputGrad {
-                first_col: s,
-                out: &mut w.da2,
-            },
-        );
-        self.q1.input_grad_rows(
-            &w.q1_pi,
-            &w.g_q1_pi,
-            &w.rows1,
-            &mut w.scratch,
-            &w.q1_t,
-            &mut w.sub,
-            InputGrad {
-                first_col: s,
-                out: &mut w.da1,
-            },
-        );
-        // back through the sample to the actor head
-        let dlogp_all = gm * alpha_f + 0.0;
-        let out = w.actor.output();
-        for r in 0..b {
-            for i in 0..a {
-                let k = r * a + i;
-                let (x, qe, q1e, act) = (w.x[k], w.qe[k], w.q1e[k], w.act[k]);
-                let da = (0.0 + w.da2[k]) + w.da1[k];
-                let dlog_n = dlogp_all;
-                let dlog_det = 0.0 - dlogp_all;
-                let dd = (dlog_det * 2.0 + 0.0) * 1.0 + 0.0;
-                let dn = dd;
-                let dsp = 0.0 - dd;
-                let dq = (dsp / q1e) * 1.0 + 0.0;
-                let dab = 0.0 - dq * qe;
-                let sgn = if x >= 0.0 { 1.0f32 } else { -1.0 };
-                let relu_m = if x >= 0.0 { 1.0f32 } else { 0.0 };
-                let dx = (0.0 + dab * sgn) + dsp * relu_m;
-                let mdt = (act * act) * 1.0 + -1.0;
-                let du = ((0.0 - da * mdt) + (dx * -2.0 + 0.0)) - dn;
-                let dstd = du * w.eps[k];
-                let dls = (0.0 + dstd * w.std[k]) - (dlog_n * 1.0 + 0.0);
-                let (mx, ls) = (w.mx[k], w.ls[k]);
-                let raw = out[r * 2 * a + a + i];
-                let ml = if ls == mx { 1.0f32 } else { 0.0 };
-                let mr = if ls == LOG_STD_MAX { 1.0f32 } else { 0.0 };
-                let dmx = (ml * dls) / (mr * 1.0 + 1.0);
-                let ml2 = if mx == raw { 1.0f32 } else { 0.0 };
-                let mr2 = if mx == LOG_STD_MIN { 1.0f32 } else { 0.0 };
-                let draw = (ml2 * dmx) / (mr2 * 1.0 + 1.0);
-                w.g_actor[r * 2 * a + i] = du;
-                w.g_actor[r * 2 * a + a + i] = draw;
-            }
-        }
-        self.actor.backward(
-            bt.obs,
-            &w.actor,
-            &w.g_actor,
-            &mut w.scratch,
-            Some(&mut g.actor),
-            None,
-        );
-        // log α: Σ_b (−1/B)·(log π + H̃), summed in row order
-        let mut dla = 0.0f32;
-        for r in 0..b {
-            dla += (0.0 - gm) * (w.logp[r] * 1.0 + h);
-        }
-        g.log_alpha = 0.0 + dla;
-
-        // ---- the steps, then the soft target update
-        let grad_norm_q = global_norm([g.q1.as_slice(), g.q2.as_slice()]);
-        let grad_norm_v = global_norm([g.v.as_slice()]);
-        let grad_norm_actor = global_norm([g.actor.as_slice()]);
-        self.opt_q
-            .step_groups([(self.q1.params_mut(), &g.q1), (self.q2.params_mut(), &g.q2)])?;
-        self.opt_v.step(self.v.params_mut(), &g.v)?;
-        self.opt_actor.step(self.actor.params_mut(), &g.actor)?;
-        self.opt_alpha.step(
-            std::slice::from_mut(&mut self.log_alpha),
-            std::slice::from_ref(&g.log_alpha),
-        )?;
-        if let Some(floor) = self.params.log_alpha_floor() {
-            if self.log_alpha < floor {
-                self.log_alpha = floor;
-            }
-        }
-        self.v_target.soft_update_from(&self.v, self.params.tau)?;
-        self.updates += 1;
+        self.sample_policy(batch.obs);
+        self.q_on_policy_sample(batch.state);
+        let loss_v = self.v_loss(batch.state, alpha);
+        let (loss_q1, loss_q2) = self.q_losses(batch);
+        let loss_actor = self.actor_loss(batch.obs, alpha);
+        let loss_alpha = self.alpha_loss();
+        let log_prob = mean_value(&self.work.log_prob);
+        let (q_abs_mean, q_abs_max) = q_abs_stats(self.work.q1.output(), self.work.q2.output());
+        let [grad_norm_q, grad_norm_v, grad_norm_actor] = self.apply_steps()?;
         Ok(SacLosses {
             loss_q: 0.5 * (loss_q1 + loss_q2),
             loss_q1,
@@ -658,6 +430,342 @@ impl FusedSac {
             grad_norm_v,
             grad_norm_actor,
         })
+    }
+
+    /// The reparameterised sample of every row, from the actor head `[μ | ℓ_raw]`:
+    /// `ℓ = clamp(ℓ_raw, LOG_STD_MIN, LOG_STD_MAX)`, `σ = exp(ℓ)`, `u = μ + σ·ε`,
+    /// `a_θ = tanh(u)` and
+    /// `log π(a_θ|o) = Σᵢ [log N(uᵢ; μᵢ, σᵢ) − log(1 − tanh²uᵢ)]` with
+    /// `log N = −½ε² − ℓ − ½ln 2π` and `log(1 − tanh²u) = 2(ln 2 − u − softplus(−2u))`,
+    /// `softplus(x) = max(x, 0) + ln(1 + e^{−|x|})`; each in candle's operation order and
+    /// rounding. Keeps what [`FusedSac::actor_loss`]'s backward reads.
+    fn sample_policy(&mut self, obs: &[f32]) {
+        let w = &mut self.work;
+        let (b, a) = (w.batch, self.params.act_dim);
+        self.actor.forward_batch(obs, b, &mut w.actor);
+        let head = w.actor.output();
+        let ln_2 = std::f64::consts::LN_2 as f32;
+        let neg_half_ln_2pi = (-HALF_LN_2PI) as f32;
+        for r in 0..b {
+            let mut log_prob = 0.0f32;
+            for i in 0..a {
+                let k = r * a + i;
+                let mean = head[r * 2 * a + i];
+                let raw_log_std = head[r * 2 * a + a + i];
+                let log_std_floored = if raw_log_std < LOG_STD_MIN {
+                    LOG_STD_MIN
+                } else {
+                    raw_log_std
+                };
+                let log_std = if log_std_floored > LOG_STD_MAX {
+                    LOG_STD_MAX
+                } else {
+                    log_std_floored
+                };
+                let std = log_std.exp();
+                let eps = w.eps[k];
+                let u = mean + std * eps;
+                let action = u.tanh();
+                let log_normal = (((eps * eps) * -0.5 + 0.0) - log_std) * 1.0 + neg_half_ln_2pi;
+                let neg_2u = u * -2.0 + 0.0;
+                let exp_neg_abs = (-neg_2u.abs()).exp();
+                let one_plus_exp = exp_neg_abs * 1.0 + 1.0;
+                let softplus = neg_2u.max(0.0) + one_plus_exp.ln();
+                let log_det = ((-u - softplus) * 1.0 + ln_2) * 2.0 + 0.0;
+                log_prob += log_normal - log_det;
+                w.log_std_floored[k] = log_std_floored;
+                w.log_std[k] = log_std;
+                w.std[k] = std;
+                w.policy_action[k] = action;
+                w.neg_2u[k] = neg_2u;
+                w.exp_neg_abs[k] = exp_neg_abs;
+                w.one_plus_exp[k] = one_plus_exp;
+            }
+            w.log_prob[r] = log_prob;
+        }
+    }
+
+    /// `Q1(s, a_θ)`, `Q2(s, a_θ)` (frozen: no parameter gradient is ever taken of them) and
+    /// their minimum. Where the first layer splits, each Q net's state part `s·W₀[..S]` is
+    /// computed here once and reused by [`FusedSac::q_losses`] for `Q(s, a)`.
+    fn q_on_policy_sample(&mut self, state: &[f32]) {
+        let w = &mut self.work;
+        let (b, s, a) = (w.batch, self.params.state_dim, self.params.act_dim);
+        if self.q1.first_layer_splits(b, s) {
+            self.q1
+                .first_layer_lead(state, s, s, b, &mut w.q1_state_part);
+            self.q2
+                .first_layer_lead(state, s, s, b, &mut w.q2_state_part);
+            self.q1.forward_batch_from_lead(
+                &w.q1_state_part,
+                &w.policy_action,
+                b,
+                &mut w.q1_policy,
+            );
+            self.q2.forward_batch_from_lead(
+                &w.q2_state_part,
+                &w.policy_action,
+                b,
+                &mut w.q2_policy,
+            );
+        } else {
+            concat_rows(&mut w.state_policy_action, state, s, &w.policy_action, a);
+            self.q1
+                .forward_batch(&w.state_policy_action, b, &mut w.q1_policy);
+            self.q2
+                .forward_batch(&w.state_policy_action, b, &mut w.q2_policy);
+        }
+        let (q1, q2) = (w.q1_policy.output(), w.q2_policy.output());
+        for r in 0..b {
+            w.q_min[r] = if q1[r] > q2[r] { q2[r] } else { q1[r] };
+        }
+    }
+
+    /// `L_V = ½·mean((V(s) − y_V)²)`, `y_V = sg[min(Q1,Q2)(s, a_θ) − α·log π(a_θ|o)]`, and
+    /// V's parameter gradient from `∂L_V/∂V(s) = (V(s) − y_V)/B` (candle's
+    /// `((V − y_V)·c)·2`, `c = ½·(1/B)`).
+    fn v_loss(&mut self, state: &[f32], alpha: f64) -> f64 {
+        let w = &mut self.work;
+        let b = w.batch;
+        let alpha = alpha as f32;
+        self.v.forward_batch(state, b, &mut w.v);
+        let v = w.v.output();
+        for r in 0..b {
+            w.v_error[r] = v[r] - (w.q_min[r] - (w.log_prob[r] * alpha + 0.0));
+        }
+        let loss = half_mse_value(&w.v_error);
+        let c = half_mse_grad_scale(b);
+        for r in 0..b {
+            w.d_v[r] = (w.v_error[r] * c) * 2.0 + 0.0;
+        }
+        self.v.backward(
+            state,
+            &w.v,
+            &w.d_v,
+            &mut w.scratch,
+            Some(&mut self.grads.v),
+            None,
+        );
+        loss
+    }
+
+    /// `L_Qm = ½·mean((Qm(s, a) − y)²)`, `y = sg[r + γ(1 − done)·V̄(s')]`, m = 1, 2, and
+    /// each Q net's parameter gradient from `∂L_Qm/∂Qm(s, a) = (Qm(s, a) − y)/B` (as in
+    /// [`FusedSac::v_loss`]). Transposes the Q weights for [`FusedSac::actor_loss`] too.
+    fn q_losses(&mut self, batch: &ContinuousSlices<'_>) -> (f64, f64) {
+        let w = &mut self.work;
+        let (b, s, a) = (w.batch, self.params.state_dim, self.params.act_dim);
+        let gamma = self.params.gamma as f32;
+        self.v_target
+            .forward_batch(batch.next_state, b, &mut w.v_target_next);
+        concat_rows(&mut w.state_action, batch.state, s, batch.action, a);
+        if self.q1.first_layer_splits(b, s) {
+            self.q1
+                .forward_batch_from_lead(&w.q1_state_part, batch.action, b, &mut w.q1);
+            self.q2
+                .forward_batch_from_lead(&w.q2_state_part, batch.action, b, &mut w.q2);
+        } else {
+            self.q1.forward_batch(&w.state_action, b, &mut w.q1);
+            self.q2.forward_batch(&w.state_action, b, &mut w.q2);
+        }
+        let (v_next, q1, q2) = (w.v_target_next.output(), w.q1.output(), w.q2.output());
+        for r in 0..b {
+            let y = td_target(batch.reward[r], batch.done[r], v_next[r], gamma);
+            w.q1_error[r] = q1[r] - y;
+            w.q2_error[r] = q2[r] - y;
+        }
+        let losses = (half_mse_value(&w.q1_error), half_mse_value(&w.q2_error));
+        let c = half_mse_grad_scale(b);
+        for r in 0..b {
+            w.d_q1[r] = (w.q1_error[r] * c) * 2.0 + 0.0;
+            w.d_q2[r] = (w.q2_error[r] * c) * 2.0 + 0.0;
+        }
+        self.q1.transpose_weights(&mut w.q1_weights_t);
+        self.q1.backward_transposed(
+            &w.state_action,
+            &w.q1,
+            &w.d_q1,
+            &mut w.scratch,
+            &w.q1_weights_t,
+            Some(&mut self.grads.q1),
+            None,
+        );
+        self.q2.transpose_weights(&mut w.q2_weights_t);
+        self.q2.backward_transposed(
+            &w.state_action,
+            &w.q2,
+            &w.d_q2,
+            &mut w.scratch,
+            &w.q2_weights_t,
+            Some(&mut self.grads.q2),
+            None,
+        );
+        losses
+    }
+
+    /// `L_π = mean(α·log π(a_θ|o) − min(Q1,Q2)(s, a_θ))` with the Q nets frozen, and the
+    /// actor's parameter gradient:
+    ///
+    /// * `∂L_π/∂log π = α/B`; `∂L_π/∂min = −1/B`, passed to the Q net that is the minimum
+    ///   (half to each on a tie, candle's `minimum` backward), then through that frozen net
+    ///   to the action columns of `[s, a_θ]`: `g_a = ∂L_π/∂a_θ`, on only its rows;
+    /// * through the sample ([`FusedSac::sample_policy`]):
+    ///   `∂L/∂u = g_a·(1 − a²) − (α/B)·∂log(1 − tanh²u)/∂u` (the latter through candle's
+    ///   softplus graph), `∂L/∂μ = ∂L/∂u`,
+    ///   `∂L/∂ℓ = ∂L/∂u·ε·σ − α/B` (from `log N`'s `−ℓ`), passed back through the two
+    ///   clamps to `ℓ_raw` (zero outside `[LOG_STD_MIN, LOG_STD_MAX]`, halved at a bound);
+    /// * the actor's backward from `[∂L/∂μ | ∂L/∂ℓ_raw]`.
+    ///
+    /// Needs the transposed Q weights of [`FusedSac::q_losses`].
+    fn actor_loss(&mut self, obs: &[f32], alpha: f64) -> f64 {
+        let w = &mut self.work;
+        let (b, s, a) = (w.batch, self.params.state_dim, self.params.act_dim);
+        let alpha = alpha as f32;
+        for r in 0..b {
+            w.loss_terms[r] = (w.log_prob[r] * alpha + 0.0) - w.q_min[r];
+        }
+        let loss = mean_value(&w.loss_terms);
+
+        // ∂L_π/∂min Q = −1/B, split by candle's minimum mask (ties halve)
+        let inv_b = 1.0f32 * (1.0 / b as f64) as f32 + 0.0;
+        let (q1, q2) = (w.q1_policy.output(), w.q2_policy.output());
+        w.q1_min_rows.clear();
+        w.q2_min_rows.clear();
+        for r in 0..b {
+            let q1_is_min = if w.q_min[r] == q1[r] { 1.0f32 } else { 0.0 };
+            let q2_is_min = if w.q_min[r] == q2[r] { 1.0f32 } else { 0.0 };
+            if q1_is_min != 0.0 {
+                w.q1_min_rows.push(r);
+            }
+            if q2_is_min != 0.0 {
+                w.q2_min_rows.push(r);
+            }
+            let d_min = 0.0 - inv_b;
+            w.d_q1_policy[r] = (q1_is_min * d_min) / (q2_is_min * 1.0 + 1.0);
+            w.d_q2_policy[r] = (q2_is_min * d_min) / (q1_is_min * 1.0 + 1.0);
+        }
+        // the frozen Q nets: gradient w.r.t. the action columns of [s, a_θ] only, each on
+        // the rows whose minimum it is (the others' gradient is zero)
+        self.q2.input_grad_rows(
+            &w.q2_policy,
+            &w.d_q2_policy,
+            &w.q2_min_rows,
+            &mut w.scratch,
+            &w.q2_weights_t,
+            &mut w.row_subset,
+            InputGrad {
+                first_col: s,
+                out: &mut w.d_action_q2,
+            },
+        );
+        self.q1.input_grad_rows(
+            &w.q1_policy,
+            &w.d_q1_policy,
+            &w.q1_min_rows,
+            &mut w.scratch,
+            &w.q1_weights_t,
+            &mut w.row_subset,
+            InputGrad {
+                first_col: s,
+                out: &mut w.d_action_q1,
+            },
+        );
+
+        // back through the sample to the actor head, in candle's graph order
+        let d_log_prob = inv_b * alpha + 0.0;
+        let head = w.actor.output();
+        for r in 0..b {
+            for i in 0..a {
+                let k = r * a + i;
+                let d_action = (0.0 + w.d_action_q2[k]) + w.d_action_q1[k];
+                // log π = log N − log_det
+                let d_log_normal = d_log_prob;
+                let d_log_det = 0.0 - d_log_prob;
+                // log_det = ((−u − softplus) + ln 2)·2
+                let d_neg_u = (d_log_det * 2.0 + 0.0) * 1.0 + 0.0;
+                let d_softplus = 0.0 - d_neg_u;
+                // softplus = max(x, 0) + ln(1 + e^{−|x|}), x = −2u
+                let d_exp_neg_abs = (d_softplus / w.one_plus_exp[k]) * 1.0 + 0.0;
+                let d_abs = 0.0 - d_exp_neg_abs * w.exp_neg_abs[k];
+                let x = w.neg_2u[k];
+                let sign_x = if x >= 0.0 { 1.0f32 } else { -1.0 };
+                let x_positive = if x >= 0.0 { 1.0f32 } else { 0.0 };
+                let d_x = (0.0 + d_abs * sign_x) + d_softplus * x_positive;
+                // a = tanh(u): ∂a/∂u = 1 − a², written −(a² − 1)
+                let action = w.policy_action[k];
+                let tanh_grad_neg = (action * action) * 1.0 + -1.0;
+                let d_u = ((0.0 - d_action * tanh_grad_neg) + (d_x * -2.0 + 0.0)) - d_neg_u;
+                // u = μ + σ·ε, σ = exp(ℓ); log N = −½ε² − ℓ − ½ln 2π
+                let d_std = d_u * w.eps[k];
+                let d_log_std = (0.0 + d_std * w.std[k]) - (d_log_normal * 1.0 + 0.0);
+                // ℓ = min(ℓ_floored, MAX), ℓ_floored = max(ℓ_raw, MIN)
+                let (floored, log_std) = (w.log_std_floored[k], w.log_std[k]);
+                let raw_log_std = head[r * 2 * a + a + i];
+                let through_min = if log_std == floored { 1.0f32 } else { 0.0 };
+                let at_max = if log_std == LOG_STD_MAX { 1.0f32 } else { 0.0 };
+                let d_floored = (through_min * d_log_std) / (at_max * 1.0 + 1.0);
+                let through_max = if floored == raw_log_std { 1.0f32 } else { 0.0 };
+                let at_min = if floored == LOG_STD_MIN { 1.0f32 } else { 0.0 };
+                let d_raw_log_std = (through_max * d_floored) / (at_min * 1.0 + 1.0);
+                w.d_actor_head[r * 2 * a + i] = d_u;
+                w.d_actor_head[r * 2 * a + a + i] = d_raw_log_std;
+            }
+        }
+        self.actor.backward(
+            obs,
+            &w.actor,
+            &w.d_actor_head,
+            &mut w.scratch,
+            Some(&mut self.grads.actor),
+            None,
+        );
+        loss
+    }
+
+    /// `L_α = mean(−log α·(sg[log π(a_θ|o)] + H̃))` and its gradient
+    /// `∂L_α/∂log α = Σ_b (−1/B)·(log π_b + H̃)`, summed in row order.
+    fn alpha_loss(&mut self) -> f64 {
+        let w = &mut self.work;
+        let b = w.batch;
+        let target_entropy = self.params.target_entropy as f32;
+        for r in 0..b {
+            w.loss_terms[r] = -((w.log_prob[r] * 1.0 + target_entropy) * self.log_alpha);
+        }
+        let loss = mean_value(&w.loss_terms);
+        let inv_b = 1.0f32 * (1.0 / b as f64) as f32 + 0.0;
+        let mut d_log_alpha = 0.0f32;
+        for r in 0..b {
+            d_log_alpha += (0.0 - inv_b) * (w.log_prob[r] * 1.0 + target_entropy);
+        }
+        self.grads.log_alpha = 0.0 + d_log_alpha;
+        loss
+    }
+
+    /// The global gradient norms `[Q1+Q2, V, actor]` before the steps, then the Adam steps
+    /// of Q1+Q2, V, the actor and log α (with its floor), then `V̄ ← τ·V̄ + (1 − τ)·V`.
+    fn apply_steps(&mut self) -> Result<[f64; 3]> {
+        let g = &self.grads;
+        let norms = [
+            global_norm([g.q1.as_slice(), g.q2.as_slice()]),
+            global_norm([g.v.as_slice()]),
+            global_norm([g.actor.as_slice()]),
+        ];
+        self.opt_q
+            .step_groups([(self.q1.params_mut(), &g.q1), (self.q2.params_mut(), &g.q2)])?;
+        self.opt_v.step(self.v.params_mut(), &g.v)?;
+        self.opt_actor.step(self.actor.params_mut(), &g.actor)?;
+        self.opt_alpha.step(
+            std::slice::from_mut(&mut self.log_alpha),
+            std::slice::from_ref(&g.log_alpha),
+        )?;
+        if let Some(floor) = self.params.log_alpha_floor() {
+            if self.log_alpha < floor {
+                self.log_alpha = floor;
+            }
+        }
+        self.v_target.soft_update_from(&self.v, self.params.tau)?;
+        self.updates += 1;
+        Ok(norms)
     }
 }
 
