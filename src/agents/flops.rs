@@ -61,11 +61,11 @@ mod tests {
     #[test]
     fn paper_scale_counts() {
         // DQN 13 → 256³ → 10, batch 128: Σ in·out = 3328 + 2·65536 + 2560 = 136 960;
-        // inner = 133 632; 2·128·(3·136 960 + 133 632) = 256·544 512 = 139 395 072 (issue 3: ≈ 139).
+        // inner = 133 632; 2·128·(3·136 960 + 133 632) = 256·544 512 = 139 395 072 (≈ 139 MFLOP).
         let dqn = dqn_update(13, 10, &[256, 256, 256], 128);
         assert!((dqn - 139_395_072.0).abs() < 1.0, "{dqn}");
-        // SAC obs 33, state 132: ≈ 656 MFLOP by this count (issue 3 quotes ≈ 673 for a
-        // count that also includes the unused first-layer input gradients).
+        // SAC obs 33, state 132: ≈ 656 MFLOP by this count (≈ 673 for a count that also
+        // includes the unused first-layer input gradients).
         let sac = sac_update(33, 132, 3, &[256, 256, 256], 128);
         assert!((640e6..680e6).contains(&sac), "{sac}");
         // fused skips 2·128·(2·132·256 + (2·65 536 + 256 + 3·256)) = 256·(67 584 + 132 096)

@@ -166,12 +166,6 @@ impl FusedDdpg {
         self.updates
     }
 
-    /// Sets the learning rate of both optimisers (moments kept).
-    pub fn set_lr(&mut self, lr: f64) {
-        self.opt_actor.set_lr(lr);
-        self.opt_critic.set_lr(lr);
-    }
-
     /// Gradients of the last update per parameter name (actor, then critic).
     #[doc(hidden)] // for the backend gate (tests/fused_gate.rs)
     pub fn last_grads(&self) -> Vec<(String, &[f32])> {

@@ -279,18 +279,6 @@ impl FusedSac {
         self.log_alpha as f64
     }
 
-    /// Sets the learning rate of the actor, V and Q optimisers (moments kept).
-    pub fn set_lr(&mut self, lr: f64) {
-        self.opt_actor.set_lr(lr);
-        self.opt_v.set_lr(lr);
-        self.opt_q.set_lr(lr);
-    }
-
-    /// Sets the learning rate of the temperature optimiser.
-    pub fn set_alpha_lr(&mut self, lr: f64) {
-        self.opt_alpha.set_lr(lr);
-    }
-
     /// Gradients of the last update per parameter name (actor, v, q1, q2, then
     /// `log_alpha`); zeros before the first update.
     #[doc(hidden)] // for the backend gate (tests/fused_gate.rs)
@@ -491,29 +479,20 @@ impl FusedSac {
     fn q_on_policy_sample(&mut self, state: &[f32]) {
         let w = &mut self.work;
         let (b, s, a) = (w.batch, self.params.state_dim, self.params.act_dim);
+        let action = &w.policy_action;
         if self.q1.first_layer_splits(b, s) {
+            let (q1_state, q2_state) = (&mut w.q1_state_part, &mut w.q2_state_part);
+            self.q1.first_layer_lead(state, s, s, b, q1_state);
+            self.q2.first_layer_lead(state, s, s, b, q2_state);
             self.q1
-                .first_layer_lead(state, s, s, b, &mut w.q1_state_part);
+                .forward_batch_from_lead(q1_state, action, b, &mut w.q1_policy);
             self.q2
-                .first_layer_lead(state, s, s, b, &mut w.q2_state_part);
-            self.q1.forward_batch_from_lead(
-                &w.q1_state_part,
-                &w.policy_action,
-                b,
-                &mut w.q1_policy,
-            );
-            self.q2.forward_batch_from_lead(
-                &w.q2_state_part,
-                &w.policy_action,
-                b,
-                &mut w.q2_policy,
-            );
+                .forward_batch_from_lead(q2_state, action, b, &mut w.q2_policy);
         } else {
-            concat_rows(&mut w.state_policy_action, state, s, &w.policy_action, a);
-            self.q1
-                .forward_batch(&w.state_policy_action, b, &mut w.q1_policy);
-            self.q2
-                .forward_batch(&w.state_policy_action, b, &mut w.q2_policy);
+            let state_action = &mut w.state_policy_action;
+            concat_rows(state_action, state, s, action, a);
+            self.q1.forward_batch(state_action, b, &mut w.q1_policy);
+            self.q2.forward_batch(state_action, b, &mut w.q2_policy);
         }
         let (q1, q2) = (w.q1_policy.output(), w.q2_policy.output());
         for r in 0..b {
