@@ -10,6 +10,9 @@ use mahdrl::agents::replay::ContinuousBatch;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
+mod common;
+use common::params_of;
+
 const O: usize = 2;
 const S: usize = 3;
 const A: usize = 2;
@@ -61,12 +64,6 @@ fn batch(seed: u64) -> ContinuousBatch {
 
 fn f(net: &Mlp, x: &[f32]) -> Vec<f32> {
     net.forward_vec(x).unwrap()
-}
-
-fn params_of(nets: &[&Mlp]) -> Vec<(String, Vec<f32>)> {
-    nets.iter()
-        .flat_map(|n| n.param_values().unwrap())
-        .collect()
 }
 
 #[test]

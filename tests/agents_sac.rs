@@ -12,6 +12,9 @@ use mahdrl::agents::sac::{SacAgent, SacParams};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
+mod common;
+use common::params_of;
+
 const O: usize = 2;
 const S: usize = 3;
 const A: usize = 3;
@@ -89,12 +92,6 @@ fn close(got: f64, want: f64, tol: f64, what: &str) {
         (got - want).abs() <= tol * want.abs().max(1.0),
         "{what}: got {got}, want {want}"
     );
-}
-
-fn params_of(nets: &[&Mlp]) -> Vec<(String, Vec<f32>)> {
-    nets.iter()
-        .flat_map(|n| n.param_values().unwrap())
-        .collect()
 }
 
 /// −2·log cosh u, i.e. log(1 − tanh² u), without catastrophic cancellation.

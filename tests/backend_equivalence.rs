@@ -1,9 +1,11 @@
-//! Issue 4's run-level gate: a short training run with each backend writes the same
+//! The backends' run-level gate: a short training run with each backend writes the same
 //! `train.csv` within tolerance, and a checkpoint written by one backend evaluates
 //! identically in the other.
 
 use std::path::Path;
-use std::process::Command;
+
+mod common;
+use common::{example, ok, p};
 
 const SETS: [&str; 9] = [
     "scenario.slots=12",
@@ -17,21 +19,8 @@ const SETS: [&str; 9] = [
     "train.checkpoint_every=1",
 ];
 
-fn mahdrl(args: &[String]) {
-    let out = Command::new(env!("CARGO_BIN_EXE_mahdrl"))
-        .args(args)
-        .output()
-        .expect("run mahdrl");
-    assert!(
-        out.status.success(),
-        "{args:?}: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-}
-
 fn args(cmd: &str, backend: &str, extra: &[&str]) -> Vec<String> {
-    let cfg = concat!(env!("CARGO_MANIFEST_DIR"), "/configs/example.toml");
-    let mut a: Vec<String> = vec![cmd.into(), "--config".into(), cfg.into()];
+    let mut a: Vec<String> = vec![cmd.into(), "--config".into(), p(&example())];
     for s in SETS
         .iter()
         .copied()
@@ -67,12 +56,12 @@ fn close(a: f64, b: f64, rel: f64) -> bool {
 fn both_backends_write_the_same_train_csv() {
     let dir = tempfile::tempdir().unwrap();
     let (c, f) = (dir.path().join("candle"), dir.path().join("fused"));
-    mahdrl(&args(
+    ok(&args(
         "train",
         "candle",
         &["--episodes", "3", "--out", c.to_str().unwrap()],
     ));
-    mahdrl(&args(
+    ok(&args(
         "train",
         "fused",
         &["--episodes", "3", "--out", f.to_str().unwrap()],
@@ -98,7 +87,7 @@ fn a_checkpoint_of_either_backend_evaluates_identically_in_the_other() {
     let dir = tempfile::tempdir().unwrap();
     for trained in ["candle", "fused"] {
         let run = dir.path().join(format!("{trained}-run"));
-        mahdrl(&args(
+        ok(&args(
             "train",
             trained,
             &["--episodes", "2", "--out", run.to_str().unwrap()],
@@ -106,7 +95,7 @@ fn a_checkpoint_of_either_backend_evaluates_identically_in_the_other() {
         let mut evals = Vec::new();
         for evaluated in ["candle", "fused"] {
             let out = dir.path().join(format!("{trained}-by-{evaluated}"));
-            mahdrl(&args(
+            ok(&args(
                 "eval",
                 evaluated,
                 &[
@@ -142,7 +131,7 @@ fn a_checkpoint_of_either_backend_evaluates_identically_in_the_other() {
     }
 }
 
-/// Stricter than the issue's tolerance: on this machine the two backends compute the same
+/// Stricter than the tolerance above: on this machine the two backends compute the same
 /// floating-point operations, so 30 episodes of the learning check (1 UAV, 64-wide nets,
 /// batch 64: ≈ 1 000 updates of each learner, with the fused backend's row-subset and
 /// split-first-layer paths taken and refused many times) give byte-identical numbers,
@@ -154,7 +143,7 @@ fn learning_check_runs_are_bit_identical_across_backends() {
     for scheme in ["mahdrl", "ddpg-dqn"] {
         let run = |backend: &str| {
             let out = dir.path().join(format!("{scheme}-{backend}"));
-            mahdrl(&[
+            ok(&[
                 "train".into(),
                 "--config".into(),
                 cfg.into(),

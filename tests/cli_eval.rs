@@ -3,94 +3,18 @@
 //! and a repeated T̄ in the grid.
 
 use std::path::Path;
-use std::process::{Command, Output, Stdio};
+use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-const EVAL_HEADER: &str = "scheme,episodes,c_total_mean,c_total_std,c_total_ci95,wn_cmin_met_mean,uav_battery_ok_rate,safety_violations_mean,phase_split,run,episodes_trained,episodes_planned";
-const PHASE_SPLIT_HEADER: &str = "phase_split,episodes,c_total_mean,c_total_std,c_total_ci95,run,episodes_trained,episodes_planned,first_seed";
+mod common;
+use common::{csv, fails, ok, p, read, EVAL_HEADER, PHASE_SPLIT_HEADER, TINY};
 
-/// configs/example.toml shrunk as in tests/cli_train.rs (12 slots, 16-unit networks).
-const TINY: [&str; 10] = [
-    "scenario.slots=12",
-    "scenario.area_m=[30.0,30.0]",
-    "sac.hidden=[16,16]",
-    "dqn.hidden=[16,16]",
-    "sac.batch=8",
-    "dqn.batch=8",
-    "sac.buffer=500",
-    "dqn.buffer=500",
-    "train.checkpoint_every=1",
-    "schemes.phase_split_grid=[4,8]",
-];
-
-/// Slow enough (~0.15 s an episode on one thread) to be killed in the middle of a run.
-const SLOW: [&str; 9] = [
-    "scenario.slots=200",
-    "scenario.area_m=[30.0,30.0]",
-    "sac.hidden=[32,32]",
-    "dqn.hidden=[32,32]",
-    "sac.batch=16",
-    "dqn.batch=16",
-    "sac.buffer=500",
-    "dqn.buffer=500",
-    "train.checkpoint_every=1",
-];
-
-fn p(path: &Path) -> String {
-    path.to_str().unwrap().to_string()
-}
+/// common::SLOW without the T̄ grid.
+const SLOW: &[&str] = common::SLOW.split_at(9).0;
 
 /// `CMD --config example.toml --set <sets>… <extra>…`
 fn args(cmd: &str, sets: &[&str], extra: &[&str]) -> Vec<String> {
-    let example = Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/example.toml");
-    let mut a = vec![cmd.to_string(), "--config".to_string(), p(&example)];
-    for s in sets {
-        a.extend(["--set".to_string(), s.to_string()]);
-    }
-    a.extend(extra.iter().map(|s| s.to_string()));
-    a
-}
-
-fn mahdrl(args: &[String]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_mahdrl"))
-        .args(args)
-        .stdin(Stdio::null())
-        .output()
-        .expect("run mahdrl")
-}
-
-/// Runs and asserts success; returns stderr.
-fn ok(args: &[String]) -> String {
-    let o = mahdrl(args);
-    let e = String::from_utf8_lossy(&o.stderr).into_owned();
-    assert!(o.status.success(), "{args:?}: exit {:?}: {e}", o.status);
-    e
-}
-
-/// Runs and asserts failure with exactly one `error:` line; returns that line.
-fn fails(args: &[String]) -> String {
-    let o = mahdrl(args);
-    let e = String::from_utf8_lossy(&o.stderr).into_owned();
-    assert!(!o.status.success(), "{args:?} should fail; stderr: {e}");
-    let errors: Vec<&str> = e.lines().filter(|l| l.starts_with("error:")).collect();
-    assert_eq!(errors.len(), 1, "one error line expected: {e}");
-    errors[0].to_string()
-}
-
-fn read(path: &Path) -> String {
-    std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
-}
-
-/// (header, rows) of an unquoted CSV file.
-fn csv(path: &Path) -> (String, Vec<Vec<String>>) {
-    let text = read(path);
-    let mut lines = text.lines();
-    let header = lines.next().unwrap_or_default().to_string();
-    let rows = lines
-        .filter(|l| !l.is_empty())
-        .map(|l| l.split(',').map(String::from).collect())
-        .collect();
-    (header, rows)
+    common::args(None, cmd, sets, extra)
 }
 
 /// `eval --checkpoint DIR --episodes N --out OUT` on TINY; returns stderr.
@@ -250,7 +174,7 @@ fn kill_after_rows(cmd: &[String], csv_path: &Path, rows: usize) {
 fn an_unfinished_run_is_noted_on_stderr_and_in_eval_csv() {
     let tmp = tempfile::tempdir().unwrap();
     let run = tmp.path().join("run");
-    let cmd = args("train", &SLOW, &["--episodes", "1000", "--out", &p(&run)]);
+    let cmd = args("train", SLOW, &["--episodes", "1000", "--out", &p(&run)]);
     kill_after_rows(&cmd, &run.join("train.csv"), 3);
     let latest = read(&run.join("checkpoints/LATEST")).trim().to_string();
     let state: serde_json::Value = serde_json::from_str(&read(
@@ -264,7 +188,7 @@ fn an_unfinished_run_is_noted_on_stderr_and_in_eval_csv() {
     let out = tmp.path().join("e");
     let err = ok(&args(
         "eval",
-        &SLOW,
+        SLOW,
         &[
             "--checkpoint",
             &p(&run),

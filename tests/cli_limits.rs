@@ -7,6 +7,9 @@ use std::path::Path;
 use std::process::{Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
+mod common;
+use common::stderr;
+
 /// configs/example.toml (2 UAVs, 4 WNs, K = 4) shrunk to 6 slots with small learners.
 const TINY: [&str; 8] = [
     "scenario.slots=6",
@@ -22,9 +25,11 @@ const TINY: [&str; 8] = [
 /// Runs mahdrl with `--config example.toml`, the TINY overrides and `extra` after the
 /// subcommand (`global` before it); kills it and fails after 120 s (a hang is a failure).
 fn mahdrl(global: &[&str], command: &str, extra: &[&str]) -> Output {
-    let example = Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/example.toml");
     let mut cmd = Command::new(env!("CARGO_BIN_EXE_mahdrl"));
-    cmd.args(global).arg(command).arg("--config").arg(&example);
+    cmd.args(global)
+        .arg(command)
+        .arg("--config")
+        .arg(common::example());
     for s in TINY {
         cmd.args(["--set", s]);
     }
@@ -43,10 +48,6 @@ fn mahdrl(global: &[&str], command: &str, extra: &[&str]) -> Output {
         std::thread::sleep(Duration::from_millis(20));
     }
     child.wait_with_output().unwrap()
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
 }
 
 /// Asserts failure with exactly one `error:` line on stderr and no panic; returns the line.

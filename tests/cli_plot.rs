@@ -4,18 +4,10 @@
 
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Command;
 
-fn mahdrl(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_mahdrl"))
-        .args(args)
-        .output()
-        .expect("run mahdrl")
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
+mod common;
+use common::{mahdrl, stderr};
 
 fn ok(args: &[&str]) {
     let o = mahdrl(args);

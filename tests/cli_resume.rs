@@ -7,56 +7,25 @@ use sha2::{Digest, Sha256};
 use std::collections::BTreeMap;
 use std::io::{BufRead, BufReader};
 use std::path::Path;
-use std::process::{Child, Command, Output, Stdio};
+use std::process::{Child, Command, Stdio};
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
-/// configs/example.toml (2 UAVs, 4 WNs) shrunk, as in tests/cli_train.rs.
-const TINY: [&str; 9] = [
-    "scenario.slots=12",
-    "scenario.area_m=[30.0,30.0]",
-    "sac.hidden=[16,16]",
-    "dqn.hidden=[16,16]",
-    "sac.batch=8",
-    "dqn.batch=8",
-    "sac.buffer=500",
-    "dqn.buffer=500",
-    "train.checkpoint_every=1",
-];
+mod common;
+use common::{bytes, mahdrl, ok, p, read, stderr};
 
-/// Long enough episodes (200 slots) for a run to be caught in the middle.
-const SLOW: [&str; 8] = [
-    "scenario.slots=200",
-    "scenario.area_m=[30.0,30.0]",
-    "sac.hidden=[32,32]",
-    "dqn.hidden=[32,32]",
-    "sac.batch=16",
-    "dqn.batch=16",
-    "sac.buffer=500",
-    "dqn.buffer=500",
-];
+/// common::TINY without the T̄ grid.
+const TINY: &[&str] = common::TINY.split_at(9).0;
+
+/// Long enough episodes (200 slots) for a run to be caught in the middle: common::SLOW
+/// without its checkpoint period and T̄ grid.
+const SLOW: &[&str] = common::SLOW.split_at(8).0;
 
 // ---------------------------------------------------------------- helpers
 
-fn p(path: &Path) -> String {
-    path.to_str().unwrap().to_string()
-}
-
 /// `--threads 1 CMD --config example.toml --set <sets>… <extra>…`
 fn args(cmd: &str, sets: &[&str], extra: &[&str]) -> Vec<String> {
-    let example = Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/example.toml");
-    let mut a = vec![
-        "--threads".to_string(),
-        "1".to_string(),
-        cmd.to_string(),
-        "--config".to_string(),
-        p(&example),
-    ];
-    for s in sets {
-        a.extend(["--set".to_string(), s.to_string()]);
-    }
-    a.extend(extra.iter().map(|s| s.to_string()));
-    a
+    common::args(Some(1), cmd, sets, extra)
 }
 
 /// `train` of `scheme` mahdrl into `out` for `episodes` with `sets` and `extra`.
@@ -65,26 +34,6 @@ fn train(sets: &[&str], episodes: usize, out: &Path, extra: &[&str]) -> Vec<Stri
     let mut x = vec!["--episodes", n.as_str(), "--out", o.as_str()];
     x.extend(extra);
     args("train", sets, &x)
-}
-
-fn mahdrl(args: &[String]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_mahdrl"))
-        .args(args)
-        .stdin(Stdio::null())
-        .output()
-        .expect("run mahdrl")
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
-
-/// Runs and asserts success; returns stderr.
-fn ok(args: &[String]) -> String {
-    let o = mahdrl(args);
-    let e = stderr(&o);
-    assert!(o.status.success(), "{args:?}: exit {:?}: {e}", o.status);
-    e
 }
 
 /// Runs and asserts failure with exactly one `error:` line on stderr; returns that line.
@@ -99,14 +48,6 @@ fn fails(args: &[String]) -> String {
     let errors: Vec<&str> = e.lines().filter(|l| l.starts_with("error:")).collect();
     assert_eq!(errors.len(), 1, "one error line expected: {e}");
     errors[0].to_string()
-}
-
-fn read(path: &Path) -> String {
-    std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
-}
-
-fn bytes(path: &Path) -> Vec<u8> {
-    std::fs::read(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
 }
 
 /// train.csv without its last column (elapsed_s, the only wall-clock quantity).
@@ -655,7 +596,7 @@ fn a_run_with_every_dqn_stabiliser_resumes_exactly() {
 fn checkpoint_files_are_checksummed_and_damage_is_refused() {
     let tmp = tempfile::tempdir().unwrap();
     let run = tmp.path().join("run");
-    ok(&train(&TINY, 2, &run, &[]));
+    ok(&train(TINY, 2, &run, &[]));
     let ck = run.join("checkpoints/ep000002");
     let st = state(&ck);
     let sums: BTreeMap<String, String> = st["sha256"]
@@ -687,11 +628,11 @@ fn checkpoint_files_are_checksummed_and_damage_is_refused() {
         let (c, o) = (p(&run), p(&eval_out));
         args(
             "eval",
-            &TINY,
+            TINY,
             &["--checkpoint", &c, "--episodes", "1", "--out", &o],
         )
     };
-    let resume = || train(&TINY, 2, &run, &["--resume"]);
+    let resume = || train(TINY, 2, &run, &["--resume"]);
     ok(&eval());
 
     // A flipped bit in a weight file.

@@ -4,7 +4,12 @@
 use mahdrl::config::Config;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+
+mod common;
+use common::{
+    col, csv, example, mahdrl, num, read, stderr, EPISODES_HEADER, SCHEDULE_HEADER, SLOTS_HEADER,
+    UAV_TRACE_HEADER, WN_TRACE_HEADER,
+};
 
 const FILES: [&str; 6] = [
     "config.toml",
@@ -14,13 +19,6 @@ const FILES: [&str; 6] = [
     "uav_trace.csv",
     "schedule.csv",
 ];
-const EPISODES_HEADER: &str = "scheme,seed,episode,c_total,wn_min_data,wn_cmin_met,uav_min_end_battery_j,uav_battery_ok,safety_violations";
-const SLOTS_HEADER: &str = "scheme,episode,slot,c_total_cum,inodes";
-const WN_TRACE_HEADER: &str = "scheme,episode,slot,wn,node_type,battery_j,harvested_j,data,hoe";
-const UAV_TRACE_HEADER: &str =
-    "scheme,episode,slot,uav,x,y,speed,wet,battery_j,energy_j,b_wet,b_wdc,b_es,b_sd,reward";
-const SCHEDULE_HEADER: &str = "scheme,episode,slot,subslot,uav,wn,sinr,data,dqn_reward";
-
 /// The tiny configuration used throughout: configs/example.toml (2 UAVs, 4 WNs, K = 4)
 /// with 10 slots (shorter than the default phase-split grid, which only phase-division
 /// checks).
@@ -29,21 +27,6 @@ const TINY_U: usize = 2;
 const TINY_W: usize = 4;
 const TINY_K: usize = 4;
 const TINY_T: usize = 10;
-
-fn example() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/example.toml")
-}
-
-fn mahdrl(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_mahdrl"))
-        .args(args)
-        .output()
-        .expect("run mahdrl")
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
 
 fn p(path: &Path) -> &str {
     path.to_str().unwrap()
@@ -65,33 +48,6 @@ fn simulate_tiny(policy: &str, out: &Path, extra: &[&str]) {
         o.status,
         stderr(&o)
     );
-}
-
-fn read(path: &Path) -> String {
-    std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
-}
-
-/// (header, rows) of a CSV file without quoting.
-fn csv(path: &Path) -> (String, Vec<Vec<String>>) {
-    let text = read(path);
-    let mut lines = text.lines();
-    let header = lines.next().unwrap_or_default().to_string();
-    let rows = lines
-        .filter(|l| !l.is_empty())
-        .map(|l| l.split(',').map(String::from).collect())
-        .collect();
-    (header, rows)
-}
-
-fn col(header: &str, name: &str) -> usize {
-    header
-        .split(',')
-        .position(|h| h == name)
-        .unwrap_or_else(|| panic!("no column {name} in {header}"))
-}
-
-fn num(s: &str) -> f64 {
-    s.parse().unwrap_or_else(|_| panic!("not a number: {s:?}"))
 }
 
 fn assert_close(what: &str, got: f64, want: f64) {

@@ -4,40 +4,12 @@
 
 use std::collections::HashMap;
 use std::path::Path;
-use std::process::{Command, Output, Stdio};
+
+mod common;
+use common::{fails, ok, p, read};
 
 const SUMMARY_HEADER: &str =
     "scheme,metric,n,mean,std,ci95_t,iqm,iqm_lo,iqm_hi,mean_lo,mean_hi,min,max";
-
-fn p(path: &Path) -> String {
-    path.to_str().unwrap().to_string()
-}
-
-fn mahdrl(args: &[String]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_mahdrl"))
-        .args(args)
-        .stdin(Stdio::null())
-        .output()
-        .expect("run mahdrl")
-}
-
-/// Runs and asserts success; returns stderr.
-fn ok(args: &[String]) -> String {
-    let o = mahdrl(args);
-    let e = String::from_utf8_lossy(&o.stderr).into_owned();
-    assert!(o.status.success(), "{args:?}: exit {:?}: {e}", o.status);
-    e
-}
-
-/// Runs and asserts failure with exactly one `error:` line; returns that line.
-fn fails(args: &[String]) -> String {
-    let o = mahdrl(args);
-    let e = String::from_utf8_lossy(&o.stderr).into_owned();
-    assert!(!o.status.success(), "{args:?} should fail; stderr: {e}");
-    let errors: Vec<&str> = e.lines().filter(|l| l.starts_with("error:")).collect();
-    assert_eq!(errors.len(), 1, "one error line expected: {e}");
-    errors[0].to_string()
-}
 
 /// `stats --input INPUT --out OUT <extra>…`
 fn stats_args(input: &Path, out: &Path, extra: &[&str]) -> Vec<String> {
@@ -50,10 +22,6 @@ fn stats_args(input: &Path, out: &Path, extra: &[&str]) -> Vec<String> {
     ];
     a.extend(extra.iter().map(|s| s.to_string()));
     a
-}
-
-fn read(path: &Path) -> String {
-    std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
 }
 
 /// A CSV file as (header, rows as column → field maps).

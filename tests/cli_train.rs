@@ -6,52 +6,15 @@
 use mahdrl::config::Config;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output, Stdio};
+use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-const TRAIN_HEADER: &str = "scheme,episode,c_total,return_sac,return_dqn,alpha,loss_q,loss_v,loss_actor,loss_dqn,epsilon,elapsed_s,r_wet,r_wdc,r_es,r_sd,entropy,q_abs_mean,q_abs_max,dqn_q_abs_mean,dqn_q_abs_max,grad_norm_q,grad_norm_v,grad_norm_actor,grad_norm_dqn";
-const EVAL_HEADER: &str = "scheme,episodes,c_total_mean,c_total_std,c_total_ci95,wn_cmin_met_mean,uav_battery_ok_rate,safety_violations_mean,phase_split,run,episodes_trained,episodes_planned";
-const PHASE_SPLIT_HEADER: &str = "phase_split,episodes,c_total_mean,c_total_std,c_total_ci95,run,episodes_trained,episodes_planned,first_seed";
-const EPISODES_HEADER: &str = "scheme,seed,episode,c_total,wn_min_data,wn_cmin_met,uav_min_end_battery_j,uav_battery_ok,safety_violations";
-const SLOTS_HEADER: &str = "scheme,episode,slot,c_total_cum,inodes";
-const WN_TRACE_HEADER: &str = "scheme,episode,slot,wn,node_type,battery_j,harvested_j,data,hoe";
-const UAV_TRACE_HEADER: &str =
-    "scheme,episode,slot,uav,x,y,speed,wet,battery_j,energy_j,b_wet,b_wdc,b_es,b_sd,reward";
-const SCHEDULE_HEADER: &str = "scheme,episode,slot,subslot,uav,wn,sinr,data,dqn_reward";
-
-/// configs/example.toml (2 UAVs, 4 WNs, K = 4) shrunk: 12 slots, 16-unit networks, batches
-/// of 8 (the first gradient step is at slot 8 of episode 1), a 30 m × 30 m area so that WNs
-/// become I-nodes and the DQNs get confirmed associations to learn from.
-const TINY: [&str; 10] = [
-    "scenario.slots=12",
-    "scenario.area_m=[30.0,30.0]",
-    "sac.hidden=[16,16]",
-    "dqn.hidden=[16,16]",
-    "sac.batch=8",
-    "dqn.batch=8",
-    "sac.buffer=500",
-    "dqn.buffer=500",
-    "train.checkpoint_every=1",
-    "schemes.phase_split_grid=[4,8]",
-];
-const TINY_T: usize = 12;
-const TINY_U: usize = 2;
-const TINY_W: usize = 4;
-const TINY_K: usize = 4;
-
-/// Slow enough (~0.15 s an episode on one thread) to be killed in the middle of a run.
-const SLOW: [&str; 10] = [
-    "scenario.slots=200",
-    "scenario.area_m=[30.0,30.0]",
-    "sac.hidden=[32,32]",
-    "dqn.hidden=[32,32]",
-    "sac.batch=16",
-    "dqn.batch=16",
-    "sac.buffer=500",
-    "dqn.buffer=500",
-    "train.checkpoint_every=1",
-    "schemes.phase_split_grid=[50,100]",
-];
+mod common;
+use common::{
+    args, bytes, col, csv, mahdrl, num, p, read, stderr, EPISODES_HEADER, EVAL_HEADER,
+    PHASE_SPLIT_HEADER, SCHEDULE_HEADER, SLOTS_HEADER, SLOW, TINY, TINY_K, TINY_T, TINY_U, TINY_W,
+    TRAIN_HEADER, UAV_TRACE_HEADER, WN_TRACE_HEADER,
+};
 
 /// The folders `train --scheme all` fills, with the scheme each train.csv names.
 const ALL_RUNS: [(&str, &str); 7] = [
@@ -66,62 +29,20 @@ const ALL_RUNS: [(&str, &str); 7] = [
 
 // ---------------------------------------------------------------- helpers
 
-fn example() -> String {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("configs/example.toml")
-        .to_str()
-        .unwrap()
-        .to_string()
-}
-
-fn p(path: &Path) -> String {
-    path.to_str().unwrap().to_string()
-}
-
-/// `[--threads N] CMD --config example.toml --set <sets>… <extra>…`
-fn args(threads: Option<usize>, cmd: &str, sets: &[&str], extra: &[&str]) -> Vec<String> {
-    let mut a = Vec::new();
-    if let Some(n) = threads {
-        a.extend(["--threads".to_string(), n.to_string()]);
-    }
-    a.extend([cmd.to_string(), "--config".to_string(), example()]);
-    for s in sets {
-        a.extend(["--set".to_string(), s.to_string()]);
-    }
-    a.extend(extra.iter().map(|s| s.to_string()));
-    a
-}
-
-fn mahdrl(args: &[String]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_mahdrl"))
-        .args(args)
-        .stdin(Stdio::null())
-        .output()
-        .expect("run mahdrl")
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
-
-/// Runs and asserts success; returns stderr.
+/// Runs and asserts success and an escape-free stderr; returns stderr.
 fn ok(args: &[String]) -> String {
-    let o = mahdrl(args);
-    let e = stderr(&o);
-    assert!(o.status.success(), "{args:?}: exit {:?}: {e}", o.status);
+    let e = common::ok(args);
     assert!(!e.contains("\x1b["), "escape sequence on stderr: {e:?}");
     e
 }
 
-/// Runs and asserts failure with exactly one `error:` line on stderr; returns that line.
+/// Runs and asserts failure with exactly one `error:` line on an escape-free stderr;
+/// returns that line.
 fn fails(args: &[String]) -> String {
     let o = mahdrl(args);
     let e = stderr(&o);
-    assert!(!o.status.success(), "{args:?} should fail; stderr: {e}");
     assert!(!e.contains("\x1b["), "escape sequence on stderr: {e:?}");
-    let errors: Vec<&str> = e.lines().filter(|l| l.starts_with("error:")).collect();
-    assert_eq!(errors.len(), 1, "one error line expected: {e}");
-    errors[0].to_string()
+    common::one_error_line(args, &o)
 }
 
 /// `train` on TINY with extra sets and arguments; asserts success.
@@ -131,37 +52,6 @@ fn train_tiny(out: &Path, sets: &[&str], extra: &[&str]) -> String {
     let mut x = vec!["--out", o.as_str()];
     x.extend(extra);
     ok(&args(None, "train", &all, &x))
-}
-
-fn read(path: &Path) -> String {
-    std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
-}
-
-fn bytes(path: &Path) -> Vec<u8> {
-    std::fs::read(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
-}
-
-/// (header, rows) of an unquoted CSV file.
-fn csv(path: &Path) -> (String, Vec<Vec<String>>) {
-    let text = read(path);
-    let mut lines = text.lines();
-    let header = lines.next().unwrap_or_default().to_string();
-    let rows = lines
-        .filter(|l| !l.is_empty())
-        .map(|l| l.split(',').map(String::from).collect())
-        .collect();
-    (header, rows)
-}
-
-fn col(header: &str, name: &str) -> usize {
-    header
-        .split(',')
-        .position(|h| h == name)
-        .unwrap_or_else(|| panic!("no column {name} in {header}"))
-}
-
-fn num(s: &str) -> f64 {
-    s.parse().unwrap_or_else(|_| panic!("not a number: {s:?}"))
 }
 
 fn finite(what: &str, s: &str) -> f64 {

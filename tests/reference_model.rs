@@ -12,6 +12,9 @@ use std::fmt::Write as _;
 use std::path::Path;
 use std::process::Command;
 
+mod common;
+use common::{EPISODES_HEADER, SCHEDULE_HEADER, SLOTS_HEADER, UAV_TRACE_HEADER, WN_TRACE_HEADER};
+
 // ------------------------------------------------------------------------------------------
 // A small deterministic random number generator (SplitMix64), so the test needs no crate API.
 // ------------------------------------------------------------------------------------------
@@ -661,13 +664,6 @@ impl Mismatches {
         }
     }
 }
-
-const EPISODES_HEADER: &str = "scheme,seed,episode,c_total,wn_min_data,wn_cmin_met,uav_min_end_battery_j,uav_battery_ok,safety_violations";
-const SLOTS_HEADER: &str = "scheme,episode,slot,c_total_cum,inodes";
-const WN_TRACE_HEADER: &str = "scheme,episode,slot,wn,node_type,battery_j,harvested_j,data,hoe";
-const UAV_TRACE_HEADER: &str =
-    "scheme,episode,slot,uav,x,y,speed,wet,battery_j,energy_j,b_wet,b_wdc,b_es,b_sd,reward";
-const SCHEDULE_HEADER: &str = "scheme,episode,slot,subslot,uav,wn,sinr,data,dqn_reward";
 
 /// Compares every output file in `out` with the reference episodes.
 fn compare(out: &Path, cfg: &Config, eps: &[EpisodeOut], seed: u64) -> Mismatches {
