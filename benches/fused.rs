@@ -7,8 +7,8 @@
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use mahdrl::agents::dqn::{DqnAgent, DqnParams};
 use mahdrl::agents::flops;
-use mahdrl::agents::fused::{ContinuousSlices, FusedDqn, FusedSac};
-use mahdrl::agents::replay::{ContinuousBatch, DqnBatch};
+use mahdrl::agents::fused::{FusedDqn, FusedSac};
+use mahdrl::agents::replay::{ContinuousBatch, ContinuousSlices, DqnBatch};
 use mahdrl::agents::sac::{SacAgent, SacParams};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;

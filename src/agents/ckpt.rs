@@ -473,6 +473,165 @@ mod tests {
         assert!(g.f32("nope").is_err());
     }
 
+    /// `{net}.l{i}.weight`, `{net}.l{i}.bias` for `layers` layers.
+    fn net_keys(net: &str, layers: usize) -> Vec<String> {
+        (0..layers)
+            .flat_map(|l| [format!("{net}.l{l}.weight"), format!("{net}.l{l}.bias")])
+            .collect()
+    }
+
+    /// The array keys of a learner file: every net's parameters, then each optimiser's
+    /// moments `{prefix}.m.{key}`, `{prefix}.v.{key}` over its nets, then the scalars.
+    fn array_keys(nets: &[&str], opts: &[(&str, &[&str])], scalars: &[&str]) -> Vec<String> {
+        let mut keys: Vec<String> = nets.iter().flat_map(|n| net_keys(n, 2)).collect();
+        for (prefix, of) in opts {
+            for k in of.iter().flat_map(|n| net_keys(n, 2)) {
+                keys.push(format!("{prefix}.m.{k}"));
+                keys.push(format!("{prefix}.v.{k}"));
+            }
+        }
+        keys.extend(scalars.iter().map(|s| s.to_string()));
+        keys.sort();
+        keys
+    }
+
+    fn keys_of(f: &TensorFile) -> (Vec<String>, Vec<String>) {
+        (
+            f.arrays.keys().cloned().collect(),
+            f.metadata.keys().cloned().collect(),
+        )
+    }
+
+    fn sorted(v: &[&str]) -> Vec<String> {
+        let mut v: Vec<String> = v.iter().map(|s| s.to_string()).collect();
+        v.sort();
+        v
+    }
+
+    fn exported(agent: &dyn Checkpoint) -> TensorFile {
+        let mut f = TensorFile::new();
+        agent.export(&mut f).unwrap();
+        f
+    }
+
+    #[test]
+    fn learner_files_hold_exactly_the_layout_keys_on_both_backends() {
+        use crate::agents::ddpg::{DdpgAgent, DdpgParams};
+        use crate::agents::dqn::{DqnAgent, DqnParams};
+        use crate::agents::fused::{FusedDdpg, FusedDqn, FusedSac};
+        use crate::agents::sac::{SacAgent, SacParams};
+        // one hidden layer: two Linear layers per net
+        let sac = SacParams {
+            hidden: vec![2],
+            ..SacParams::paper(1, 1)
+        };
+        let want = (
+            array_keys(
+                &["actor", "v", "v_target", "q1", "q2"],
+                &[
+                    ("opt.actor", &["actor"]),
+                    ("opt.v", &["v"]),
+                    ("opt.q", &["q1", "q2"]),
+                ],
+                &[
+                    "log_alpha",
+                    "opt.alpha.m.log_alpha",
+                    "opt.alpha.v.log_alpha",
+                ],
+            ),
+            sorted(&[
+                "kind",
+                "params",
+                "rng",
+                "updates",
+                "opt.actor.step",
+                "opt.actor.lr",
+                "opt.v.step",
+                "opt.v.lr",
+                "opt.q.step",
+                "opt.q.lr",
+                "opt.alpha.step",
+                "opt.alpha.lr",
+            ]),
+        );
+        let candle = exported(&SacAgent::new(sac.clone(), 1).unwrap());
+        assert_eq!(keys_of(&candle), want);
+        assert_eq!(keys_of(&exported(&FusedSac::new(sac, 1).unwrap())), want);
+        assert_eq!(candle.meta("kind").unwrap(), "sac");
+        assert_eq!(candle.f32("log_alpha").unwrap().0, &[1]);
+
+        let dqn = DqnParams {
+            hidden: vec![2],
+            ..DqnParams::paper(1, 2)
+        };
+        let want = (
+            array_keys(&["q_eval", "q_target"], &[("opt.q", &["q_eval"])], &[]),
+            sorted(&[
+                "kind",
+                "params",
+                "rng",
+                "grad_steps",
+                "opt.q.step",
+                "opt.q.lr",
+            ]),
+        );
+        assert_eq!(
+            keys_of(&exported(&DqnAgent::new(dqn.clone(), 1).unwrap())),
+            want
+        );
+        assert_eq!(keys_of(&exported(&FusedDqn::new(dqn, 1).unwrap())), want);
+
+        let ddpg = DdpgParams {
+            hidden: vec![2],
+            ..DdpgParams::paper(1, 1)
+        };
+        let want = (
+            array_keys(
+                &["actor", "critic", "actor_target", "critic_target"],
+                &[("opt.actor", &["actor"]), ("opt.critic", &["critic"])],
+                &[],
+            ),
+            sorted(&[
+                "kind",
+                "params",
+                "rng",
+                "updates",
+                "opt.actor.step",
+                "opt.actor.lr",
+                "opt.critic.step",
+                "opt.critic.lr",
+            ]),
+        );
+        assert_eq!(
+            keys_of(&exported(&DdpgAgent::new(ddpg.clone(), 1).unwrap())),
+            want
+        );
+        assert_eq!(keys_of(&exported(&FusedDdpg::new(ddpg, 1).unwrap())), want);
+    }
+
+    #[test]
+    fn a_layout_refuses_states_of_another_shape() {
+        let mut f = TensorFile::new();
+        let err = DQN_LAYOUT
+            .export(
+                SavedAgent::<u8, crate::agents::mlp::Mlp, crate::agents::adam::Adam> {
+                    params: &0,
+                    nets: &[],
+                    optimizers: &[],
+                    scalars: &[],
+                    rng: &rand::SeedableRng::seed_from_u64(0),
+                    counter: 0,
+                },
+                &mut f,
+            )
+            .unwrap_err();
+        assert_eq!(
+            err.to_string(),
+            "dqn checkpoint: 0 optimisers and 0 scalars for a layout of 1 and 0"
+        );
+        assert!(f.metadata.is_empty());
+    }
+
     struct One(Vec<f32>);
 
     impl Checkpoint for One {

@@ -16,7 +16,7 @@ use serde::{Deserialize, Serialize};
 
 use super::adam::Adam;
 use super::ckpt::{Checkpoint, RestoredAgent, SavedAgent, TensorFile, DDPG_LAYOUT};
-use super::mlp::Mlp;
+use super::mlp::{Mlp, NetBuild};
 use super::replay::ContinuousBatch;
 use super::{abs_mean_max, half_mse, normals, scalar, Result};
 
@@ -90,6 +90,34 @@ pub struct DdpgLosses {
     pub grad_norm_actor: f64,
 }
 
+/// DDPG's networks, drawn from the agent's stream in this order (both backends): the actor
+/// `o → act_dim`, the critic `[s, a] → 1`, then the two targets (drawn, then set to
+/// copies).
+pub(crate) struct DdpgNets<N> {
+    pub(crate) actor: N,
+    pub(crate) critic: N,
+    pub(crate) actor_target: N,
+    pub(crate) critic_target: N,
+}
+
+impl<N: NetBuild> DdpgNets<N> {
+    pub(crate) fn build(p: &DdpgParams, rng: &mut ChaCha8Rng) -> Result<Self> {
+        let (o, s, a, h) = (p.obs_dim, p.state_dim, p.act_dim, &p.hidden);
+        let actor = N::build("actor", o, h, a, rng)?;
+        let critic = N::build("critic", s + a, h, 1, rng)?;
+        let mut actor_target = N::build("actor_target", o, h, a, rng)?;
+        let mut critic_target = N::build("critic_target", s + a, h, 1, rng)?;
+        actor_target.copy_params(&actor)?;
+        critic_target.copy_params(&critic)?;
+        Ok(Self {
+            actor,
+            critic,
+            actor_target,
+            critic_target,
+        })
+    }
+}
+
 #[derive(Debug)]
 pub struct DdpgAgent {
     params: DdpgParams,
@@ -109,18 +137,12 @@ impl DdpgAgent {
     pub fn new(params: DdpgParams, seed: u64) -> Result<Self> {
         params.validate()?;
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        let (o, s, a, h) = (
-            params.obs_dim,
-            params.state_dim,
-            params.act_dim,
-            &params.hidden,
-        );
-        let actor = Mlp::new("actor", o, h, a, &mut rng)?;
-        let critic = Mlp::new("critic", s + a, h, 1, &mut rng)?;
-        let actor_target = Mlp::new("actor_target", o, h, a, &mut rng)?;
-        let critic_target = Mlp::new("critic_target", s + a, h, 1, &mut rng)?;
-        actor_target.copy_from(&actor)?;
-        critic_target.copy_from(&critic)?;
+        let DdpgNets {
+            actor,
+            critic,
+            actor_target,
+            critic_target,
+        } = DdpgNets::<Mlp>::build(&params, &mut rng)?;
         let opt_actor = Adam::new(actor.named_vars(), params.lr);
         let opt_critic = Adam::new(critic.named_vars(), params.lr);
         Ok(Self {

@@ -25,7 +25,7 @@ use serde::{Deserialize, Serialize};
 
 use super::adam::Adam;
 use super::ckpt::{Checkpoint, RestoredAgent, SavedAgent, TensorFile, DQN_LAYOUT};
-use super::mlp::Mlp;
+use super::mlp::{Mlp, NetBuild};
 use super::replay::DqnBatch;
 use super::{abs_mean_max, clip_factor, global_norm, half_mse, huber_target, huber_value};
 use super::{scalar, Result, DEVICE};
@@ -161,6 +161,15 @@ impl DqnParams {
     }
 }
 
+/// DQN's evaluate net `o → n_actions` and its target (drawn, then set to a copy), in this
+/// order from the agent's stream (both backends).
+pub(crate) fn build_dqn_nets<N: NetBuild>(p: &DqnParams, rng: &mut ChaCha8Rng) -> Result<(N, N)> {
+    let eval = N::build("q_eval", p.obs_dim, &p.hidden, p.n_actions, rng)?;
+    let mut target = N::build("q_target", p.obs_dim, &p.hidden, p.n_actions, rng)?;
+    target.copy_params(&eval)?;
+    Ok((eval, target))
+}
+
 /// The evaluate/target Q-network pair of one UAV.
 #[derive(Debug)]
 pub struct DqnAgent {
@@ -179,21 +188,7 @@ impl DqnAgent {
     pub fn new(params: DqnParams, seed: u64) -> Result<Self> {
         params.validate()?;
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        let eval = Mlp::new(
-            "q_eval",
-            params.obs_dim,
-            &params.hidden,
-            params.n_actions,
-            &mut rng,
-        )?;
-        let target = Mlp::new(
-            "q_target",
-            params.obs_dim,
-            &params.hidden,
-            params.n_actions,
-            &mut rng,
-        )?;
-        target.copy_from(&eval)?;
+        let (eval, target) = build_dqn_nets::<Mlp>(&params, &mut rng)?;
         let opt = Adam::new(eval.named_vars(), params.lr);
         Ok(Self {
             params,

@@ -202,6 +202,69 @@ pub struct Mlp {
     layers: Vec<Layer>,
 }
 
+/// `[input, hidden…, output]`, refusing a zero-width layer (both backends' MLPs).
+pub(crate) fn layer_sizes(
+    prefix: &str,
+    input: usize,
+    hidden: &[usize],
+    output: usize,
+) -> Result<Vec<usize>> {
+    if input == 0 || output == 0 || hidden.contains(&0) {
+        bail!("mlp {prefix}: zero-width layer (input {input}, hidden {hidden:?}, output {output})");
+    }
+    let mut sizes = vec![input];
+    sizes.extend_from_slice(hidden);
+    sizes.push(output);
+    Ok(sizes)
+}
+
+/// One layer's initial values (PyTorch's `nn.Linear` default): the weight in storage order,
+/// then the bias, each uniform in `±1/sqrt(fan_in)`, from `rng` (both backends' MLPs, so
+/// they draw the same weights).
+pub(crate) fn draw_layer(
+    rng: &mut ChaCha8Rng,
+    fan_in: usize,
+    weight: &mut [f32],
+    bias: &mut [f32],
+) {
+    let k = 1.0 / (fan_in as f32).sqrt();
+    for x in weight.iter_mut().chain(bias.iter_mut()) {
+        *x = rng.random_range(-k..k);
+    }
+}
+
+/// A Linear+ReLU stack the learners' constructors build (both backends' MLPs), so that
+/// each learner's networks are drawn in one order written once ([`crate::agents::sac`],
+/// [`crate::agents::dqn`], [`crate::agents::ddpg`]).
+pub trait NetBuild: Sized {
+    /// A stack `input → hidden… → output` with parameter names `{prefix}.l{i}.…`, its
+    /// initial values drawn from `rng`.
+    fn build(
+        prefix: &str,
+        input: usize,
+        hidden: &[usize],
+        output: usize,
+        rng: &mut ChaCha8Rng,
+    ) -> Result<Self>;
+    /// Sets every parameter to `online`'s (a target net's hard copy).
+    fn copy_params(&mut self, online: &Self) -> Result<()>;
+}
+
+impl NetBuild for Mlp {
+    fn build(
+        prefix: &str,
+        input: usize,
+        hidden: &[usize],
+        output: usize,
+        rng: &mut ChaCha8Rng,
+    ) -> Result<Self> {
+        Mlp::new(prefix, input, hidden, output, rng)
+    }
+    fn copy_params(&mut self, online: &Self) -> Result<()> {
+        self.copy_from(online)
+    }
+}
+
 impl Mlp {
     /// Builds the stack; weights and biases of layer `i` are drawn uniformly in
     /// `±1/sqrt(fan_in)` (PyTorch's `nn.Linear` default), layer by layer, the weight in
@@ -213,20 +276,12 @@ impl Mlp {
         output: usize,
         rng: &mut ChaCha8Rng,
     ) -> Result<Self> {
-        if input == 0 || output == 0 || hidden.contains(&0) {
-            bail!("mlp {prefix}: zero-width layer (input {input}, hidden {hidden:?}, output {output})");
-        }
-        let mut sizes = vec![input];
-        sizes.extend_from_slice(hidden);
-        sizes.push(output);
+        let sizes = layer_sizes(prefix, input, hidden, output)?;
         let mut layers = Vec::with_capacity(sizes.len() - 1);
         for w in sizes.windows(2) {
             let (fan_in, fan_out) = (w[0], w[1]);
-            let k = 1.0 / (fan_in as f32).sqrt();
-            let wv: Vec<f32> = (0..fan_in * fan_out)
-                .map(|_| rng.random_range(-k..k))
-                .collect();
-            let bv: Vec<f32> = (0..fan_out).map(|_| rng.random_range(-k..k)).collect();
+            let (mut wv, mut bv) = (vec![0.0; fan_in * fan_out], vec![0.0; fan_out]);
+            draw_layer(rng, fan_in, &mut wv, &mut bv);
             layers.push(Layer {
                 weight: Var::from_vec(wv, (fan_in, fan_out), &DEVICE)?,
                 bias: Var::from_vec(bv, fan_out, &DEVICE)?,

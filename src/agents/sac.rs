@@ -33,7 +33,7 @@ use serde::{Deserialize, Serialize};
 
 use super::adam::Adam;
 use super::ckpt::{Checkpoint, RestoredAgent, SavedAgent, TensorFile, SAC_LAYOUT};
-use super::mlp::{to_flat, write_var, Mlp};
+use super::mlp::{to_flat, write_var, Mlp, NetBuild};
 use super::replay::SacBatch;
 use super::{abs_mean_max, half_mse, normals, scalar, Result, DEVICE};
 
@@ -204,6 +204,36 @@ pub fn tanh_gaussian_log_prob_f64(mean: &[f64], log_std: &[f64], u: &[f64]) -> f
     s
 }
 
+/// SAC's five networks, drawn from the agent's stream in this order (both backends, so
+/// their initial weights agree): the actor `o → 2·act_dim`, V `s → 1`, V̄ (drawn, then set
+/// to a copy of V), Q1 and Q2 `[s, a] → 1`.
+pub(crate) struct SacNets<N> {
+    pub(crate) actor: N,
+    pub(crate) v: N,
+    pub(crate) v_target: N,
+    pub(crate) q1: N,
+    pub(crate) q2: N,
+}
+
+impl<N: NetBuild> SacNets<N> {
+    pub(crate) fn build(p: &SacParams, rng: &mut ChaCha8Rng) -> Result<Self> {
+        let (o, s, a, h) = (p.obs_dim, p.state_dim, p.act_dim, &p.hidden);
+        let actor = N::build("actor", o, h, 2 * a, rng)?;
+        let v = N::build("v", s, h, 1, rng)?;
+        let mut v_target = N::build("v_target", s, h, 1, rng)?;
+        v_target.copy_params(&v)?;
+        let q1 = N::build("q1", s + a, h, 1, rng)?;
+        let q2 = N::build("q2", s + a, h, 1, rng)?;
+        Ok(Self {
+            actor,
+            v,
+            v_target,
+            q1,
+            q2,
+        })
+    }
+}
+
 /// The five-network SAC learner of one UAV.
 #[derive(Debug)]
 pub struct SacAgent {
@@ -234,18 +264,13 @@ impl SacAgent {
     pub fn new(params: SacParams, seed: u64) -> Result<Self> {
         params.validate()?;
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        let (o, s, a, h) = (
-            params.obs_dim,
-            params.state_dim,
-            params.act_dim,
-            &params.hidden,
-        );
-        let actor = Mlp::new("actor", o, h, 2 * a, &mut rng)?;
-        let v = Mlp::new("v", s, h, 1, &mut rng)?;
-        let v_target = Mlp::new("v_target", s, h, 1, &mut rng)?;
-        v_target.copy_from(&v)?;
-        let q1 = Mlp::new("q1", s + a, h, 1, &mut rng)?;
-        let q2 = Mlp::new("q2", s + a, h, 1, &mut rng)?;
+        let SacNets {
+            actor,
+            v,
+            v_target,
+            q1,
+            q2,
+        } = SacNets::<Mlp>::build(&params, &mut rng)?;
         let log_alpha = Var::from_vec(vec![params.alpha0.ln() as f32], 1, &DEVICE)?;
         let opt_actor = Adam::new(actor.named_vars(), params.lr);
         let opt_v = Adam::new(v.named_vars(), params.lr);

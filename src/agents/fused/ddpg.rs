@@ -21,7 +21,7 @@ use super::{
     ContinuousSlices,
 };
 use crate::agents::ckpt::{Checkpoint, RestoredAgent, SavedAgent, TensorFile, DDPG_LAYOUT};
-use crate::agents::ddpg::{add_exploration_noise, DdpgLosses, DdpgParams};
+use crate::agents::ddpg::{add_exploration_noise, DdpgLosses, DdpgNets, DdpgParams};
 use crate::agents::replay::ContinuousBatch;
 use crate::agents::Result;
 use crate::agents::{abs_mean_max, fill_normals, global_norm};
@@ -83,18 +83,12 @@ impl FusedDdpg {
     pub fn new(params: DdpgParams, seed: u64) -> Result<Self> {
         params.validate()?;
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        let (o, s, a, h) = (
-            params.obs_dim,
-            params.state_dim,
-            params.act_dim,
-            &params.hidden,
-        );
-        let actor = FusedMlp::new("actor", o, h, a, &mut rng)?;
-        let critic = FusedMlp::new("critic", s + a, h, 1, &mut rng)?;
-        let mut actor_target = FusedMlp::new("actor_target", o, h, a, &mut rng)?;
-        let mut critic_target = FusedMlp::new("critic_target", s + a, h, 1, &mut rng)?;
-        actor_target.copy_from(&actor)?;
-        critic_target.copy_from(&critic)?;
+        let DdpgNets {
+            actor,
+            critic,
+            actor_target,
+            critic_target,
+        } = DdpgNets::<FusedMlp>::build(&params, &mut rng)?;
         let opt_actor = FusedAdam::new(actor.named_shapes(), params.lr);
         let opt_critic = FusedAdam::new(critic.named_shapes(), params.lr);
         let (g_actor, g_critic) = (

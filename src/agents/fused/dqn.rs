@@ -14,7 +14,7 @@ use super::adam::FusedAdam;
 use super::linear::{BackScratch, FusedMlp, MlpCache};
 use super::{contiguous, half_mse_grad_scale, half_mse_value, td_target, view};
 use crate::agents::ckpt::{Checkpoint, RestoredAgent, SavedAgent, TensorFile, DQN_LAYOUT};
-use crate::agents::dqn::{argmax_first, next_value, DqnParams, DqnStats};
+use crate::agents::dqn::{argmax_first, build_dqn_nets, next_value, DqnParams, DqnStats};
 use crate::agents::replay::{check_rows, DqnBatch, DqnSlices};
 use crate::agents::Result;
 use crate::agents::{abs_mean_max, clip_factor, global_norm, huber_target, huber_value};
@@ -57,21 +57,7 @@ impl FusedDqn {
     pub fn new(params: DqnParams, seed: u64) -> Result<Self> {
         params.validate()?;
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        let eval = FusedMlp::new(
-            "q_eval",
-            params.obs_dim,
-            &params.hidden,
-            params.n_actions,
-            &mut rng,
-        )?;
-        let mut target = FusedMlp::new(
-            "q_target",
-            params.obs_dim,
-            &params.hidden,
-            params.n_actions,
-            &mut rng,
-        )?;
-        target.copy_from(&eval)?;
+        let (eval, target) = build_dqn_nets::<FusedMlp>(&params, &mut rng)?;
         let opt = FusedAdam::new(eval.named_shapes(), params.lr);
         let grads = vec![0.0; eval.num_params()];
         let mut agent = Self {

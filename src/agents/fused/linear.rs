@@ -6,12 +6,11 @@
 use std::cell::RefCell;
 
 use anyhow::{anyhow, bail};
-use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 
 use super::matmul;
 use crate::agents::ckpt::{NetState, TensorFile};
-use crate::agents::mlp::Mlp;
+use crate::agents::mlp::{draw_layer, layer_sizes, Mlp, NetBuild};
 use crate::agents::replay::gather_rows;
 use crate::agents::Result;
 
@@ -154,23 +153,15 @@ impl FusedMlp {
         output: usize,
         rng: &mut ChaCha8Rng,
     ) -> Result<Self> {
-        if input == 0 || output == 0 || hidden.contains(&0) {
-            bail!("mlp {prefix}: zero-width layer (input {input}, hidden {hidden:?}, output {output})");
-        }
-        let mut sizes = vec![input];
-        sizes.extend_from_slice(hidden);
-        sizes.push(output);
+        let sizes = layer_sizes(prefix, input, hidden, output)?;
         let mut net = Self::zeros(prefix, &sizes);
         for l in 0..sizes.len() - 1 {
             let (fan_in, fan_out) = (sizes[l], sizes[l + 1]);
-            let k = 1.0 / (fan_in as f32).sqrt();
             let (w, b) = (net.w_off[l], net.b_off[l]);
-            for x in &mut net.params[w..w + fan_in * fan_out] {
-                *x = rng.random_range(-k..k);
-            }
-            for x in &mut net.params[b..b + fan_out] {
-                *x = rng.random_range(-k..k);
-            }
+            // the bias follows its weight in `params`
+            debug_assert_eq!(b, w + fan_in * fan_out);
+            let (weight, rest) = net.params[w..].split_at_mut(fan_in * fan_out);
+            draw_layer(rng, fan_in, weight, &mut rest[..fan_out]);
         }
         Ok(net)
     }
@@ -1085,6 +1076,21 @@ pub(crate) fn soft_update(t: &mut [f32], o: &[f32], keep: f64) {
 }
 }
 
+impl NetBuild for FusedMlp {
+    fn build(
+        prefix: &str,
+        input: usize,
+        hidden: &[usize],
+        output: usize,
+        rng: &mut ChaCha8Rng,
+    ) -> Result<Self> {
+        FusedMlp::new(prefix, input, hidden, output, rng)
+    }
+    fn copy_params(&mut self, online: &Self) -> Result<()> {
+        self.copy_from(online)
+    }
+}
+
 impl NetState for FusedMlp {
     fn export(&self, file: &mut TensorFile) -> Result<()> {
         FusedMlp::export(self, file)
@@ -1098,7 +1104,7 @@ impl NetState for FusedMlp {
 mod tests {
     use super::*;
 
-    use rand::SeedableRng;
+    use rand::{Rng, SeedableRng};
 
     fn uniform(r: &mut ChaCha8Rng, n: usize) -> Vec<f32> {
         (0..n).map(|_| r.random_range(-1.0f32..1.0)).collect()

@@ -36,8 +36,8 @@ use super::{
 use crate::agents::ckpt::{Checkpoint, RestoredAgent, SavedAgent, TensorFile, SAC_LAYOUT};
 use crate::agents::replay::SacBatch;
 use crate::agents::sac::{
-    q_abs_stats, split_head, squashed_sample, SacLosses, SacParams, HALF_LN_2PI, LOG_STD_MAX,
-    LOG_STD_MIN,
+    q_abs_stats, split_head, squashed_sample, SacLosses, SacNets, SacParams, HALF_LN_2PI,
+    LOG_STD_MAX, LOG_STD_MIN,
 };
 use crate::agents::{fill_normals, global_norm};
 use crate::agents::{Result, DEVICE};
@@ -147,18 +147,13 @@ impl FusedSac {
     pub fn new(params: SacParams, seed: u64) -> Result<Self> {
         params.validate()?;
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        let (o, s, a, h) = (
-            params.obs_dim,
-            params.state_dim,
-            params.act_dim,
-            &params.hidden,
-        );
-        let actor = FusedMlp::new("actor", o, h, 2 * a, &mut rng)?;
-        let v = FusedMlp::new("v", s, h, 1, &mut rng)?;
-        let mut v_target = FusedMlp::new("v_target", s, h, 1, &mut rng)?;
-        v_target.copy_from(&v)?;
-        let q1 = FusedMlp::new("q1", s + a, h, 1, &mut rng)?;
-        let q2 = FusedMlp::new("q2", s + a, h, 1, &mut rng)?;
+        let SacNets {
+            actor,
+            v,
+            v_target,
+            q1,
+            q2,
+        } = SacNets::<FusedMlp>::build(&params, &mut rng)?;
         let log_alpha = params.alpha0.ln() as f32;
         let opt_actor = FusedAdam::new(actor.named_shapes(), params.lr);
         let opt_v = FusedAdam::new(v.named_shapes(), params.lr);
