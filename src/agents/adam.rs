@@ -6,6 +6,10 @@
 //! Update (PyTorch's `torch.optim.Adam`, `weight_decay = 0`, `amsgrad = false`), at step t:
 //! `m ← β1·m + (1−β1)·g`, `v ← β2·v + (1−β2)·g²`,
 //! `p ← p − (lr/(1−β1ᵗ)) · m / (sqrt(v)/sqrt(1−β2ᵗ) + ε)`.
+//!
+//! Written once for both backends: the kernel [`adam_update`], its per-step scalars
+//! [`AdamCoeffs`] and the checkpoint keys of an optimiser's state; [`Adam`] is the candle
+//! backend's optimiser over `Var`s, `crate::agents::fused::FusedAdam` the fused one.
 
 use anyhow::{anyhow, bail};
 use candle_core::backprop::GradStore;
@@ -187,7 +191,7 @@ impl Adam {
     }
 
     /// Global norm of the gradients `grads` holds for this optimiser's parameters, summed
-    /// in parameter order (as [`crate::agents::global_norm`]).
+    /// in parameter order (as `agents::global_norm`).
     pub fn grad_norm(&self, grads: &GradStore) -> Result<f64> {
         let mut flat = Vec::with_capacity(self.vars.len());
         for v in &self.vars {

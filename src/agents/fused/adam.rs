@@ -1,7 +1,7 @@
 //! [`FusedAdam`]: the candle backend's [`crate::agents::adam::Adam`] over plain slices.
-//! Same hyper-parameters ([`AdamConfig`]: β1 0.9, β2 0.999, ε 1e−8, no weight decay),
-//! the same per-step scalars computed in `f64` and rounded to `f32`, and the same
-//! per-element expression in the same order, so both give bit-identical updates:
+//! Same hyper-parameters ([`AdamConfig`]: β1 0.9, β2 0.999, ε 1e−8, no weight decay), and
+//! the same kernel ([`adam_update`] with the per-step scalars of [`AdamCoeffs`]), so both
+//! give bit-identical updates:
 //! `m ← β1·m + (1−β1)·g`, `v ← β2·v + (1−β2)·g·g`,
 //! `p ← p − (lr/(1−β1ᵗ))·m / (sqrt(v)·(1/sqrt(1−β2ᵗ)) + ε)`.
 //!

@@ -7,7 +7,8 @@
 //! * [`linear`]: [`FusedMlp`], the Linear+ReLU stack with the candle [`Mlp`]'s parameter
 //!   layout, names and seeded initialisation; batch forward into an [`MlpCache`], a backward
 //!   pass that computes only the gradients asked for, and batch-1 inference.
-//! * [`adam`]: [`FusedAdam`], the candle [`Adam`] update over plain slices.
+//! * [`adam`]: [`FusedAdam`], the candle [`Adam`] over flat moment vectors, stepping with
+//!   the shared kernel [`crate::agents::adam::adam_update`].
 //! * [`dqn`], [`sac`], [`ddpg`]: [`FusedDqn`], [`FusedSac`], [`FusedDdpg`], with the public
 //!   API of the candle agents, the same losses in the same order and the same checkpoint
 //!   format (a checkpoint written by one backend loads in the other).
