@@ -21,7 +21,8 @@ fn env_episode(c: &mut Criterion) {
     group.bench_function("paper_random_300_slots", |b| {
         b.iter(|| {
             seed = seed.wrapping_add(1);
-            let summary = run_episode(&mut env, &mut policy, black_box(seed), |_, _| {});
+            let summary =
+                run_episode(&mut env, &mut policy, black_box(seed), |_, _| {}).expect("episode");
             black_box(summary)
         })
     });

@@ -8,7 +8,7 @@ use mahdrl::agents::flops;
 use mahdrl::config::{Backend, Config};
 use mahdrl::env::observe;
 use mahdrl::schemes::kind::{Mask, Scheme};
-use mahdrl::schemes::learned::Trainer;
+use mahdrl::train::{fill_replay_with_noise, Trainer};
 use std::time::Duration;
 
 fn train_slot(c: &mut Criterion) {
@@ -27,7 +27,7 @@ fn train_slot(c: &mut Criterion) {
         group.throughput(Throughput::Elements((u as f64 * per_uav) as u64));
         let mut trainer =
             Trainer::new(&cfg, Mask::new(Scheme::Mahdrl, None), 2000, 1).expect("trainer");
-        trainer.fill_replay_with_noise(7).expect("fill replay");
+        fill_replay_with_noise(&mut trainer, 7).expect("fill replay");
         trainer.begin_episode();
         group.bench_function(format!("paper_u4_w10_{name}"), |b| {
             b.iter(|| {

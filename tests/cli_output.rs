@@ -506,7 +506,7 @@ fn played_episodes_arrive_in_order_with_their_own_values() {
     let mut env = Env::new(&cfg);
     for e in 1..=12 {
         let s = episode_seed(40, e);
-        let sum = run_episode(&mut env, &mut RandomPolicy::new(), s, |_, _| {});
+        let sum = run_episode(&mut env, &mut RandomPolicy::new(), s, |_, _| {}).unwrap();
         want.push((e, s, sum.c_total));
     }
     assert_eq!(seen, want);

@@ -629,7 +629,8 @@ proptest! {
             assert!(rec.uav_speed.iter().all(|&v| (0.0..=v_max).contains(&v)));
             assert!(rec.reward.iter().all(|r| r.is_finite()));
             log.push(format!("{rec:?}"));
-        });
+        })
+        .unwrap();
         prop_assert_eq!(slots, s.slots);
         close(summary.c_total, c_sum, 1e-12, "C_total");
         // the same seed replays the same episode
@@ -642,7 +643,7 @@ proptest! {
             1 => &mut greedy,
             _ => &mut hover,
         };
-        let summary2 = run_episode(&mut env, ctl, s.env_seed, |_, rec| log2.push(format!("{rec:?}")));
+        let summary2 = run_episode(&mut env, ctl, s.env_seed, |_, rec| log2.push(format!("{rec:?}"))).unwrap();
         prop_assert_eq!(summary, summary2);
         prop_assert_eq!(log, log2);
     }

@@ -96,7 +96,7 @@ fn the_paper_observation_comes_first_and_the_extras_follow() {
 
 #[test]
 fn a_checkpoint_with_other_extras_is_refused_naming_the_key() {
-    use mahdrl::schemes::learned::Shape;
+    use mahdrl::train::checkpoint::Shape;
     let a = Shape::of(&cfg(&[]));
     let b = Shape::of(&cfg(&["observe.slot_index=true"]));
     assert_eq!(a.differences(&a), None);

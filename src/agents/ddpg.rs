@@ -272,3 +272,49 @@ impl Checkpoint for DdpgAgent {
         Ok(())
     }
 }
+
+impl crate::agents::learner::Tier1Learner for DdpgAgent {
+    fn act(
+        &mut self,
+        obs: &[f32],
+        mode: crate::agents::learner::Mode,
+        out: &mut [f32; crate::agents::learner::ACTION_DIM],
+    ) -> Result<()> {
+        let a = DdpgAgent::act(self, obs, mode == crate::agents::learner::Mode::Explore)?;
+        if a.len() != out.len() {
+            bail!("ddpg: action of length {}, expected {}", a.len(), out.len());
+        }
+        out.copy_from_slice(&a);
+        Ok(())
+    }
+
+    /// Candle needs tensors: they are built from the slices here.
+    fn update(
+        &mut self,
+        b: &crate::agents::fused::ContinuousSlices<'_>,
+    ) -> Result<crate::agents::learner::Tier1Losses> {
+        let batch = ContinuousBatch::from_slices(
+            b.len(),
+            b.state,
+            b.obs,
+            b.action,
+            b.reward,
+            b.next_state,
+            b.next_obs,
+            b.done,
+        )?;
+        Ok(DdpgAgent::update(self, &batch)?.into())
+    }
+
+    fn has_v(&self) -> bool {
+        false
+    }
+
+    fn as_checkpoint(&self) -> &dyn Checkpoint {
+        self
+    }
+
+    fn as_checkpoint_mut(&mut self) -> &mut dyn Checkpoint {
+        self
+    }
+}

@@ -359,3 +359,43 @@ impl Checkpoint for DqnAgent {
         Ok(())
     }
 }
+
+impl crate::agents::learner::Tier2Learner for DqnAgent {
+    fn q_values_into(&self, obs: &[f32], out: &mut [f32]) -> Result<()> {
+        let q = DqnAgent::q_values(self, obs)?;
+        if q.len() != out.len() {
+            bail!("dqn: {} Q-values, expected {}", q.len(), out.len());
+        }
+        out.copy_from_slice(&q);
+        Ok(())
+    }
+
+    /// Candle needs tensors: they are built from the slices here.
+    fn update(&mut self, b: &super::replay::DqnSlices<'_>) -> Result<DqnStats> {
+        let mut batch = DqnBatch::from_slices(
+            b.reward.len(),
+            b.obs,
+            b.action,
+            b.reward,
+            b.next_obs,
+            b.done,
+        )?;
+        if let Some(valid) = b.next_valid {
+            batch = batch.with_next_valid(valid)?;
+        }
+        DqnAgent::update(self, &batch)?;
+        Ok(self.last_stats())
+    }
+
+    fn set_lr(&mut self, lr: f64) {
+        DqnAgent::set_lr(self, lr)
+    }
+
+    fn as_checkpoint(&self) -> &dyn Checkpoint {
+        self
+    }
+
+    fn as_checkpoint_mut(&mut self) -> &mut dyn Checkpoint {
+        self
+    }
+}

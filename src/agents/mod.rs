@@ -7,6 +7,7 @@
 //! * [`replay`]: contiguous ring-buffer replay memories.
 //! * [`sac`], [`dqn`], [`ddpg`]: the agents.
 //! * [`ckpt`]: the safetensors container used by every checkpoint.
+//! * [`learner`]: the per-tier traits the trainer and controller use, whatever the backend.
 //!
 //! Everything runs in `f32` on candle's CPU device. All randomness (initialisation,
 //! exploration, policy noise) comes from `rand_chacha::ChaCha8Rng` streams owned by the
@@ -18,6 +19,7 @@ pub mod ddpg;
 pub mod dqn;
 pub mod flops;
 pub mod fused;
+pub mod learner;
 pub mod mlp;
 pub mod replay;
 pub mod sac;

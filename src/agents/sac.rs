@@ -512,3 +512,53 @@ impl Checkpoint for SacAgent {
         Ok(())
     }
 }
+
+impl crate::agents::learner::Tier1Learner for SacAgent {
+    fn act(
+        &mut self,
+        obs: &[f32],
+        mode: crate::agents::learner::Mode,
+        out: &mut [f32; crate::agents::learner::ACTION_DIM],
+    ) -> Result<()> {
+        let a = SacAgent::act(self, obs, mode == crate::agents::learner::Mode::Test)?;
+        if a.len() != out.len() {
+            bail!("sac: action of length {}, expected {}", a.len(), out.len());
+        }
+        out.copy_from_slice(&a);
+        Ok(())
+    }
+
+    /// Candle needs tensors: they are built from the slices here.
+    fn update(
+        &mut self,
+        b: &crate::agents::fused::ContinuousSlices<'_>,
+    ) -> Result<crate::agents::learner::Tier1Losses> {
+        let batch = super::replay::ContinuousBatch::from_slices(
+            b.len(),
+            b.state,
+            b.obs,
+            b.action,
+            b.reward,
+            b.next_state,
+            b.next_obs,
+            b.done,
+        )?;
+        Ok(SacAgent::update(self, &batch)?.into())
+    }
+
+    fn alpha(&self) -> f64 {
+        SacAgent::alpha(self)
+    }
+
+    fn has_v(&self) -> bool {
+        true
+    }
+
+    fn as_checkpoint(&self) -> &dyn Checkpoint {
+        self
+    }
+
+    fn as_checkpoint_mut(&mut self) -> &mut dyn Checkpoint {
+        self
+    }
+}

@@ -5,12 +5,10 @@ use super::progress::Progress;
 use crate::config::Config;
 use crate::env::EpisodeSummary;
 use crate::output::{prepare_out_dir, RunWriter};
-use crate::schemes::greedy::GreedyPolicy;
-use crate::schemes::heuristics::RandomPolicy;
-use crate::schemes::kind::Scheme;
-use crate::schemes::learned::{find_runs, load_controller, TrainedRun};
+use crate::schemes::kind::{Inputs, Scheme};
 use crate::schemes::{play_episodes, EvalController, PlayedEpisode};
 use crate::stats::t_975;
+use crate::train::checkpoint::{find_runs, load_controller, TrainedRun};
 use anyhow::{bail, Result};
 use std::path::Path;
 
@@ -113,11 +111,12 @@ fn run_label(checkpoint: &Path, run: &TrainedRun) -> String {
 
 /// What one row of `eval.csv` evaluates.
 enum Entry<'a> {
-    /// `greedy` or `random`.
+    /// A scheme that needs no training (`greedy`, `random`).
     Reference(Scheme),
     /// One trained run.
     Run(&'a TrainedRun),
-    /// One phase-division search: the runs of every T̄ in one folder.
+    /// One search over a scheme's sweep (phase-division's T̄): the runs of every value in
+    /// one folder.
     Search(Vec<&'a TrainedRun>),
 }
 
@@ -132,14 +131,15 @@ impl Entry<'_> {
 }
 
 /// One entry per eval.csv row, in the order of `wanted`: each trained run of a scheme on
-/// its own, phase-division's runs grouped by the folder that holds their `T<T̄>/` runs.
+/// its own, a swept scheme's runs grouped by the folder that holds them (phase-division's
+/// `T<T̄>/` runs).
 fn entries<'a>(wanted: &[Scheme], learned: &[&'a TrainedRun]) -> Vec<Entry<'a>> {
     let mut out = Vec::new();
     for &s in wanted {
         let runs = learned.iter().copied().filter(move |r| r.scheme == s);
         match s {
-            Scheme::Greedy | Scheme::Random => out.push(Entry::Reference(s)),
-            Scheme::PhaseDivision => {
+            _ if !s.is_learning() => out.push(Entry::Reference(s)),
+            _ if s.row().sweep.is_some() => {
                 let mut searches: Vec<Vec<&TrainedRun>> = Vec::new();
                 for r in runs {
                     let parent = r.run_dir.parent();
@@ -205,7 +205,7 @@ pub fn run(
                 }
             }
             v.sort();
-            v.extend([Scheme::Greedy, Scheme::Random]);
+            v.extend(Scheme::references());
             v
         }
     };
@@ -351,20 +351,19 @@ pub fn run(
         let name = s.name();
         let row = match entry {
             Entry::Reference(s) => {
-                let greedy = *s == Scheme::Greedy;
+                let inputs = Inputs::default();
                 let make = || -> Result<Box<dyn EvalController>> {
-                    Ok(if greedy {
-                        Box::new(GreedyPolicy::new())
-                    } else {
-                        Box::new(RandomPolicy::new())
-                    })
+                    match s.controller(&inputs) {
+                        Some(made) => made,
+                        None => bail!("scheme `{s}` needs a trained run"),
+                    }
                 };
                 let played = play_episodes(cfg, make, name, episodes, seed, record, &mut sink)?;
                 EvalStats::of(&played).row(name, None, None)
             }
             Entry::Search(search) => {
-                // Exhaustive search over T̄ on the selection episodes, then the best one
-                // on the evaluation episodes.
+                // Exhaustive search over the sweep (T̄) on the selection episodes, then the
+                // best one on the evaluation episodes.
                 let mut best: Option<(&TrainedRun, EvalStats)> = None;
                 for r in search {
                     let st = EvalStats::of(&play_run_on(r, selection, false, &mut sink)?);

@@ -10,7 +10,7 @@ pub mod train;
 
 use crate::memory;
 use crate::schemes::kind::Scheme;
-use clap::{Parser, Subcommand, ValueEnum};
+use clap::{Parser, Subcommand};
 use std::path::PathBuf;
 
 #[derive(Debug, Parser)]
@@ -39,23 +39,12 @@ pub struct ConfigArgs {
     pub set: Vec<String>,
 }
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
-pub enum Policy {
-    Random,
-    Greedy,
-    Hover,
-    Trace,
-}
-
-impl Policy {
-    pub fn name(self) -> &'static str {
-        match self {
-            Policy::Random => "random",
-            Policy::Greedy => "greedy",
-            Policy::Hover => "hover",
-            Policy::Trace => "trace",
-        }
-    }
+/// `--policy`: a scheme of the table that needs no training (`greedy`, `random`, `hover`,
+/// `trace`).
+fn policy_parser() -> impl clap::builder::TypedValueParser<Value = Scheme> {
+    use clap::builder::TypedValueParser;
+    clap::builder::PossibleValuesParser::new(Scheme::policy_names())
+        .try_map(|name| Scheme::from_policy_name(&name).ok_or("not a policy"))
 }
 
 #[derive(Debug, Subcommand)]
@@ -66,8 +55,8 @@ pub enum Command {
         #[command(flatten)]
         config: ConfigArgs,
         /// Which policy decides both tiers.
-        #[arg(long, value_enum)]
-        policy: Policy,
+        #[arg(long, value_parser = policy_parser())]
+        policy: Scheme,
         /// Folder with actions.csv (and optional requests.csv) for `--policy trace`.
         #[arg(long, value_name = "DIR")]
         trace: Option<PathBuf>,

@@ -1,11 +1,10 @@
 //! `mahdrl simulate`: non-learning policies over the environment.
 
 use super::progress::Progress;
-use super::{ConfigArgs, Policy};
+use super::ConfigArgs;
 use crate::config::Config;
 use crate::output::{prepare_out_dir, RunWriter};
-use crate::schemes::greedy::GreedyPolicy;
-use crate::schemes::heuristics::{HoverPolicy, RandomPolicy};
+use crate::schemes::kind::{Inputs, Scheme};
 use crate::schemes::trace::TracePolicy;
 use crate::schemes::{play_episodes, EvalController};
 use anyhow::{bail, Result};
@@ -18,7 +17,7 @@ pub fn load_config(args: &ConfigArgs) -> Result<Config> {
 
 pub fn run(
     cfg: &Config,
-    policy: Policy,
+    policy: Scheme,
     trace: Option<&Path>,
     episodes: usize,
     seed: u64,
@@ -30,18 +29,17 @@ pub fn run(
     }
     let env_params = crate::env::Params::from_config(cfg);
     let trace = match (policy, trace) {
-        (Policy::Trace, Some(dir)) => Some(TracePolicy::load(dir, &env_params)?),
-        (Policy::Trace, None) => bail!("--policy trace needs --trace DIR (with actions.csv)"),
+        (Scheme::Trace, Some(dir)) => Some(TracePolicy::load(dir, &env_params)?),
+        (Scheme::Trace, None) => bail!("--policy trace needs --trace DIR (with actions.csv)"),
         (_, Some(_)) => bail!("--trace is only used with --policy trace"),
         (_, None) => None,
     };
+    let inputs = Inputs { trace };
     let make = || -> Result<Box<dyn EvalController>> {
-        Ok(match policy {
-            Policy::Random => Box::new(RandomPolicy::new()),
-            Policy::Greedy => Box::new(GreedyPolicy::new()),
-            Policy::Hover => Box::new(HoverPolicy),
-            Policy::Trace => Box::new(trace.clone().expect("trace loaded")),
-        })
+        match policy.controller(&inputs) {
+            Some(made) => made,
+            None => bail!("scheme `{policy}` needs a trained run: use `mahdrl eval`"),
+        }
     };
     prepare_out_dir(out, force)?;
     let mut writer = RunWriter::create(out, &cfg.to_toml_string())?;

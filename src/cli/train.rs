@@ -5,9 +5,9 @@ use super::progress::Progress;
 use crate::config::Config;
 use crate::output::{check_out_dir, create_out_dir, prepare_out_dir, write_atomic};
 use crate::schemes::kind::{Mask, Scheme};
-use crate::schemes::learned::{
-    holds_checkpoint, latest_checkpoint, resume_checkpoint, TrainRow, Trainer,
-};
+use crate::train::checkpoint::{holds_checkpoint, latest_checkpoint, resume_checkpoint};
+use crate::train::row::TrainRow;
+use crate::train::Trainer;
 use anyhow::{bail, Context, Result};
 use std::collections::VecDeque;
 use std::fs::OpenOptions;
@@ -33,8 +33,8 @@ pub fn schemes_to_train(name: &str) -> Result<Vec<Scheme>> {
     Ok(vec![s])
 }
 
-/// Trains the named scheme(s) into `out` (`all`: `out/<scheme>/`; phase-division: one
-/// run per T̄ in `out[/phase-division]/T<T̄>/`).
+/// Trains the named scheme(s) into `out` (`all`: `out/<scheme>/`; a scheme with a sweep:
+/// one run per value, phase-division's in `out[/phase-division]/T<T̄>/`).
 pub fn run(
     cfg: &Config,
     scheme: &str,
@@ -66,12 +66,13 @@ pub fn run(
         } else {
             out.to_path_buf()
         };
-        if s == Scheme::PhaseDivision {
-            for &split in &cfg.schemes.phase_split_grid {
-                runs.push((Mask::new(s, Some(split)), dir.join(format!("T{split}"))));
+        match s.row().sweep {
+            Some(sweep) => {
+                for &value in sweep.values(cfg) {
+                    runs.push((Mask::new(s, Some(value)), dir.join(sweep.folder(value))));
+                }
             }
-        } else {
-            runs.push((Mask::new(s, None), dir));
+            None => runs.push((Mask::new(s, None), dir)),
         }
     }
     // Refuse an occupied folder before training anything.
@@ -213,28 +214,28 @@ pub fn train_one(
             eprintln!("{label}: note: {n}");
         }
         let t = Trainer::resume(&ckpt, cfg, mask)?;
-        if let Some(s) = seed.filter(|&s| s != t.seed) {
+        if let Some(s) = seed.filter(|&s| s != t.seed()) {
             bail!(
                 "{}: the run was started with --seed {}, not {s}; leave --seed out to resume it",
                 dir.display(),
-                t.seed
+                t.seed()
             );
         }
-        if episodes.is_some_and(|e| e != t.total_episodes) {
+        if episodes.is_some_and(|e| e != t.total_episodes()) {
             bail!(
                 "{}: the run was started for {} episodes; resume it with --episodes {} (or leave --episodes out)",
                 dir.display(),
-                t.total_episodes,
-                t.total_episodes
+                t.total_episodes(),
+                t.total_episodes()
             );
         }
-        check_train_csv(&csv_path, t.episodes_done, &ckpt.dir)?;
-        truncate_train_csv(&csv_path, t.episodes_done)?;
+        check_train_csv(&csv_path, t.episodes_done(), &ckpt.dir)?;
+        truncate_train_csv(&csv_path, t.episodes_done())?;
         if !notes.is_empty() {
             eprintln!(
                 "{label}: using the newest intact checkpoint, {}; train.csv is cut back to its episodes 1..{}",
                 ckpt.dir.display(),
-                t.episodes_done
+                t.episodes_done()
             );
             if let Some(name) = ckpt.dir.file_name().and_then(|n| n.to_str()) {
                 write_atomic(&dir.join("checkpoints").join("LATEST"), name.as_bytes())?;
@@ -242,7 +243,8 @@ pub fn train_one(
         }
         eprintln!(
             "{label}: resuming after episode {} of {}",
-            t.episodes_done, t.total_episodes
+            t.episodes_done(),
+            t.total_episodes()
         );
         t
     } else {
@@ -271,10 +273,10 @@ pub fn train_one(
         )?
     };
     write_atomic(&dir.join("config.toml"), cfg.to_toml_string().as_bytes())?;
-    if trainer.episodes_done >= trainer.total_episodes {
+    if trainer.episodes_done() >= trainer.total_episodes() {
         eprintln!(
             "{label}: already complete ({} episodes)",
-            trainer.total_episodes
+            trainer.total_episodes()
         );
         return Ok(());
     }
@@ -283,14 +285,14 @@ pub fn train_one(
         .open(&csv_path)
         .with_context(|| format!("{}: cannot open for appending", csv_path.display()))?;
     let started = Instant::now();
-    let progress = Progress::new(trainer.total_episodes as u64, "ep");
+    let progress = Progress::new(trainer.total_episodes() as u64, "ep");
     progress.set_prefix(label.clone());
-    progress.update(trainer.episodes_done as u64, "");
+    progress.update(trainer.episodes_done() as u64, "");
     let mut recent: VecDeque<f64> = VecDeque::new();
     let every = cfg.train.checkpoint_every.max(1);
     // Episodes covered by the newest checkpoint this run has (the resumed one, if any).
-    let mut saved_at = resume.then_some(trainer.episodes_done);
-    while trainer.episodes_done < trainer.total_episodes {
+    let mut saved_at = resume.then_some(trainer.episodes_done());
+    while trainer.episodes_done() < trainer.total_episodes() {
         if let Some(signal) = interrupt::requested() {
             progress.finish();
             return Err(interrupted(&trainer, dir, &label, signal, saved_at, started)?.into());
@@ -304,7 +306,7 @@ pub fn train_one(
                     _ => format!("{label}: no checkpoint had been written yet"),
                 },
             )?;
-        let elapsed = trainer.elapsed_before_s + started.elapsed().as_secs_f64();
+        let elapsed = trainer.elapsed_before_s() + started.elapsed().as_secs_f64();
         writeln!(csv, "{}", fmt_row(mask.scheme.name(), &row, elapsed))?;
         csv.flush()?;
         recent.push_back(row.c_total);
@@ -313,15 +315,17 @@ pub fn train_one(
         }
         let avg = recent.iter().sum::<f64>() / recent.len() as f64;
         progress.update(
-            trainer.episodes_done as u64,
+            trainer.episodes_done() as u64,
             &format!(
                 "C_total {:.1} avg20 {:.1} α {:.3} ε {:.3}",
                 row.c_total, avg, row.alpha, row.epsilon
             ),
         );
-        if trainer.episodes_done % every == 0 || trainer.episodes_done == trainer.total_episodes {
+        if trainer.episodes_done() % every == 0
+            || trainer.episodes_done() == trainer.total_episodes()
+        {
             trainer.save_checkpoint(dir, elapsed)?;
-            saved_at = Some(trainer.episodes_done);
+            saved_at = Some(trainer.episodes_done());
         }
     }
     progress.finish();
@@ -341,9 +345,9 @@ fn train_episode(trainer: &mut Trainer, progress: &Progress, label: &str) -> Res
         if let Some(signal) = interrupt::requested() {
             progress.println(format!(
                 "{label}: {signal} received: finishing episode {} (slot {} of {}), then saving a checkpoint; Ctrl-C again exits at once",
-                trainer.episodes_done + 1,
+                trainer.episodes_done() + 1,
                 trainer.slots_played(),
-                trainer.cfg.scenario.slots
+                trainer.cfg().scenario.slots
             ));
             told = true;
         }
@@ -361,19 +365,19 @@ fn interrupted(
     saved_at: Option<usize>,
     started: Instant,
 ) -> Result<Interrupted> {
-    let done = trainer.episodes_done;
+    let done = trainer.episodes_done();
     let saved = if done == 0 {
         "no episode was finished, so there is no checkpoint".to_string()
     } else {
         let ckpt = if saved_at == Some(done) {
             latest_checkpoint(dir)?
         } else {
-            let elapsed = trainer.elapsed_before_s + started.elapsed().as_secs_f64();
+            let elapsed = trainer.elapsed_before_s() + started.elapsed().as_secs_f64();
             trainer.save_checkpoint(dir, elapsed)?
         };
         format!(
             "checkpoint after episode {done} of {} saved in {}",
-            trainer.total_episodes,
+            trainer.total_episodes(),
             ckpt.display()
         )
     };

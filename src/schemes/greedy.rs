@@ -104,12 +104,13 @@ impl GreedyPolicy {
 }
 
 impl Controller for GreedyPolicy {
-    fn begin_episode(&mut self, env: &Env, _episode_seed: u64) {
+    fn begin_episode(&mut self, env: &Env, _episode_seed: u64) -> anyhow::Result<()> {
         self.claimed = vec![false; env.p.wns];
         self.planned = vec![[0.0; 2]; env.p.uavs];
+        Ok(())
     }
 
-    fn tier1(&mut self, env: &Env, actions: &mut [Tier1Action]) {
+    fn tier1(&mut self, env: &Env, actions: &mut [Tier1Action]) -> anyhow::Result<()> {
         let p = &env.p;
         let theta = p.slot_s;
         let slots_left = (p.slots + 1 - env.slot()) as f64;
@@ -177,11 +178,13 @@ impl Controller for GreedyPolicy {
                 wet,
             };
         }
+        Ok(())
     }
 
-    fn tier2(&mut self, env: &Env, _k: usize, prefs: &mut PreferenceOrders) {
+    fn tier2(&mut self, env: &Env, _k: usize, prefs: &mut PreferenceOrders) -> anyhow::Result<()> {
         for u in 0..env.p.uavs {
             prefer_by_gain(env, u, prefs);
         }
+        Ok(())
     }
 }

@@ -26,13 +26,14 @@ impl Default for RandomPolicy {
 }
 
 impl Controller for RandomPolicy {
-    fn begin_episode(&mut self, _env: &Env, episode_seed: u64) {
+    fn begin_episode(&mut self, _env: &Env, episode_seed: u64) -> anyhow::Result<()> {
         // Its own stream, independent of the environment's draws for the same seed.
         self.rng = ChaCha8Rng::seed_from_u64(episode_seed);
         self.rng.set_stream(1);
+        Ok(())
     }
 
-    fn tier1(&mut self, env: &Env, actions: &mut [Tier1Action]) {
+    fn tier1(&mut self, env: &Env, actions: &mut [Tier1Action]) -> anyhow::Result<()> {
         for a in actions.iter_mut() {
             *a = Tier1Action {
                 heading: self.rng.random::<f64>() * std::f64::consts::TAU,
@@ -40,12 +41,14 @@ impl Controller for RandomPolicy {
                 wet: self.rng.random::<bool>(),
             };
         }
+        Ok(())
     }
 
-    fn tier2(&mut self, env: &Env, _k: usize, prefs: &mut PreferenceOrders) {
+    fn tier2(&mut self, env: &Env, _k: usize, prefs: &mut PreferenceOrders) -> anyhow::Result<()> {
         for u in 0..env.p.uavs {
             prefs.set_random(u, &mut self.rng);
         }
+        Ok(())
     }
 }
 
@@ -54,17 +57,19 @@ impl Controller for RandomPolicy {
 pub struct HoverPolicy;
 
 impl Controller for HoverPolicy {
-    fn tier1(&mut self, _env: &Env, actions: &mut [Tier1Action]) {
+    fn tier1(&mut self, _env: &Env, actions: &mut [Tier1Action]) -> anyhow::Result<()> {
         actions.fill(Tier1Action {
             heading: 0.0,
             speed: 0.0,
             wet: true,
         });
+        Ok(())
     }
 
-    fn tier2(&mut self, env: &Env, _k: usize, prefs: &mut PreferenceOrders) {
+    fn tier2(&mut self, env: &Env, _k: usize, prefs: &mut PreferenceOrders) -> anyhow::Result<()> {
         for u in 0..env.p.uavs {
             prefer_by_gain(env, u, prefs);
         }
+        Ok(())
     }
 }

@@ -14,16 +14,50 @@ pub mod trace;
 use crate::config::Config;
 use crate::env::{Env, EpisodeSummary, PreferenceOrders, SlotRecord, Tier1Action};
 use crate::output::EpisodeRows;
-use anyhow::Result;
+use anyhow::{Context, Result};
 
-/// A decision maker for both tiers, queried by [`run_episode`] in the order of §11.
+/// A decision maker for both tiers, queried by [`play_slot`] in the order of §11.
 pub trait Controller {
     /// Called after `env.reset(episode_seed)`.
-    fn begin_episode(&mut self, _env: &Env, _episode_seed: u64) {}
+    fn begin_episode(&mut self, _env: &Env, _episode_seed: u64) -> Result<()> {
+        Ok(())
+    }
     /// Tier-1 actions for the current slot.
-    fn tier1(&mut self, env: &Env, actions: &mut [Tier1Action]);
+    fn tier1(&mut self, env: &Env, actions: &mut [Tier1Action]) -> Result<()>;
     /// Tier-2 preference orders for sub-slot `k` (1-based) of the current slot.
-    fn tier2(&mut self, env: &Env, k: usize, prefs: &mut PreferenceOrders);
+    fn tier2(&mut self, env: &Env, k: usize, prefs: &mut PreferenceOrders) -> Result<()>;
+    /// Called once sub-slot `k` has been played (the trainer collects its associations).
+    fn after_subslot(&mut self, _env: &Env, _k: usize) -> Result<()> {
+        Ok(())
+    }
+    /// Called once the slot has closed (the trainer stores transitions and learns).
+    fn after_slot(&mut self, _env: &Env) -> Result<()> {
+        Ok(())
+    }
+}
+
+/// One slot in the order of MODEL.md §11: tier 1, the slot's start, then for each
+/// sub-slot k = 1..K tier 2 and the sub-slot, then the slot's end; the controller's hooks
+/// run after each sub-slot and after the slot. Training, evaluation and simulation all
+/// play their slots here.
+pub fn play_slot<C: Controller + ?Sized>(
+    env: &mut Env,
+    ctl: &mut C,
+    actions: &mut [Tier1Action],
+    prefs: &mut PreferenceOrders,
+) -> Result<()> {
+    let t = env.slot();
+    ctl.tier1(env, actions)
+        .with_context(|| format!("slot {t}, tier 1"))?;
+    env.begin_slot(actions);
+    for k in 1..=env.p.subslots {
+        ctl.tier2(env, k, prefs)
+            .with_context(|| format!("slot {t}, sub-slot {k}, tier 2"))?;
+        env.subslot(prefs);
+        ctl.after_subslot(env, k)?;
+    }
+    env.end_slot();
+    ctl.after_slot(env)
 }
 
 /// The environment seed of episode `episode` (1-based) of a run started with `seed`:
@@ -38,22 +72,16 @@ pub fn run_episode<C: Controller + ?Sized>(
     ctl: &mut C,
     episode_seed: u64,
     mut on_slot: impl FnMut(&Env, &SlotRecord),
-) -> EpisodeSummary {
+) -> Result<EpisodeSummary> {
     env.reset(episode_seed);
-    ctl.begin_episode(env, episode_seed);
+    ctl.begin_episode(env, episode_seed)?;
     let mut actions = vec![Tier1Action::default(); env.p.uavs];
     let mut prefs = PreferenceOrders::new(env.p.uavs, env.p.wns);
     while !env.done() {
-        ctl.tier1(env, &mut actions);
-        env.begin_slot(&actions);
-        for k in 1..=env.p.subslots {
-            ctl.tier2(env, k, &mut prefs);
-            env.subslot(&prefs);
-        }
-        env.end_slot();
+        play_slot(env, ctl, &mut actions, &mut prefs)?;
         on_slot(env, env.record());
     }
-    env.summary()
+    Ok(env.summary())
 }
 
 /// One played episode: its summary and, when recording, its formatted rows.
@@ -97,11 +125,9 @@ where
                 if let (Some(r), true) = (rows.as_mut(), io.is_ok()) {
                     io = r.write_slot(scheme, e, rec);
                 }
-            });
+            })
+            .with_context(|| format!("{scheme}: episode {e} (seed {s})"))?;
             io?;
-            if let Some(err) = ctl.take_error() {
-                return Err(err);
-            }
             if let Some(r) = rows.as_mut() {
                 r.write_episode(scheme, s, e, &summary)?;
             }
@@ -124,21 +150,8 @@ where
 pub const EPISODES_IN_FLIGHT_PER_THREAD: usize = 2;
 
 /// What [`play_episodes`] runs on its workers.
-pub trait EvalController: Controller + FallibleController + Send {}
-impl<T: Controller + FallibleController + Send> EvalController for T {}
-
-/// A controller whose decisions can fail (learned ones: network inference); the error of
-/// an episode is collected after it.
-pub trait FallibleController {
-    fn take_error(&mut self) -> Option<anyhow::Error> {
-        None
-    }
-}
-
-impl FallibleController for heuristics::RandomPolicy {}
-impl FallibleController for heuristics::HoverPolicy {}
-impl FallibleController for greedy::GreedyPolicy {}
-impl FallibleController for trace::TracePolicy {}
+pub trait EvalController: Controller + Send {}
+impl<T: Controller + Send> EvalController for T {}
 
 /// Preference by SINR: WNs in descending channel gain from UAV u (without interference,
 /// SINR is increasing in the gain).

@@ -194,13 +194,14 @@ impl TracePolicy {
 }
 
 impl Controller for TracePolicy {
-    fn tier1(&mut self, env: &Env, actions: &mut [Tier1Action]) {
+    fn tier1(&mut self, env: &Env, actions: &mut [Tier1Action]) -> anyhow::Result<()> {
         let t = env.slot();
         debug_assert!(t <= self.slots);
         actions.copy_from_slice(&self.actions[(t - 1) * self.uavs..t * self.uavs]);
+        Ok(())
     }
 
-    fn tier2(&mut self, env: &Env, k: usize, prefs: &mut PreferenceOrders) {
+    fn tier2(&mut self, env: &Env, k: usize, prefs: &mut PreferenceOrders) -> anyhow::Result<()> {
         let t = env.slot();
         for u in 0..self.uavs {
             match self.requests[((t - 1) * self.subslots + k - 1) * self.uavs + u] {
@@ -208,5 +209,6 @@ impl Controller for TracePolicy {
                 None => prefs.clear(u),
             }
         }
+        Ok(())
     }
 }

@@ -370,3 +370,33 @@ impl Checkpoint for FusedDdpg {
         Ok(())
     }
 }
+
+impl crate::agents::learner::Tier1Learner for FusedDdpg {
+    fn act(
+        &mut self,
+        obs: &[f32],
+        mode: crate::agents::learner::Mode,
+        out: &mut [f32; crate::agents::learner::ACTION_DIM],
+    ) -> Result<()> {
+        self.act_into(obs, mode == crate::agents::learner::Mode::Explore, out)
+    }
+
+    fn update(
+        &mut self,
+        batch: &crate::agents::fused::ContinuousSlices<'_>,
+    ) -> Result<crate::agents::learner::Tier1Losses> {
+        Ok(self.update_slices(batch)?.into())
+    }
+
+    fn has_v(&self) -> bool {
+        false
+    }
+
+    fn as_checkpoint(&self) -> &dyn Checkpoint {
+        self
+    }
+
+    fn as_checkpoint_mut(&mut self) -> &mut dyn Checkpoint {
+        self
+    }
+}

@@ -332,3 +332,26 @@ impl Checkpoint for FusedDqn {
         Ok(())
     }
 }
+
+impl crate::agents::learner::Tier2Learner for FusedDqn {
+    fn q_values_into(&self, obs: &[f32], out: &mut [f32]) -> Result<()> {
+        FusedDqn::q_values_into(self, obs, out)
+    }
+
+    fn update(&mut self, batch: &DqnSlices<'_>) -> Result<DqnStats> {
+        self.update_batch(batch)?;
+        Ok(self.last_stats())
+    }
+
+    fn set_lr(&mut self, lr: f64) {
+        FusedDqn::set_lr(self, lr)
+    }
+
+    fn as_checkpoint(&self) -> &dyn Checkpoint {
+        self
+    }
+
+    fn as_checkpoint_mut(&mut self) -> &mut dyn Checkpoint {
+        self
+    }
+}

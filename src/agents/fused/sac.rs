@@ -705,3 +705,37 @@ impl Checkpoint for FusedSac {
         Ok(())
     }
 }
+
+impl crate::agents::learner::Tier1Learner for FusedSac {
+    fn act(
+        &mut self,
+        obs: &[f32],
+        mode: crate::agents::learner::Mode,
+        out: &mut [f32; crate::agents::learner::ACTION_DIM],
+    ) -> Result<()> {
+        self.act_into(obs, mode == crate::agents::learner::Mode::Test, out)
+    }
+
+    fn update(
+        &mut self,
+        batch: &crate::agents::fused::ContinuousSlices<'_>,
+    ) -> Result<crate::agents::learner::Tier1Losses> {
+        Ok(self.update_slices(batch)?.into())
+    }
+
+    fn alpha(&self) -> f64 {
+        FusedSac::alpha(self)
+    }
+
+    fn has_v(&self) -> bool {
+        true
+    }
+
+    fn as_checkpoint(&self) -> &dyn Checkpoint {
+        self
+    }
+
+    fn as_checkpoint_mut(&mut self) -> &mut dyn Checkpoint {
+        self
+    }
+}

@@ -1,0 +1,158 @@
+//! The learners of one learned scheme (MODEL.md §9): their settings from the
+//! configuration, the factory that picks the backend (`train.backend`) once, and their
+//! per-UAV checkpoint files.
+
+use crate::agents::ckpt::Checkpoint;
+use crate::agents::ddpg::{DdpgAgent, DdpgParams};
+use crate::agents::dqn::{DqnAgent, DqnParams};
+use crate::agents::fused::{FusedDdpg, FusedDqn, FusedSac};
+use crate::agents::learner::{Tier1Learner, Tier2Learner, ACTION_DIM};
+use crate::agents::sac::{SacAgent, SacParams};
+use crate::config::{Backend, Config};
+use crate::env::observe;
+use crate::schemes::kind::{Scheme, Tier1Kind};
+use anyhow::{Context, Result};
+use std::path::{Path, PathBuf};
+
+/// SAC's settings (`[sac]`) for observations of `obs` and central states of `state` values.
+pub fn sac_params(cfg: &Config, obs: usize, state: usize) -> SacParams {
+    let s = &cfg.sac;
+    SacParams {
+        obs_dim: obs,
+        state_dim: state,
+        act_dim: ACTION_DIM,
+        hidden: s.hidden.clone(),
+        lr: s.lr,
+        alpha_lr: s.alpha_lr,
+        alpha0: s.alpha0,
+        target_entropy: s.target_entropy,
+        gamma: s.gamma,
+        tau: s.tau,
+        batch: s.batch,
+        alpha_min: s.alpha_min,
+    }
+}
+
+/// DDPG's settings: the `[sac]` networks and optimiser, with Gaussian exploration noise.
+pub fn ddpg_params(cfg: &Config, obs: usize, state: usize) -> DdpgParams {
+    let s = &cfg.sac;
+    DdpgParams {
+        obs_dim: obs,
+        state_dim: state,
+        act_dim: ACTION_DIM,
+        hidden: s.hidden.clone(),
+        lr: s.lr,
+        gamma: s.gamma,
+        tau: s.tau,
+        batch: s.batch,
+        noise_std: 0.1,
+    }
+}
+
+/// The DQN's settings (`[dqn]`) for W WNs; the learning rate starts at `dqn.lr_start`.
+pub fn dqn_params(cfg: &Config) -> DqnParams {
+    let (d, w_n) = (&cfg.dqn, cfg.scenario.wns);
+    DqnParams {
+        obs_dim: observe::tier2_len(w_n),
+        n_actions: w_n,
+        hidden: d.hidden.clone(),
+        gamma: d.gamma,
+        target_sync: d.target_sync as u64,
+        batch: d.batch,
+        lr: d.lr_start,
+        stability: d.stability(),
+    }
+}
+
+/// A tier-1 learner of `kind` on the configured backend.
+pub fn tier1_learner(cfg: &Config, kind: Tier1Kind, seed: u64) -> Result<Box<dyn Tier1Learner>> {
+    let obs = observe::tier1_len_of(cfg);
+    let state = cfg.scenario.uavs * obs;
+    Ok(match (kind, cfg.train.backend) {
+        (Tier1Kind::Sac, Backend::Fused) => {
+            Box::new(FusedSac::new(sac_params(cfg, obs, state), seed)?)
+        }
+        (Tier1Kind::Sac, Backend::Candle) => {
+            Box::new(SacAgent::new(sac_params(cfg, obs, state), seed)?)
+        }
+        (Tier1Kind::Ddpg, Backend::Fused) => {
+            Box::new(FusedDdpg::new(ddpg_params(cfg, obs, state), seed)?)
+        }
+        (Tier1Kind::Ddpg, Backend::Candle) => {
+            Box::new(DdpgAgent::new(ddpg_params(cfg, obs, state), seed)?)
+        }
+    })
+}
+
+/// A DQN on the configured backend.
+pub fn tier2_learner(cfg: &Config, seed: u64) -> Result<Box<dyn Tier2Learner>> {
+    Ok(match cfg.train.backend {
+        Backend::Fused => Box::new(FusedDqn::new(dqn_params(cfg), seed)?),
+        Backend::Candle => Box::new(DqnAgent::new(dqn_params(cfg), seed)?),
+    })
+}
+
+/// The agents of one learned scheme: a tier-1 learner per UAV and, where the scheme's
+/// tier 2 is learned, a DQN per UAV.
+pub struct Learners {
+    pub tier1: Vec<Box<dyn Tier1Learner>>,
+    /// Empty where tier 2 is a fixed rule.
+    pub tier2: Vec<Box<dyn Tier2Learner>>,
+}
+
+/// UAV u's (0-based) tier-1 weights file.
+pub fn tier1_file(u: usize) -> String {
+    format!("uav{}_tier1.safetensors", u + 1)
+}
+
+/// UAV u's (0-based) DQN weights file.
+pub fn tier2_file(u: usize) -> String {
+    format!("uav{}_dqn.safetensors", u + 1)
+}
+
+impl Learners {
+    /// Fresh agents; UAV u's networks are initialised from `seed` with distinct streams.
+    pub fn new(cfg: &Config, scheme: Scheme, seed: u64) -> Result<Self> {
+        let u_n = cfg.scenario.uavs;
+        let mut tier1 = Vec::with_capacity(u_n);
+        let mut tier2 = Vec::new();
+        for u in 0..u_n as u64 {
+            let agent_seed = seed.wrapping_mul(1_000_003).wrapping_add(2 * u);
+            tier1.push(tier1_learner(cfg, scheme.tier1(), agent_seed)?);
+            if scheme.uses_dqn() {
+                tier2.push(tier2_learner(cfg, agent_seed + 1)?);
+            }
+        }
+        Ok(Self { tier1, tier2 })
+    }
+
+    /// Every agent with its file under `dir`: tier-1 learners first, then the DQNs.
+    fn files(&self, dir: &Path) -> Vec<(PathBuf, &dyn Checkpoint)> {
+        let tier1 = (self.tier1.iter().enumerate())
+            .map(|(u, a)| (dir.join(tier1_file(u)), a.as_checkpoint()));
+        let tier2 = (self.tier2.iter().enumerate())
+            .map(|(u, a)| (dir.join(tier2_file(u)), a.as_checkpoint()));
+        tier1.chain(tier2).collect()
+    }
+
+    pub fn save(&self, dir: &Path) -> Result<()> {
+        for (path, agent) in self.files(dir) {
+            agent
+                .save(&path)
+                .with_context(|| path.display().to_string())?;
+        }
+        Ok(())
+    }
+
+    pub fn load(&mut self, dir: &Path) -> Result<()> {
+        let paths: Vec<PathBuf> = self.files(dir).into_iter().map(|(p, _)| p).collect();
+        let agents = (self.tier1.iter_mut().map(|a| a.as_checkpoint_mut()))
+            .chain(self.tier2.iter_mut().map(|a| a.as_checkpoint_mut()));
+        for (path, agent) in paths.iter().zip(agents) {
+            agent
+                .load(path)
+                .with_context(|| path.display().to_string())?;
+        }
+        Ok(())
+    }
+}
