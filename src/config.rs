@@ -313,6 +313,9 @@ pub struct SacConfig {
     pub batch: usize,
     /// Floor of the auto-tuned temperature (0: none, the paper's).
     pub alpha_min: f64,
+    /// σ of the `ddpg-dqn` benchmark's Gaussian exploration noise on its action (MODEL.md
+    /// §9; DDPG takes its networks and optimiser from this section too).
+    pub ddpg_noise_std: f64,
 }
 
 impl Default for SacConfig {
@@ -328,6 +331,7 @@ impl Default for SacConfig {
             buffer: 131072,
             batch: 128,
             alpha_min: 0.0,
+            ddpg_noise_std: 0.1,
         }
     }
 }
@@ -1177,6 +1181,16 @@ impl Config {
                 format!(
                     "sac.alpha_min = {} must be finite and >= 0 (0: no floor)",
                     q.alpha_min
+                )
+            },
+        )?;
+        ensure(
+            q.ddpg_noise_std >= 0.0 && q.ddpg_noise_std.is_finite(),
+            &["sac.ddpg_noise_std"],
+            || {
+                format!(
+                    "sac.ddpg_noise_std = {} must be finite and >= 0 (0: no exploration noise)",
+                    q.ddpg_noise_std
                 )
             },
         )?;

@@ -33,7 +33,8 @@ pub fn sac_params(cfg: &Config, obs: usize, state: usize) -> SacParams {
     }
 }
 
-/// DDPG's settings: the `[sac]` networks and optimiser, with Gaussian exploration noise.
+/// DDPG's settings: the `[sac]` networks and optimiser, with Gaussian exploration noise
+/// of σ = `sac.ddpg_noise_std`.
 pub fn ddpg_params(cfg: &Config, obs: usize, state: usize) -> DdpgParams {
     let s = &cfg.sac;
     DdpgParams {
@@ -45,7 +46,7 @@ pub fn ddpg_params(cfg: &Config, obs: usize, state: usize) -> DdpgParams {
         gamma: s.gamma,
         tau: s.tau,
         batch: s.batch,
-        noise_std: 0.1,
+        noise_std: s.ddpg_noise_std,
     }
 }
 
@@ -154,5 +155,87 @@ impl Learners {
                 .with_context(|| path.display().to_string())?;
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::agents::learner::Mode;
+
+    fn cfg(sets: &[&str]) -> Result<Config> {
+        let mut all = vec![
+            "scenario.uavs=2".to_string(),
+            "scenario.wns=4".to_string(),
+            "sac.hidden=[8]".to_string(),
+            "dqn.hidden=[8]".to_string(),
+        ];
+        all.extend(sets.iter().map(|s| s.to_string()));
+        Ok(Config::load(None, &all)?)
+    }
+
+    #[test]
+    fn ddpg_noise_comes_from_sac_ddpg_noise_std_on_both_backends() {
+        assert_eq!(Config::default().sac.ddpg_noise_std, 0.1);
+        let c = cfg(&["sac.ddpg_noise_std=0.25"]).unwrap();
+        assert_eq!(ddpg_params(&c, 7, 14).noise_std, 0.25);
+        // tier1_len(4) = 3·4 + 3 = 15 observation values
+        let obs = vec![0.5f32; observe::tier1_len(4)];
+        for backend in ["fused", "candle"] {
+            let set = format!("train.backend=\"{backend}\"");
+            let act = |sigma: &str, mode: Mode| {
+                let c = cfg(&[&set, &format!("sac.ddpg_noise_std={sigma}")]).unwrap();
+                let mut agent = tier1_learner(&c, Tier1Kind::Ddpg, 5).unwrap();
+                let mut a = [0.0; ACTION_DIM];
+                agent.act(&obs, mode, &mut a).unwrap();
+                a
+            };
+            // σ = 0: exploring is acting on μ(o) itself; σ > 0 moves the action.
+            assert_eq!(
+                act("0.0", Mode::Explore),
+                act("0.0", Mode::Test),
+                "{backend}"
+            );
+            assert_ne!(
+                act("0.1", Mode::Explore),
+                act("0.1", Mode::Test),
+                "{backend}"
+            );
+        }
+    }
+
+    #[test]
+    fn a_negative_ddpg_noise_std_is_refused_naming_the_key() {
+        let msg = format!("{:#}", cfg(&["sac.ddpg_noise_std=-0.1"]).unwrap_err());
+        assert!(
+            msg.contains(
+                "sac.ddpg_noise_std = -0.1 must be finite and >= 0 (0: no exploration noise)"
+            ),
+            "{msg}"
+        );
+    }
+
+    #[test]
+    fn random_wdc_has_no_dqn_and_files_follow_the_uav() {
+        let c = cfg(&[]).unwrap();
+        let l = Learners::new(&c, Scheme::RandomWdc, 1).unwrap();
+        assert_eq!((l.tier1.len(), l.tier2.len()), (2, 0));
+        let l = Learners::new(&c, Scheme::Mahdrl, 1).unwrap();
+        assert_eq!((l.tier1.len(), l.tier2.len()), (2, 2));
+        assert!(l.tier1[0].has_v() && l.tier1[0].alpha() == c.sac.alpha0);
+        let d = Learners::new(&c, Scheme::DdpgDqn, 1).unwrap();
+        assert!(!d.tier1[0].has_v() && d.tier1[0].alpha().is_nan());
+        let names: Vec<String> = (l.files(Path::new("ck")).into_iter())
+            .map(|(p, _)| p.display().to_string())
+            .collect();
+        assert_eq!(
+            names,
+            [
+                "ck/uav1_tier1.safetensors",
+                "ck/uav2_tier1.safetensors",
+                "ck/uav1_dqn.safetensors",
+                "ck/uav2_dqn.safetensors"
+            ]
+        );
     }
 }
