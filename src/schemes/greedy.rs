@@ -1,4 +1,4 @@
-//! `greedy`: a non-learning reference (issue 2, README "The greedy reference").
+//! `greedy`: a non-learning reference (README "The greedy reference").
 //!
 //! Rules, applied to the UAVs in index order every slot:
 //! 1. **Target.** Among the E-nodes not yet claimed by a lower-index UAV, pick the one with

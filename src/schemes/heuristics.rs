@@ -1,4 +1,4 @@
-//! The `random` floor and the `hover` reference (MODEL.md §10, issue 2).
+//! The `random` floor and the `hover` reference (MODEL.md §10).
 
 use super::{prefer_by_gain, Controller};
 use crate::env::{Env, PreferenceOrders, Tier1Action};

@@ -1,8 +1,11 @@
 //! Schemes compose a tier-1 and a tier-2 decision maker over the environment (MODEL.md §10).
 //!
-//! Every scheme, learned or not, is driven through [`Controller`] during evaluation; the
-//! non-learning ones live here: [`heuristics::RandomPolicy`], [`heuristics::HoverPolicy`],
-//! [`greedy::GreedyPolicy`] and [`trace::TracePolicy`].
+//! [`kind`] is the scheme table: per scheme, who decides each tier, its configuration
+//! change, masks, sweep and needs, and the factory of the controllers that need no
+//! training ([`heuristics::RandomPolicy`], [`heuristics::HoverPolicy`],
+//! [`greedy::GreedyPolicy`], [`trace::TracePolicy`]). Every slot, in training, evaluation
+//! and simulation, is played by [`play_slot`] through a [`Controller`]; [`learned`] is the
+//! test stage of a trained scheme, `crate::train` its training.
 
 pub mod greedy;
 pub mod heuristics;
@@ -157,4 +160,110 @@ impl<T: Controller + Send> EvalController for T {}
 /// SINR is increasing in the gain).
 pub fn prefer_by_gain(env: &Env, u: usize, prefs: &mut PreferenceOrders) {
     prefs.set_by_scores(u, env.gains(u));
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use anyhow::bail;
+
+    fn tiny() -> Config {
+        let sets: Vec<String> = [
+            "scenario.uavs=2",
+            "scenario.wns=4",
+            "scenario.slots=2",
+            "scenario.subslots=2",
+        ]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+        Config::load(None, &sets).unwrap()
+    }
+
+    /// Hover with every call logged as (hook, env.slot(), k); tier 2 fails at `fail_at`.
+    struct Logger {
+        log: Vec<(&'static str, usize, usize)>,
+        fail_at: Option<(usize, usize)>,
+    }
+
+    impl Controller for Logger {
+        fn begin_episode(&mut self, env: &Env, _episode_seed: u64) -> Result<()> {
+            self.log.push(("begin_episode", env.slot(), 0));
+            Ok(())
+        }
+        fn tier1(&mut self, env: &Env, actions: &mut [Tier1Action]) -> Result<()> {
+            self.log.push(("tier1", env.slot(), 0));
+            heuristics::HoverPolicy.tier1(env, actions)
+        }
+        fn tier2(&mut self, env: &Env, k: usize, prefs: &mut PreferenceOrders) -> Result<()> {
+            self.log.push(("tier2", env.slot(), k));
+            if self.fail_at == Some((env.slot(), k)) {
+                bail!("no Q-values");
+            }
+            heuristics::HoverPolicy.tier2(env, k, prefs)
+        }
+        fn after_subslot(&mut self, env: &Env, k: usize) -> Result<()> {
+            self.log.push(("after_subslot", env.slot(), k));
+            Ok(())
+        }
+        fn after_slot(&mut self, env: &Env) -> Result<()> {
+            // the closed slot's record is there; env.slot() has moved on
+            self.log.push(("after_slot", env.record().slot, 0));
+            Ok(())
+        }
+    }
+
+    #[test]
+    fn play_slot_calls_the_hooks_in_the_order_of_section_11() {
+        let mut env = Env::new(&tiny());
+        let mut ctl = Logger {
+            log: Vec::new(),
+            fail_at: None,
+        };
+        let mut slots = Vec::new();
+        run_episode(&mut env, &mut ctl, 3, |_, rec| slots.push(rec.slot)).unwrap();
+        let slot = |t| {
+            [
+                ("tier1", t, 0),
+                ("tier2", t, 1),
+                ("after_subslot", t, 1),
+                ("tier2", t, 2),
+                ("after_subslot", t, 2),
+                ("after_slot", t, 0),
+            ]
+        };
+        let mut want = vec![("begin_episode", 1, 0)];
+        want.extend(slot(1));
+        want.extend(slot(2));
+        assert_eq!(ctl.log, want);
+        assert_eq!(slots, [1, 2]);
+    }
+
+    #[test]
+    fn a_failing_controller_stops_the_episode_naming_slot_and_subslot() {
+        let cfg = tiny();
+        let mut env = Env::new(&cfg);
+        let mut ctl = Logger {
+            log: Vec::new(),
+            fail_at: Some((2, 1)),
+        };
+        let err = run_episode(&mut env, &mut ctl, 3, |_, _| {}).unwrap_err();
+        assert_eq!(
+            format!("{err:#}"),
+            "slot 2, sub-slot 1, tier 2: no Q-values"
+        );
+        assert_eq!(ctl.log.last(), Some(&("tier2", 2, 1)));
+        // play_episodes adds the scheme and the episode
+        let make = || -> Result<Box<dyn EvalController>> {
+            Ok(Box::new(Logger {
+                log: Vec::new(),
+                fail_at: Some((1, 2)),
+            }))
+        };
+        let err = play_episodes(&cfg, make, "logger", 1, 5, false, |_| Ok(())).unwrap_err();
+        assert_eq!(
+            format!("{err:#}"),
+            "logger: episode 1 (seed 5): slot 1, sub-slot 2, tier 2: no Q-values"
+        );
+    }
 }

@@ -209,10 +209,6 @@ impl Trainer {
         self.learning.mask
     }
 
-    pub fn learners(&self) -> &Learners {
-        &self.learning.learners
-    }
-
     pub fn episodes_done(&self) -> usize {
         self.learning.episodes_done
     }
