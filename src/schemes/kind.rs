@@ -22,8 +22,8 @@ pub enum Scheme {
     Team,
     RandomWdc,
     DdpgDqn,
-    Greedy,
     Random,
+    Greedy,
     Hover,
     Trace,
 }
@@ -182,7 +182,7 @@ fn no_hoe(cfg: &mut Config) {
     cfg.reward.hoe = false;
 }
 
-/// The table, in [`Scheme`] order.
+/// The table, in [`Scheme`] order (`simulate --help` lists the policies in it).
 pub const TABLE: [SchemeRow; 10] = [
     learned(Scheme::Mahdrl, "mahdrl", Tier1Kind::Sac, Tier2Kind::Dqn),
     SchemeRow {
@@ -211,11 +211,11 @@ pub const TABLE: [SchemeRow; 10] = [
         Tier2Kind::Fixed(Tier2Rule::Random),
     ),
     learned(Scheme::DdpgDqn, "ddpg-dqn", Tier1Kind::Ddpg, Tier2Kind::Dqn),
-    heuristic(Scheme::Greedy, "greedy", Usage::Reference, |_| {
-        Ok(Box::new(GreedyPolicy::new()))
-    }),
     heuristic(Scheme::Random, "random", Usage::Reference, |_| {
         Ok(Box::new(RandomPolicy::new()))
+    }),
+    heuristic(Scheme::Greedy, "greedy", Usage::Reference, |_| {
+        Ok(Box::new(GreedyPolicy::new()))
     }),
     heuristic(Scheme::Hover, "hover", Usage::SimulateOnly, |_| {
         Ok(Box::new(HoverPolicy))
@@ -232,7 +232,8 @@ pub const TABLE: [SchemeRow; 10] = [
 ];
 
 impl Scheme {
-    /// The schemes usable wherever a scheme name is (`train --scheme`, `eval --schemes`).
+    /// The schemes usable wherever a scheme name is (`train --scheme`, `eval --schemes`), in
+    /// the order messages list them and `eval` plays the references.
     pub const ALL: [Scheme; 8] = [
         Scheme::Mahdrl,
         Scheme::NoHoe,
@@ -265,10 +266,7 @@ impl Scheme {
 
     /// The schemes `eval` plays beside the trained runs by default (`greedy`, `random`).
     pub fn references() -> impl Iterator<Item = Scheme> {
-        TABLE
-            .iter()
-            .filter(|r| r.usage == Usage::Reference)
-            .map(|r| r.scheme)
+        (Scheme::ALL.into_iter()).filter(|s| s.row().usage == Usage::Reference)
     }
 
     /// The names `simulate --policy` accepts.
@@ -451,13 +449,18 @@ mod tests {
             .map(|r| r.scheme)
             .collect();
         assert_eq!(learning, Scheme::LEARNING);
-        let all: Vec<Scheme> = (TABLE.iter())
+        let mut all: Vec<Scheme> = (TABLE.iter())
             .filter(|r| r.usage != Usage::SimulateOnly)
             .map(|r| r.scheme)
             .collect();
-        assert_eq!(all, Scheme::ALL);
+        let mut listed = Scheme::ALL.to_vec();
+        all.sort();
+        listed.sort();
+        assert_eq!(all, listed);
         let policies: Vec<&str> = Scheme::policy_names().collect();
-        assert_eq!(policies, ["greedy", "random", "hover", "trace"]);
+        assert_eq!(policies, ["random", "greedy", "hover", "trace"]);
+        let references: Vec<Scheme> = Scheme::references().collect();
+        assert_eq!(references, [Scheme::Greedy, Scheme::Random]);
     }
 
     #[test]
