@@ -2,7 +2,8 @@
 //! its final name before every file is written and synced (a write error injected through
 //! the output layer, and a full tmpfs where it can be mounted), occupied folders refused
 //! unless `--force`, which deletes the old run's files, the same files for any `--threads`,
-//! episodes handed out in order, and the `--threads`/`--force` help of each command.
+//! episodes handed out in order, the `--threads`/`--force` help of each command, and the
+//! `sac.ddpg_noise_std` line of `train`'s config.toml.
 
 use mahdrl::config::Config;
 use mahdrl::env::Env;
@@ -561,4 +562,50 @@ fn threads_and_force_help_says_what_each_command_does() {
         train.contains("--force Delete the run (or another run's files) in --out first"),
         "{train}"
     );
+}
+
+/// `train`'s config.toml records `sac.ddpg_noise_std`, and the σ is what ddpg-dqn explores
+/// with: σ = 0.3 plays other episodes than the default 0.1 from the same seed; a negative
+/// σ is refused before anything is written.
+#[test]
+fn ddpg_noise_std_is_written_to_config_toml_and_changes_ddpg_training() {
+    let dir = tempfile::tempdir().unwrap();
+    let train = |name: &str, extra: &[&str]| -> (String, Vec<String>) {
+        let out = dir.path().join(name);
+        let mut args = vec!["--scheme", "ddpg-dqn", "--episodes", "2", "--seed", "4"];
+        args.extend_from_slice(extra);
+        let out_s = p(&out);
+        args.extend(["--out", out_s.as_str()]);
+        ok("train", &args);
+        let config = std::fs::read_to_string(out.join("config.toml")).unwrap();
+        let csv = std::fs::read_to_string(out.join("train.csv")).unwrap();
+        // scheme,episode,c_total,return_sac: the tier-1 return of each episode
+        let returns = (csv.lines().skip(1))
+            .map(|l| l.split(',').nth(3).unwrap().to_string())
+            .collect();
+        (config, returns)
+    };
+    let (config, default_returns) = train("default", &[]);
+    assert!(config.contains("\nddpg_noise_std = 0.1\n"), "{config}");
+    let (config, wider_returns) = train("wider", &["--set", "sac.ddpg_noise_std=0.3"]);
+    assert!(config.contains("\nddpg_noise_std = 0.3\n"), "{config}");
+    assert_eq!(default_returns.len(), 2);
+    assert_ne!(default_returns, wider_returns);
+    let refused = dir.path().join("refused");
+    let line = fails(
+        "train",
+        &[
+            "--scheme",
+            "ddpg-dqn",
+            "--set",
+            "sac.ddpg_noise_std=-1",
+            "--out",
+            &p(&refused),
+        ],
+    );
+    assert!(
+        line.contains("sac.ddpg_noise_std = -1 must be finite and >= 0 (0: no exploration noise)"),
+        "{line}"
+    );
+    assert!(!refused.exists());
 }

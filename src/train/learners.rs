@@ -10,8 +10,8 @@ use crate::agents::learner::{Tier1Learner, Tier2Learner, ACTION_DIM};
 use crate::agents::sac::{SacAgent, SacParams};
 use crate::config::{Backend, Config};
 use crate::env::observe;
-use crate::schemes::kind::{Scheme, Tier1Kind};
-use anyhow::{Context, Result};
+use crate::schemes::kind::{Scheme, Tier1Kind, Tier2Kind};
+use anyhow::{bail, Context, Result};
 use std::path::{Path, PathBuf};
 
 /// SAC's settings (`[sac]`) for observations of `obs` and central states of `state` values.
@@ -114,13 +114,16 @@ pub fn tier2_file(u: usize) -> String {
 impl Learners {
     /// Fresh agents; UAV u's networks are initialised from `seed` with distinct streams.
     pub fn new(cfg: &Config, scheme: Scheme, seed: u64) -> Result<Self> {
+        let Some((tier1_kind, tier2_kind)) = scheme.learners() else {
+            bail!("scheme `{scheme}` has no learners");
+        };
         let u_n = cfg.scenario.uavs;
         let mut tier1 = Vec::with_capacity(u_n);
         let mut tier2 = Vec::new();
         for u in 0..u_n as u64 {
             let agent_seed = seed.wrapping_mul(1_000_003).wrapping_add(2 * u);
-            tier1.push(tier1_learner(cfg, scheme.tier1(), agent_seed)?);
-            if scheme.uses_dqn() {
+            tier1.push(tier1_learner(cfg, tier1_kind, agent_seed)?);
+            if tier2_kind == Tier2Kind::Dqn {
                 tier2.push(tier2_learner(cfg, agent_seed + 1)?);
             }
         }
@@ -224,6 +227,8 @@ mod tests {
         assert_eq!((l.tier1.len(), l.tier2.len()), (2, 2));
         assert!(l.tier1[0].has_v() && l.tier1[0].alpha() == c.sac.alpha0);
         let d = Learners::new(&c, Scheme::DdpgDqn, 1).unwrap();
+        let refused = Learners::new(&c, Scheme::Greedy, 1).err().unwrap();
+        assert_eq!(refused.to_string(), "scheme `greedy` has no learners");
         assert!(!d.tier1[0].has_v() && d.tier1[0].alpha().is_nan());
         let names: Vec<String> = (l.files(Path::new("ck")).into_iter())
             .map(|(p, _)| p.display().to_string())
