@@ -1,0 +1,444 @@
+//! The section structs and enums of [`Config`](super::Config) with their defaults, the one
+//! source of every default value (MODEL.md §13).
+
+use serde::{Deserialize, Serialize};
+
+/// `[observe]`: our additions to the tier-1 observation of MODEL.md §7 (both off: the
+/// paper's `o_u^S`). They are appended after its 3W + 3 entries.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields, default)]
+pub struct ObserveConfig {
+    /// The slot index t/T (b_WDC and the terminal at T depend on t).
+    pub slot_index: bool,
+    /// The vector from the UAV to every WN, ((x_w − x_u)/X, (y_w − y_u)/Y).
+    pub wn_offsets: bool,
+}
+
+impl ObserveConfig {
+    /// Entries added to `o_u^S` for `wns` WNs.
+    pub fn extra_len(&self, wns: usize) -> usize {
+        usize::from(self.slot_index) + if self.wn_offsets { 2 * wns } else { 0 }
+    }
+}
+
+/// `[scenario]` (MODEL.md §1).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ScenarioConfig {
+    pub uavs: usize,
+    pub wns: usize,
+    pub area_m: [f64; 2],
+    pub slots: usize,
+    pub subslots: usize,
+    pub slot_s: f64,
+    pub seed: u64,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub wn_positions: Option<Vec<[f64; 2]>>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub uav_start: Option<Vec<[f64; 2]>>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub wn_battery0_j: Option<Vec<f64>>,
+}
+
+impl Default for ScenarioConfig {
+    fn default() -> Self {
+        Self {
+            uavs: 4,
+            wns: 10,
+            area_m: [400.0, 400.0],
+            slots: 300,
+            subslots: 4,
+            slot_s: 1.0,
+            seed: 1,
+            wn_positions: None,
+            uav_start: None,
+            wn_battery0_j: None,
+        }
+    }
+}
+
+/// `[channel]` (MODEL.md §2, `equ: channel gain`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ChannelConfig {
+    pub altitude_m: f64,
+    pub g0_db: f64,
+    pub alpha_los: f64,
+    pub alpha_nlos: f64,
+    pub los_a: f64,
+    pub los_b: f64,
+    pub noise_dbm: f64,
+}
+
+impl Default for ChannelConfig {
+    fn default() -> Self {
+        Self {
+            altitude_m: 5.0,
+            g0_db: 0.0,
+            alpha_los: 3.0,
+            alpha_nlos: 5.0,
+            los_a: 12.08,
+            los_b: 0.11,
+            noise_dbm: -90.0,
+        }
+    }
+}
+
+/// How much energy an I-node spends per sub-slot it transmits in (MODEL.md §4).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TxEnergy {
+    /// `P_W·θ` per transmitted sub-slot (paper's literal eq. 8).
+    Slot,
+    /// `P_W·ρ` per transmitted sub-slot (physically consistent).
+    Subslot,
+}
+
+/// `[power]`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PowerConfig {
+    pub uav_wet_w: f64,
+    pub wn_tx_w: f64,
+    pub uav_rx_w: f64,
+    pub tx_energy: TxEnergy,
+}
+
+impl Default for PowerConfig {
+    fn default() -> Self {
+        Self {
+            uav_wet_w: 1.0,
+            wn_tx_w: 1e-4,
+            uav_rx_w: 0.01,
+            tx_energy: TxEnergy::Slot,
+        }
+    }
+}
+
+/// Non-linear harvester model (MODEL.md §3).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum HarvesterModel {
+    Piecewise,
+    Logistic,
+}
+
+/// `[harvester]` (`equ: Energy Harvesting Conversion`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct HarvesterConfig {
+    pub model: HarvesterModel,
+    pub sensitivity_dbm: f64,
+    pub saturation_dbm: f64,
+    pub efficiency_curve: Vec<[f64; 2]>,
+    pub logistic_m_w: f64,
+    pub logistic_a: f64,
+    pub logistic_b_w: f64,
+}
+
+/// The default P2110-class efficiency table (input dBm, efficiency), MODEL.md §3.
+pub const DEFAULT_EFFICIENCY_CURVE: [[f64; 2]; 11] = [
+    [-10.0, 0.02],
+    [-8.5, 0.10],
+    [-7.0, 0.25],
+    [-6.0, 0.43],
+    [-5.0, 0.52],
+    [-3.0, 0.485],
+    [0.1, 0.51],
+    [4.0, 0.55],
+    [5.0, 0.56],
+    [8.0, 0.52],
+    [10.0, 0.51],
+];
+
+impl Default for HarvesterConfig {
+    fn default() -> Self {
+        Self {
+            model: HarvesterModel::Piecewise,
+            sensitivity_dbm: -10.0,
+            saturation_dbm: 7.0,
+            efficiency_curve: DEFAULT_EFFICIENCY_CURVE.to_vec(),
+            logistic_m_w: 0.024,
+            logistic_a: 150.0,
+            logistic_b_w: 0.014,
+        }
+    }
+}
+
+/// `[wn]` (MODEL.md §4, §7).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct WnConfig {
+    pub battery_max_j: f64,
+    pub b_e_j: f64,
+    pub b_i_j: f64,
+    pub battery0_range_j: [f64; 2],
+    pub report_range_m: f64,
+    pub harvest_within_report_range: bool,
+    pub c_min: f64,
+}
+
+impl Default for WnConfig {
+    fn default() -> Self {
+        Self {
+            battery_max_j: 4e-3,
+            b_e_j: 2e-3,
+            b_i_j: 4e-3,
+            battery0_range_j: [2e-3, 4e-3],
+            report_range_m: 20.0,
+            harvest_within_report_range: true,
+            c_min: 100.0,
+        }
+    }
+}
+
+/// Rotary-wing airframe preset (MODEL.md §6).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Airframe {
+    /// The 100 N set (default): hover 1371 W, minimum ≈ 936 W at ≈ 21.5 m/s.
+    Heavy100n,
+    /// Zeng et al. 2019, 20 N.
+    Zeng2019,
+    /// The constants given by the `p0_w … rotor_area_m2` keys.
+    Custom,
+}
+
+/// `[uav]` (MODEL.md §6). The propulsion constants are used only with `airframe = "custom"`;
+/// their defaults are the 100 N set.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct UavConfig {
+    pub battery_max_j: f64,
+    pub battery_min_j: f64,
+    pub v_max: f64,
+    pub safe_distance_m: f64,
+    pub airframe: Airframe,
+    pub p0_w: f64,
+    pub pi_w: f64,
+    pub u_tip: f64,
+    pub v0: f64,
+    pub d0: f64,
+    pub rho_air: f64,
+    pub solidity: f64,
+    pub rotor_area_m2: f64,
+}
+
+impl Default for UavConfig {
+    fn default() -> Self {
+        Self {
+            battery_max_j: 4e5,
+            battery_min_j: 3e4,
+            v_max: 30.0,
+            safe_distance_m: 2.0,
+            airframe: Airframe::Heavy100n,
+            p0_w: 580.65,
+            pi_w: 790.67,
+            u_tip: 200.0,
+            v0: 7.2,
+            d0: 0.3,
+            rho_air: 1.225,
+            solidity: 0.05,
+            rotor_area_m2: 0.79,
+        }
+    }
+}
+
+/// Denominator of u's share `ratio_{u,w}` in the WET weight N_u (MODEL.md §8, §12).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum WetRatio {
+    /// `e_{u,w} / E_har_w[t]` (default, bounded by 1 per WN).
+    Harvested,
+    /// `e_{u,w} / ΔB_w^u` (the paper's literal formula).
+    BatteryIncrease,
+}
+
+/// `[reward]` (MODEL.md §8).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RewardConfig {
+    pub xi: [f64; 4],
+    pub hoe: bool,
+    /// Our addition (MODEL.md §12's last row): which denominator the WET share uses.
+    pub wet_ratio: WetRatio,
+}
+
+impl Default for RewardConfig {
+    fn default() -> Self {
+        Self {
+            xi: [20.0, 0.01, 1e-6, 1.0],
+            hoe: true,
+            wet_ratio: WetRatio::Harvested,
+        }
+    }
+}
+
+/// `[sac]` (MODEL.md §9).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SacConfig {
+    pub hidden: Vec<usize>,
+    pub lr: f64,
+    pub alpha_lr: f64,
+    pub alpha0: f64,
+    pub target_entropy: f64,
+    pub gamma: f64,
+    pub tau: f64,
+    pub buffer: usize,
+    pub batch: usize,
+    /// Floor of the auto-tuned temperature (0: none, the paper's).
+    pub alpha_min: f64,
+    /// σ of the `ddpg-dqn` benchmark's Gaussian exploration noise on its action (MODEL.md
+    /// §9; DDPG takes its networks and optimiser from this section too).
+    pub ddpg_noise_std: f64,
+}
+
+impl Default for SacConfig {
+    fn default() -> Self {
+        Self {
+            hidden: vec![256, 256, 256],
+            lr: 3e-4,
+            alpha_lr: 2e-4,
+            alpha0: 1.0,
+            target_entropy: -3.0,
+            gamma: 0.99,
+            tau: 0.999,
+            buffer: 131072,
+            batch: 128,
+            alpha_min: 0.0,
+            ddpg_noise_std: 0.1,
+        }
+    }
+}
+
+/// Which next observation a DQN transition stores (MODEL.md §9).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum NextObs {
+    /// `o_u^{D,t+1}[k]`: same sub-slot of the next slot (Algorithm 1).
+    SameSubslot,
+    /// `o_u^{D,t}[k+1]` (and the next slot's first sub-slot after the last).
+    NextSubslot,
+}
+
+/// Which actions the DQN target's max runs over (`dqn.target_actions`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TargetActions {
+    /// Every WN (the paper's `max_a'`).
+    All,
+    /// The WNs the UAV knows to be I-nodes at the next observation (only they can be
+    /// associated; the others' Q-values are never trained).
+    KnownInodes,
+}
+
+/// `[dqn]` (MODEL.md §9).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct DqnConfig {
+    pub hidden: Vec<usize>,
+    pub lr_start: f64,
+    pub lr_end: f64,
+    pub eps_start: f64,
+    pub eps_end: f64,
+    pub gamma: f64,
+    pub target_sync: usize,
+    pub buffer: usize,
+    pub batch: usize,
+    pub next_obs: NextObs,
+    /// Huber threshold δ on the TD error; 0: the paper's ½·MSE.
+    pub huber_delta: f64,
+    /// Global gradient-norm limit of each update; 0: no clipping.
+    pub grad_clip_norm: f64,
+    /// Double-DQN target (the evaluate net picks a', the target net values it).
+    pub double: bool,
+    pub target_actions: TargetActions,
+}
+
+impl DqnConfig {
+    /// The stabilisers of the DQN update these keys select.
+    pub fn stability(&self) -> crate::agents::dqn::DqnStability {
+        let on = |v: f64| (v > 0.0).then_some(v);
+        crate::agents::dqn::DqnStability {
+            huber_delta: on(self.huber_delta),
+            grad_clip_norm: on(self.grad_clip_norm),
+            double: self.double,
+        }
+    }
+}
+
+impl Default for DqnConfig {
+    fn default() -> Self {
+        Self {
+            hidden: vec![256, 256, 256],
+            lr_start: 0.01,
+            lr_end: 1e-6,
+            eps_start: 0.9,
+            eps_end: 0.02,
+            gamma: 0.99,
+            target_sync: 100,
+            buffer: 131072,
+            batch: 128,
+            next_obs: NextObs::SameSubslot,
+            huber_delta: 0.0,
+            grad_clip_norm: 0.0,
+            double: false,
+            target_actions: TargetActions::All,
+        }
+    }
+}
+
+/// Which implementation trains the networks (issue 4). Both compute the same updates and
+/// read each other's checkpoints.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Backend {
+    /// candle autograd: the reference.
+    Candle,
+    /// Hand-written forward/backward on preallocated buffers with gemm (src/agents/fused).
+    Fused,
+}
+
+/// `[train]`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TrainConfig {
+    pub episodes: usize,
+    pub seed: u64,
+    pub updates_per_slot: usize,
+    pub checkpoint_every: usize,
+    /// Our addition: the training backend.
+    pub backend: Backend,
+    /// Warm-up: for the run's first this many slots tier 1 takes uniform random actions and
+    /// makes no gradient step (as SB3's `learning_starts`); 0: none, the paper's.
+    pub random_steps: usize,
+}
+
+impl Default for TrainConfig {
+    fn default() -> Self {
+        Self {
+            episodes: 2000,
+            seed: 1,
+            updates_per_slot: 1,
+            checkpoint_every: 50,
+            backend: Backend::Fused,
+            random_steps: 0,
+        }
+    }
+}
+
+/// `[schemes]` (MODEL.md §10).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SchemesConfig {
+    pub phase_split_grid: Vec<usize>,
+}
+
+impl Default for SchemesConfig {
+    fn default() -> Self {
+        Self {
+            phase_split_grid: vec![50, 100, 150, 200, 250],
+        }
+    }
+}
