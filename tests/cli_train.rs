@@ -1313,3 +1313,27 @@ fn eval_finds_runs_one_folder_above_a_train_all_folder() {
     let (_, rows) = csv(&e.join("eval.csv"));
     assert_eq!(rows[0][0], "phase-division", "{rows:?}");
 }
+
+#[test]
+fn train_help_lists_the_learned_schemes_of_the_table_then_all() {
+    let o = mahdrl(&["train".to_string(), "--help".to_string()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    // Help wraps at the terminal's width; compare without line breaks.
+    let help = String::from_utf8(o.stdout)
+        .unwrap()
+        .split_whitespace()
+        .collect::<Vec<_>>()
+        .join(" ");
+    let want = "--scheme <SCHEME> mahdrl, no-hoe, phase-division, team, random-wdc, ddpg-dqn, \
+                or all [default: mahdrl]";
+    assert!(help.contains(want), "{help}");
+    // The same names, in the same order, as the schemes `train --scheme all` trains.
+    let learning: Vec<&str> = mahdrl::schemes::kind::Scheme::LEARNING
+        .iter()
+        .map(|s| s.name())
+        .collect();
+    assert!(
+        help.contains(&format!("{}, or all", learning.join(", "))),
+        "{help}"
+    );
+}

@@ -9,7 +9,7 @@ pub mod stats;
 pub mod train;
 
 use crate::memory;
-use crate::schemes::kind::Scheme;
+use crate::schemes::kind::{Scheme, Usage, TABLE};
 use clap::{Parser, Subcommand};
 use std::path::PathBuf;
 
@@ -45,6 +45,17 @@ fn policy_parser() -> impl clap::builder::TypedValueParser<Value = Scheme> {
     use clap::builder::TypedValueParser;
     clap::builder::PossibleValuesParser::new(Scheme::policy_names())
         .try_map(|name| Scheme::from_policy_name(&name).ok_or("not a policy"))
+}
+
+/// `train --scheme`'s help: the learned schemes of the table (MODEL.md §10) in its order,
+/// then `all`.
+fn train_scheme_help() -> String {
+    let names: Vec<&str> = TABLE
+        .iter()
+        .filter(|row| row.usage == Usage::Learned)
+        .map(|row| row.name)
+        .collect();
+    format!("{}, or all", names.join(", "))
 }
 
 #[derive(Debug, Subcommand)]
@@ -83,8 +94,8 @@ pub enum Command {
     Train {
         #[command(flatten)]
         config: ConfigArgs,
-        /// mahdrl, no-hoe, phase-division, team, random-wdc, ddpg-dqn, or all.
-        #[arg(long, default_value = "mahdrl")]
+        // Help: the learned schemes of the table, then `all` (train_scheme_help).
+        #[arg(long, default_value = "mahdrl", help = train_scheme_help())]
         scheme: String,
         /// Training episodes (default: train.episodes).
         #[arg(long)]
