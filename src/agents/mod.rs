@@ -19,6 +19,8 @@
 //!   updates; [`fused::FusedMlp`] draws the same initial weights.
 //! * [`fused`]: the fused backend's networks, Adam and agents.
 //! * [`flops`]: operation counts of one update (for the benches).
+//! * [`learner`]: the per-tier traits ([`learner::Tier1Learner`], [`learner::Tier2Learner`])
+//!   both backends implement; the trainer and the test-stage controller use only these.
 //!
 //! Everything runs in `f32` on the CPU. The agents' randomness (initialisation, SAC's policy
 //! noise, DDPG's exploration noise) comes from `rand_chacha::ChaCha8Rng` streams they own
@@ -69,6 +71,7 @@ pub mod ddpg;
 pub mod dqn;
 pub mod flops;
 pub mod fused;
+pub mod learner;
 pub mod mlp;
 pub mod replay;
 pub mod sac;

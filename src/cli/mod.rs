@@ -9,8 +9,8 @@ pub mod stats;
 pub mod train;
 
 use crate::memory;
-use crate::schemes::kind::Scheme;
-use clap::{Parser, Subcommand, ValueEnum};
+use crate::schemes::kind::{Scheme, Usage, TABLE};
+use clap::{Parser, Subcommand};
 use std::path::PathBuf;
 
 #[derive(Debug, Parser)]
@@ -39,23 +39,23 @@ pub struct ConfigArgs {
     pub set: Vec<String>,
 }
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
-pub enum Policy {
-    Random,
-    Greedy,
-    Hover,
-    Trace,
+/// `--policy`: a scheme of the table that needs no training (`greedy`, `random`, `hover`,
+/// `trace`).
+fn policy_parser() -> impl clap::builder::TypedValueParser<Value = Scheme> {
+    use clap::builder::TypedValueParser;
+    clap::builder::PossibleValuesParser::new(Scheme::policy_names())
+        .try_map(|name| Scheme::from_policy_name(&name).ok_or("not a policy"))
 }
 
-impl Policy {
-    pub fn name(self) -> &'static str {
-        match self {
-            Policy::Random => "random",
-            Policy::Greedy => "greedy",
-            Policy::Hover => "hover",
-            Policy::Trace => "trace",
-        }
-    }
+/// `train --scheme`'s help: the learned schemes of the table (MODEL.md §10) in its order,
+/// then `all`.
+fn train_scheme_help() -> String {
+    let names: Vec<&str> = TABLE
+        .iter()
+        .filter(|row| row.usage == Usage::Learned)
+        .map(|row| row.name)
+        .collect();
+    format!("{}, or all", names.join(", "))
 }
 
 #[derive(Debug, Subcommand)]
@@ -66,8 +66,8 @@ pub enum Command {
         #[command(flatten)]
         config: ConfigArgs,
         /// Which policy decides both tiers.
-        #[arg(long, value_enum)]
-        policy: Policy,
+        #[arg(long, value_parser = policy_parser())]
+        policy: Scheme,
         /// Folder with actions.csv (and optional requests.csv) for `--policy trace`.
         #[arg(long, value_name = "DIR")]
         trace: Option<PathBuf>,
@@ -94,8 +94,8 @@ pub enum Command {
     Train {
         #[command(flatten)]
         config: ConfigArgs,
-        /// mahdrl, no-hoe, phase-division, team, random-wdc, ddpg-dqn, or all.
-        #[arg(long, default_value = "mahdrl")]
+        // Help: the learned schemes of the table, then `all` (train_scheme_help).
+        #[arg(long, default_value = "mahdrl", help = train_scheme_help())]
         scheme: String,
         /// Training episodes (default: train.episodes).
         #[arg(long)]
