@@ -9,7 +9,9 @@ use mahdrl::agents::dqn::{DqnAgent, DqnParams};
 use mahdrl::agents::flops;
 use mahdrl::agents::fused::{FusedDqn, FusedSac};
 use mahdrl::agents::replay::{ContinuousBatch, ContinuousSlices, DqnBatch};
-use mahdrl::agents::sac::{SacAgent, SacParams};
+use mahdrl::agents::sac::SacAgent;
+use mahdrl::config::Config;
+use mahdrl::train::learners::{dqn_params, sac_params};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::time::Duration;
@@ -47,7 +49,7 @@ fn cont(seed: u64, s: usize, o: usize) -> Cont {
 fn sac(c: &mut Criterion) {
     mahdrl::parallel::init(Some(1));
     let (o, s) = (33, 132);
-    let p = SacParams::paper(o, s);
+    let p = sac_params(&Config::default(), o, s);
     let data: Vec<Cont> = (0..NBATCH as u64).map(|i| cont(i, s, o)).collect();
     let batches: Vec<ContinuousBatch> = data
         .iter()
@@ -112,7 +114,11 @@ fn sac(c: &mut Criterion) {
 fn dqn(c: &mut Criterion) {
     mahdrl::parallel::init(Some(1));
     let (o, na) = (13, 10);
-    let p = DqnParams::paper(o, na);
+    let p = DqnParams {
+        obs_dim: o,
+        n_actions: na,
+        ..dqn_params(&Config::default())
+    };
     let batches: Vec<DqnBatch> = (0..NBATCH as u64)
         .map(|i| {
             let mut r = ChaCha8Rng::seed_from_u64(100 + i);
@@ -156,18 +162,18 @@ fn inference(c: &mut Criterion) {
     let mut r = ChaCha8Rng::seed_from_u64(3);
     let (obs1, obs2) = (v(&mut r, 33), v(&mut r, 13));
     let mut group = c.benchmark_group("inference_batch1");
-    let mut sac_c = SacAgent::new(SacParams::paper(33, 132), 1).unwrap();
+    let mut sac_c = SacAgent::new(sac_params(&Config::default(), 33, 132), 1).unwrap();
     group.bench_function("actor_candle", |b| {
         b.iter(|| sac_c.act(&obs1, true).unwrap())
     });
-    let mut sac_f = FusedSac::new(SacParams::paper(33, 132), 1).unwrap();
+    let mut sac_f = FusedSac::new(sac_params(&Config::default(), 33, 132), 1).unwrap();
     let mut a = [0f32; 3];
     group.bench_function("actor_fused", |b| {
         b.iter(|| sac_f.act_into(&obs1, true, &mut a).unwrap())
     });
-    let dqn_c = DqnAgent::new(DqnParams::paper(13, 10), 1).unwrap();
+    let dqn_c = DqnAgent::new(dqn_params(&Config::default()), 1).unwrap();
     group.bench_function("dqn_candle", |b| b.iter(|| dqn_c.q_values(&obs2).unwrap()));
-    let dqn_f = FusedDqn::new(DqnParams::paper(13, 10), 1).unwrap();
+    let dqn_f = FusedDqn::new(dqn_params(&Config::default()), 1).unwrap();
     let mut q = [0f32; 10];
     group.bench_function("dqn_fused", |b| {
         b.iter(|| dqn_f.q_values_into(&obs2, &mut q).unwrap())

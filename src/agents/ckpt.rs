@@ -523,7 +523,7 @@ mod tests {
         // one hidden layer: two Linear layers per net
         let sac = SacParams {
             hidden: vec![2],
-            ..SacParams::paper(1, 1)
+            ..crate::train::learners::sac_params(&crate::config::Config::default(), 1, 1)
         };
         let want = (
             array_keys(
@@ -561,8 +561,10 @@ mod tests {
         assert_eq!(candle.f32("log_alpha").unwrap().0, &[1]);
 
         let dqn = DqnParams {
+            obs_dim: 1,
+            n_actions: 2,
             hidden: vec![2],
-            ..DqnParams::paper(1, 2)
+            ..crate::train::learners::dqn_params(&crate::config::Config::default())
         };
         let want = (
             array_keys(&["q_eval", "q_target"], &[("opt.q", &["q_eval"])], &[]),
@@ -583,7 +585,7 @@ mod tests {
 
         let ddpg = DdpgParams {
             hidden: vec![2],
-            ..DdpgParams::paper(1, 1)
+            ..crate::train::learners::ddpg_params(&crate::config::Config::default(), 1, 1)
         };
         let want = (
             array_keys(

@@ -51,22 +51,6 @@ impl DdpgParams {
         (self.obs_dim, self.state_dim, self.act_dim, &self.hidden)
             == (other.obs_dim, other.state_dim, other.act_dim, &other.hidden)
     }
-
-    /// SAC's sizes and rates: act_dim 3, hidden [256, 256, 256], lr 3e−4, γ 0.99,
-    /// τ 0.999, batch 128, σ 0.1.
-    pub fn paper(obs_dim: usize, state_dim: usize) -> Self {
-        Self {
-            obs_dim,
-            state_dim,
-            act_dim: 3,
-            hidden: vec![256, 256, 256],
-            lr: 3e-4,
-            gamma: 0.99,
-            tau: 0.999,
-            batch: 128,
-            noise_std: 0.1,
-        }
-    }
 }
 
 /// `a ← clamp(a + σ·ε, −1, 1)` componentwise: the Gaussian exploration noise on `μ(o)`

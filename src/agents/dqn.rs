@@ -145,20 +145,6 @@ impl DqnParams {
         (self.obs_dim, self.n_actions, &self.hidden)
             == (other.obs_dim, other.n_actions, &other.hidden)
     }
-
-    /// MODEL.md §9 defaults: hidden [256, 256, 256], γ 0.99, sync 100, batch 128, lr 0.01.
-    pub fn paper(obs_dim: usize, n_actions: usize) -> Self {
-        Self {
-            obs_dim,
-            n_actions,
-            hidden: vec![256, 256, 256],
-            gamma: 0.99,
-            target_sync: 100,
-            batch: 128,
-            lr: 0.01,
-            stability: DqnStability::default(),
-        }
-    }
 }
 
 /// DQN's evaluate net `o → n_actions` and its target (drawn, then set to a copy), in this

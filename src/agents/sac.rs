@@ -120,25 +120,6 @@ impl SacParams {
         (self.obs_dim, self.state_dim, self.act_dim, &self.hidden)
             == (other.obs_dim, other.state_dim, other.act_dim, &other.hidden)
     }
-
-    /// MODEL.md §9 defaults for the given input sizes: act_dim 3, hidden [256, 256, 256],
-    /// lr 3e−4, α-lr 2e−4, α0 1, H̃ −3, γ 0.99, τ 0.999, batch 128.
-    pub fn paper(obs_dim: usize, state_dim: usize) -> Self {
-        Self {
-            obs_dim,
-            state_dim,
-            act_dim: 3,
-            hidden: vec![256, 256, 256],
-            lr: 3e-4,
-            alpha_lr: 2e-4,
-            alpha0: 1.0,
-            target_entropy: -3.0,
-            gamma: 0.99,
-            tau: 0.999,
-            batch: 128,
-            alpha_min: 0.0,
-        }
-    }
 }
 
 /// Losses of one update (values before the step), and the α they used.

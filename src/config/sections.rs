@@ -389,7 +389,7 @@ impl Default for DqnConfig {
     }
 }
 
-/// Which implementation trains the networks (issue 4). Both compute the same updates and
+/// Which implementation trains the networks. Both compute the same updates and
 /// read each other's checkpoints.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
