@@ -11,6 +11,7 @@ pub mod parallel;
 pub mod plot;
 pub mod schemes;
 pub mod stats;
+pub mod sweep;
 
 /// Every binary, test and benchmark linking the crate allocates through mimalloc: candle
 /// allocates a fresh buffer per tensor op, and with glibc those 128 KiB buffers are mmap'd

@@ -6,6 +6,7 @@ pub mod plot;
 pub mod progress;
 pub mod simulate;
 pub mod stats;
+pub mod sweep;
 pub mod train;
 
 use crate::memory;
@@ -159,6 +160,12 @@ pub enum Command {
         #[command(subcommand)]
         kind: plot::PlotCommand,
     },
+    /// Sweeps of tasks (scheme × seed × sweep point) from an experiment file: plan, run
+    /// locally or on Slurm, status, merge.
+    Sweep {
+        #[command(subcommand)]
+        command: sweep::SweepCommand,
+    },
 }
 
 /// A `--seed` value: an integer in `0..=MAX_SEED`, the range of the config's seed keys.
@@ -198,12 +205,13 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         | Command::Train { threads, .. }
         | Command::Eval { threads, .. } => threads.or(cli.threads),
         Command::Stats(_) => cli.threads,
-        Command::Plot { .. } => cli.threads,
+        Command::Plot { .. } | Command::Sweep { .. } => cli.threads,
     };
     crate::parallel::check_threads(threads).map_err(anyhow::Error::msg)?;
     let threads = crate::parallel::init(threads);
     match cli.command {
         Command::Plot { kind } => plot::run(kind),
+        Command::Sweep { command } => sweep::run(command, threads),
         Command::Simulate {
             config,
             policy,

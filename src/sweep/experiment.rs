@@ -1,0 +1,363 @@
+//! Experiment files (README, "Sweeps"): a base configuration, schemes, seeds, sweep axes
+//! over any `--set` key, budgets, and the plot to draw; resolved into tasks.
+
+use crate::config::Config;
+use anyhow::{bail, Context, Result};
+use serde::Deserialize;
+use sha2::{Digest, Sha256};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+/// The evaluation seed of every task (`eval`'s default, away from the training seeds).
+pub const EVAL_SEED: u64 = 1_000_001;
+
+/// Plots `sweep merge` can draw through `mahdrl plot`.
+pub const PLOTS: [&str; 5] = ["none", "curves", "bars", "nodes", "trajectories"];
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ExperimentFile {
+    /// What the experiment shows (printed by `plan`).
+    #[serde(default)]
+    description: String,
+    /// Base configuration, relative to the experiment file (default: the embedded one).
+    config: Option<String>,
+    schemes: Vec<String>,
+    seeds: Vec<u64>,
+    /// `--set`s applied to every task before the budget's and the sweep point's.
+    #[serde(default)]
+    set: Vec<String>,
+    #[serde(default)]
+    plot: Option<String>,
+    #[serde(default)]
+    sweep: Vec<AxisFile>,
+    budget: BTreeMap<String, Budget>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct AxisFile {
+    key: Option<String>,
+    values: Option<Vec<toml::Value>>,
+    zip: Option<Vec<ZipFile>>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ZipFile {
+    key: String,
+    values: Vec<toml::Value>,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Budget {
+    pub train_episodes: usize,
+    pub eval_episodes: usize,
+    /// `--set`s of this budget (after the experiment's).
+    #[serde(default)]
+    pub set: Vec<String>,
+}
+
+/// One sweep axis: a grid axis has one key, zipped keys move together.
+#[derive(Debug, Clone)]
+struct Axis {
+    keys: Vec<String>,
+    /// `points[i][k]`: the value of `keys[k]` at the axis's i-th point, as TOML text.
+    points: Vec<Vec<toml::Value>>,
+}
+
+/// A parsed experiment file.
+#[derive(Debug, Clone)]
+pub struct Experiment {
+    pub path: PathBuf,
+    pub description: String,
+    pub base_config: Option<PathBuf>,
+    pub schemes: Vec<String>,
+    pub seeds: Vec<u64>,
+    pub set: Vec<String>,
+    pub plot: String,
+    axes: Vec<Axis>,
+    pub budgets: BTreeMap<String, Budget>,
+}
+
+/// One resolved task.
+#[derive(Debug, Clone)]
+pub struct PlannedTask {
+    pub scheme: String,
+    pub seed: u64,
+    /// The swept keys' values at its point, as written in the manifest.
+    pub point: Vec<String>,
+    pub config: Config,
+    pub config_toml: String,
+    pub hash: String,
+}
+
+/// A sweep value as the manifest shows it (strings without quotes).
+pub fn value_text(v: &toml::Value) -> String {
+    match v {
+        toml::Value::String(s) => s.clone(),
+        other => other.to_string(),
+    }
+}
+
+impl Experiment {
+    /// Reads and checks `path`; errors name the file and the key.
+    pub fn load(path: &Path) -> Result<Experiment> {
+        let origin = path.display().to_string();
+        let text =
+            std::fs::read_to_string(path).with_context(|| format!("{origin}: cannot read"))?;
+        let doc: toml::Table = toml::from_str(&text)
+            .map_err(|e| anyhow::anyhow!("{origin}: TOML syntax error: {}", one_line(&e)))?;
+        let doc = toml::Value::Table(doc);
+        let file: ExperimentFile = serde_path_to_error::deserialize(doc).map_err(|e| {
+            anyhow::anyhow!(
+                "{origin}: {}: {}",
+                e.path(),
+                one_line(&e.inner().to_string())
+            )
+        })?;
+        let fail = |msg: String| -> anyhow::Error { anyhow::anyhow!("{origin}: {msg}") };
+        if file.schemes.is_empty() {
+            return Err(fail("schemes: at least one scheme is needed".into()));
+        }
+        for s in &file.schemes {
+            if !super::is_learning(s) && !super::REFERENCE_SCHEMES.contains(&s.as_str()) {
+                return Err(fail(format!(
+                    "schemes: unknown scheme `{s}`; valid: {}, {}",
+                    super::LEARNING_SCHEMES.join(", "),
+                    super::REFERENCE_SCHEMES.join(", ")
+                )));
+            }
+        }
+        if let Some(d) = first_duplicate(&file.schemes) {
+            return Err(fail(format!("schemes: `{d}` is listed twice")));
+        }
+        if file.seeds.is_empty() {
+            return Err(fail("seeds: at least one seed is needed".into()));
+        }
+        if let Some(d) = first_duplicate(&file.seeds) {
+            return Err(fail(format!("seeds: {d} is listed twice")));
+        }
+        let plot = file.plot.unwrap_or_else(|| "none".to_string());
+        if !PLOTS.contains(&plot.as_str()) {
+            return Err(fail(format!(
+                "plot: unknown plot `{plot}`; valid: {}",
+                PLOTS.join(", ")
+            )));
+        }
+        if file.budget.is_empty() {
+            return Err(fail(
+                "budget: no budget; add [budget.quick] and [budget.full]".into(),
+            ));
+        }
+        for (name, b) in &file.budget {
+            if b.train_episodes == 0 || b.eval_episodes == 0 {
+                return Err(fail(format!(
+                    "budget.{name}: train_episodes and eval_episodes must be at least 1"
+                )));
+            }
+        }
+        let mut axes = Vec::new();
+        for (i, a) in file.sweep.iter().enumerate() {
+            let at = format!("sweep[{}]", i + 1);
+            let axis = match (&a.key, &a.values, &a.zip) {
+                (Some(key), Some(values), None) => Axis {
+                    keys: vec![key.clone()],
+                    points: values.iter().map(|v| vec![v.clone()]).collect(),
+                },
+                (None, None, Some(zip)) => {
+                    let Some(first) = zip.first() else {
+                        return Err(fail(format!("{at}.zip: no keys")));
+                    };
+                    for z in zip {
+                        if z.values.len() != first.values.len() {
+                            return Err(fail(format!(
+                                "{at}.zip: zipped axes must have the same number of values: {} has {}, {} has {}",
+                                first.key,
+                                first.values.len(),
+                                z.key,
+                                z.values.len()
+                            )));
+                        }
+                    }
+                    Axis {
+                        keys: zip.iter().map(|z| z.key.clone()).collect(),
+                        points: (0..first.values.len())
+                            .map(|p| zip.iter().map(|z| z.values[p].clone()).collect())
+                            .collect(),
+                    }
+                }
+                _ => {
+                    return Err(fail(format!(
+                        "{at}: give either `key` and `values` (a grid axis) or `zip` (zipped axes)"
+                    )))
+                }
+            };
+            if axis.points.is_empty() {
+                return Err(fail(format!("{at}: {} has no values", axis.keys[0])));
+            }
+            axes.push(axis);
+        }
+        let mut keys: Vec<&String> = axes.iter().flat_map(|a| &a.keys).collect();
+        keys.sort();
+        if let Some(w) = keys.windows(2).find(|w| w[0] == w[1]) {
+            return Err(fail(format!("sweep: key {} is swept twice", w[0])));
+        }
+        for k in &keys {
+            if !k.contains('.') || k.starts_with("train.seed") || k.as_str() == "train.episodes" {
+                return Err(fail(format!(
+                    "sweep: key `{k}` is not a section.key (train.seed and train.episodes come from `seeds` and the budget)"
+                )));
+            }
+        }
+        let base_config = file.config.as_ref().map(|c| {
+            path.parent()
+                .unwrap_or_else(|| Path::new("."))
+                .join(c)
+                .to_path_buf()
+        });
+        Ok(Experiment {
+            path: path.to_path_buf(),
+            description: file.description,
+            base_config,
+            schemes: file.schemes,
+            seeds: file.seeds,
+            set: file.set,
+            plot,
+            axes,
+            budgets: file.budget,
+        })
+    }
+
+    /// The swept keys, in axis order.
+    pub fn keys(&self) -> Vec<String> {
+        self.axes.iter().flat_map(|a| a.keys.clone()).collect()
+    }
+
+    /// Every sweep point (the axes crossed, the first axis slowest), as (key, value) pairs.
+    fn points(&self) -> Vec<Vec<(String, toml::Value)>> {
+        let mut points: Vec<Vec<(String, toml::Value)>> = vec![Vec::new()];
+        for axis in &self.axes {
+            let mut next = Vec::with_capacity(points.len() * axis.points.len());
+            for p in &points {
+                for values in &axis.points {
+                    let mut q = p.clone();
+                    q.extend(axis.keys.iter().cloned().zip(values.iter().cloned()));
+                    next.push(q);
+                }
+            }
+            points = next;
+        }
+        points
+    }
+
+    /// The budget named `name`.
+    pub fn budget(&self, name: &str) -> Result<&Budget> {
+        self.budgets.get(name).with_context(|| {
+            format!(
+                "{}: no [budget.{name}]; it has {}",
+                self.path.display(),
+                self.budgets.keys().cloned().collect::<Vec<_>>().join(", ")
+            )
+        })
+    }
+
+    /// Every task (sweep points slowest, then schemes, then seeds), each configuration
+    /// resolved and validated by [`Config::load`].
+    pub fn plan(&self, budget_name: &str) -> Result<Vec<PlannedTask>> {
+        let budget = self.budget(budget_name)?;
+        let origin = self.path.display();
+        let mut tasks = Vec::new();
+        for point in self.points() {
+            let point_sets: Vec<String> = point.iter().map(|(k, v)| format!("{k}={v}")).collect();
+            let at = point
+                .iter()
+                .map(|(k, v)| format!("{k} = {v}"))
+                .collect::<Vec<_>>()
+                .join(", ");
+            for scheme in &self.schemes {
+                for &seed in &self.seeds {
+                    let mut sets = self.set.clone();
+                    sets.extend(budget.set.iter().cloned());
+                    sets.extend(point_sets.iter().cloned());
+                    sets.push(format!("train.seed={seed}"));
+                    sets.push(format!("train.episodes={}", budget.train_episodes));
+                    let where_ = if at.is_empty() {
+                        format!("{scheme}, seed {seed}")
+                    } else {
+                        format!("{scheme}, seed {seed}, {at}")
+                    };
+                    let config = Config::load(self.base_config.as_deref(), &sets)
+                        .map_err(|e| anyhow::anyhow!("{origin}: task ({where_}): {e}"))?;
+                    crate::config::check_run_seeds(
+                        "seeds",
+                        seed,
+                        "train_episodes",
+                        budget.train_episodes,
+                    )
+                    .map_err(|e| anyhow::anyhow!("{origin}: task ({where_}): {e}"))?;
+                    if scheme == "team" && config.scenario.uavs < 2 {
+                        bail!(
+                            "{origin}: task ({where_}): scheme `team` needs at least 2 UAVs (scenario.uavs = {})",
+                            config.scenario.uavs
+                        );
+                    }
+                    let config_toml = config.to_toml_string();
+                    let hash = task_hash(&config_toml, scheme, seed, budget_name, budget);
+                    tasks.push(PlannedTask {
+                        scheme: scheme.clone(),
+                        seed,
+                        point: point.iter().map(|(_, v)| value_text(v)).collect(),
+                        config,
+                        config_toml,
+                        hash,
+                    });
+                }
+            }
+        }
+        Ok(tasks)
+    }
+}
+
+/// SHA-256 (hex) of what a task's results depend on: its resolved configuration, scheme,
+/// seed and budget (name, episodes, evaluation seed).
+pub fn task_hash(
+    config_toml: &str,
+    scheme: &str,
+    seed: u64,
+    budget_name: &str,
+    budget: &Budget,
+) -> String {
+    let mut h = Sha256::new();
+    for part in [
+        config_toml.to_string(),
+        format!("scheme={scheme}"),
+        format!("seed={seed}"),
+        format!("budget={budget_name}"),
+        format!("train_episodes={}", budget.train_episodes),
+        format!("eval_episodes={}", budget.eval_episodes),
+        format!("eval_seed={EVAL_SEED}"),
+    ] {
+        h.update((part.len() as u64).to_le_bytes());
+        h.update(part.as_bytes());
+    }
+    h.finalize().iter().map(|b| format!("{b:02x}")).collect()
+}
+
+fn first_duplicate<T: PartialEq + Clone>(items: &[T]) -> Option<T> {
+    items
+        .iter()
+        .enumerate()
+        .find(|(i, x)| items[..*i].contains(x))
+        .map(|(_, x)| x.clone())
+}
+
+fn one_line(e: &dyn std::fmt::Display) -> String {
+    e.to_string()
+        .lines()
+        .map(str::trim)
+        .filter(|l| !l.is_empty())
+        .collect::<Vec<_>>()
+        .join("; ")
+}
