@@ -246,7 +246,7 @@ fn plan(experiment: &Path, budget_name: &str, out: &Path) -> Result<()> {
     let exp = Experiment::load(experiment)?;
     let budget = exp.budget(budget_name)?.clone();
     let tasks = exp.plan(budget_name)?;
-    let keys = exp.keys();
+    let keys = exp.keys(&budget);
     crate::output::create_out_dir(out)?;
     let mut manifest_csv = csv::Writer::from_writer(Vec::new());
     manifest_csv.write_record(manifest::header(&keys))?;
@@ -296,13 +296,14 @@ fn plan(experiment: &Path, budget_name: &str, out: &Path) -> Result<()> {
         &manifest::meta_path(out),
         serde_json::to_string_pretty(&meta)?.as_bytes(),
     )?;
-    let points = tasks.len() / (exp.schemes.len() * exp.seeds.len());
+    let seeds = exp.seeds(&budget).len();
+    let points = tasks.len() / (exp.schemes.len() * seeds);
     println!(
         "{}: {} tasks ({points} sweep point(s) × {} scheme(s) × {} seed(s)), budget {budget_name}: {} training and {} evaluation episodes each",
         experiment.display(),
         tasks.len(),
         exp.schemes.len(),
-        exp.seeds.len(),
+        seeds,
         budget.train_episodes,
         budget.eval_episodes
     );

@@ -23,6 +23,8 @@ struct ExperimentFile {
     /// Base configuration, relative to the experiment file (default: the embedded one).
     config: Option<String>,
     schemes: Vec<String>,
+    /// Training seeds (a budget may give its own).
+    #[serde(default)]
     seeds: Vec<u64>,
     /// `--set`s applied to every task before the budget's and the sweep point's.
     #[serde(default)]
@@ -31,7 +33,7 @@ struct ExperimentFile {
     plot: Option<String>,
     #[serde(default)]
     sweep: Vec<AxisFile>,
-    budget: BTreeMap<String, Budget>,
+    budget: BTreeMap<String, BudgetFile>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -49,14 +51,31 @@ struct ZipFile {
     values: Vec<toml::Value>,
 }
 
-#[derive(Debug, Clone, Deserialize)]
+#[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
+struct BudgetFile {
+    train_episodes: usize,
+    eval_episodes: usize,
+    #[serde(default)]
+    set: Vec<String>,
+    #[serde(default)]
+    seeds: Option<Vec<u64>>,
+    /// Axes of this budget instead of the experiment's.
+    #[serde(default)]
+    sweep: Option<Vec<AxisFile>>,
+}
+
+/// A budget: episodes, `--set`s, and optionally its own seeds and sweep axes.
+#[derive(Debug, Clone)]
 pub struct Budget {
     pub train_episodes: usize,
     pub eval_episodes: usize,
     /// `--set`s of this budget (after the experiment's).
-    #[serde(default)]
     pub set: Vec<String>,
+    /// Seeds of this budget instead of the experiment's.
+    pub seeds: Option<Vec<u64>>,
+    /// Sweep axes of this budget instead of the experiment's.
+    axes: Option<Vec<Axis>>,
 }
 
 /// One sweep axis: a grid axis has one key, zipped keys move together.
@@ -133,12 +152,6 @@ impl Experiment {
         if let Some(d) = first_duplicate(&file.schemes) {
             return Err(fail(format!("schemes: `{d}` is listed twice")));
         }
-        if file.seeds.is_empty() {
-            return Err(fail("seeds: at least one seed is needed".into()));
-        }
-        if let Some(d) = first_duplicate(&file.seeds) {
-            return Err(fail(format!("seeds: {d} is listed twice")));
-        }
         let plot = file.plot.unwrap_or_else(|| "none".to_string());
         if !PLOTS.contains(&plot.as_str()) {
             return Err(fail(format!(
@@ -157,59 +170,36 @@ impl Experiment {
                     "budget.{name}: train_episodes and eval_episodes must be at least 1"
                 )));
             }
-        }
-        let mut axes = Vec::new();
-        for (i, a) in file.sweep.iter().enumerate() {
-            let at = format!("sweep[{}]", i + 1);
-            let axis = match (&a.key, &a.values, &a.zip) {
-                (Some(key), Some(values), None) => Axis {
-                    keys: vec![key.clone()],
-                    points: values.iter().map(|v| vec![v.clone()]).collect(),
-                },
-                (None, None, Some(zip)) => {
-                    let Some(first) = zip.first() else {
-                        return Err(fail(format!("{at}.zip: no keys")));
-                    };
-                    for z in zip {
-                        if z.values.len() != first.values.len() {
-                            return Err(fail(format!(
-                                "{at}.zip: zipped axes must have the same number of values: {} has {}, {} has {}",
-                                first.key,
-                                first.values.len(),
-                                z.key,
-                                z.values.len()
-                            )));
-                        }
-                    }
-                    Axis {
-                        keys: zip.iter().map(|z| z.key.clone()).collect(),
-                        points: (0..first.values.len())
-                            .map(|p| zip.iter().map(|z| z.values[p].clone()).collect())
-                            .collect(),
-                    }
-                }
-                _ => {
-                    return Err(fail(format!(
-                        "{at}: give either `key` and `values` (a grid axis) or `zip` (zipped axes)"
-                    )))
-                }
+            let (seeds, key) = match &b.seeds {
+                Some(s) => (s, format!("budget.{name}.seeds")),
+                None => (&file.seeds, "seeds".to_string()),
             };
-            if axis.points.is_empty() {
-                return Err(fail(format!("{at}: {} has no values", axis.keys[0])));
-            }
-            axes.push(axis);
-        }
-        let mut keys: Vec<&String> = axes.iter().flat_map(|a| &a.keys).collect();
-        keys.sort();
-        if let Some(w) = keys.windows(2).find(|w| w[0] == w[1]) {
-            return Err(fail(format!("sweep: key {} is swept twice", w[0])));
-        }
-        for k in &keys {
-            if !k.contains('.') || k.starts_with("train.seed") || k.as_str() == "train.episodes" {
+            if seeds.is_empty() {
                 return Err(fail(format!(
-                    "sweep: key `{k}` is not a section.key (train.seed and train.episodes come from `seeds` and the budget)"
+                    "{key}: at least one seed is needed (budget {name})"
                 )));
             }
+            if let Some(d) = first_duplicate(seeds) {
+                return Err(fail(format!("{key}: {d} is listed twice")));
+            }
+        }
+        let axes = parse_axes(&file.sweep, "sweep", &fail)?;
+        let mut budgets = BTreeMap::new();
+        for (name, b) in file.budget {
+            let axes = match &b.sweep {
+                Some(a) => Some(parse_axes(a, &format!("budget.{name}.sweep"), &fail)?),
+                None => None,
+            };
+            budgets.insert(
+                name,
+                Budget {
+                    train_episodes: b.train_episodes,
+                    eval_episodes: b.eval_episodes,
+                    set: b.set,
+                    seeds: b.seeds,
+                    axes,
+                },
+            );
         }
         let base_config = file.config.as_ref().map(|c| {
             path.parent()
@@ -226,19 +216,27 @@ impl Experiment {
             set: file.set,
             plot,
             axes,
-            budgets: file.budget,
+            budgets,
         })
     }
 
-    /// The swept keys, in axis order.
-    pub fn keys(&self) -> Vec<String> {
-        self.axes.iter().flat_map(|a| a.keys.clone()).collect()
+    /// The sweep axes of `budget` (its own, else the experiment's).
+    fn axes<'a>(&'a self, budget: &'a Budget) -> &'a [Axis] {
+        budget.axes.as_deref().unwrap_or(&self.axes)
+    }
+
+    /// The swept keys of `budget`, in axis order.
+    pub fn keys(&self, budget: &Budget) -> Vec<String> {
+        self.axes(budget)
+            .iter()
+            .flat_map(|a| a.keys.clone())
+            .collect()
     }
 
     /// Every sweep point (the axes crossed, the first axis slowest), as (key, value) pairs.
-    fn points(&self) -> Vec<Vec<(String, toml::Value)>> {
+    fn points(&self, budget: &Budget) -> Vec<Vec<(String, toml::Value)>> {
         let mut points: Vec<Vec<(String, toml::Value)>> = vec![Vec::new()];
-        for axis in &self.axes {
+        for axis in self.axes(budget) {
             let mut next = Vec::with_capacity(points.len() * axis.points.len());
             for p in &points {
                 for values in &axis.points {
@@ -250,6 +248,11 @@ impl Experiment {
             points = next;
         }
         points
+    }
+
+    /// The seeds of `budget` (its own, else the experiment's).
+    pub fn seeds<'a>(&'a self, budget: &'a Budget) -> &'a [u64] {
+        budget.seeds.as_deref().unwrap_or(&self.seeds)
     }
 
     /// The budget named `name`.
@@ -269,7 +272,7 @@ impl Experiment {
         let budget = self.budget(budget_name)?;
         let origin = self.path.display();
         let mut tasks = Vec::new();
-        for point in self.points() {
+        for point in self.points(budget) {
             let point_sets: Vec<String> = point.iter().map(|(k, v)| format!("{k}={v}")).collect();
             let at = point
                 .iter()
@@ -277,7 +280,7 @@ impl Experiment {
                 .collect::<Vec<_>>()
                 .join(", ");
             for scheme in &self.schemes {
-                for &seed in &self.seeds {
+                for &seed in self.seeds(budget) {
                     let mut sets = self.set.clone();
                     sets.extend(budget.set.iter().cloned());
                     sets.extend(point_sets.iter().cloned());
@@ -360,4 +363,66 @@ fn one_line(e: &dyn std::fmt::Display) -> String {
         .filter(|l| !l.is_empty())
         .collect::<Vec<_>>()
         .join("; ")
+}
+
+/// Parses sweep axes (`at` names them in errors).
+fn parse_axes(
+    files: &[AxisFile],
+    at_base: &str,
+    fail: &dyn Fn(String) -> anyhow::Error,
+) -> Result<Vec<Axis>> {
+    let mut axes = Vec::new();
+    for (i, a) in files.iter().enumerate() {
+        let at = format!("{at_base}[{}]", i + 1);
+        let axis = match (&a.key, &a.values, &a.zip) {
+            (Some(key), Some(values), None) => Axis {
+                keys: vec![key.clone()],
+                points: values.iter().map(|v| vec![v.clone()]).collect(),
+            },
+            (None, None, Some(zip)) => {
+                let Some(first) = zip.first() else {
+                    return Err(fail(format!("{at}.zip: no keys")));
+                };
+                for z in zip {
+                    if z.values.len() != first.values.len() {
+                        return Err(fail(format!(
+                            "{at}.zip: zipped axes must have the same number of values: {} has {}, {} has {}",
+                            first.key,
+                            first.values.len(),
+                            z.key,
+                            z.values.len()
+                        )));
+                    }
+                }
+                Axis {
+                    keys: zip.iter().map(|z| z.key.clone()).collect(),
+                    points: (0..first.values.len())
+                        .map(|p| zip.iter().map(|z| z.values[p].clone()).collect())
+                        .collect(),
+                }
+            }
+            _ => {
+                return Err(fail(format!(
+                    "{at}: give either `key` and `values` (a grid axis) or `zip` (zipped axes)"
+                )))
+            }
+        };
+        if axis.points.is_empty() {
+            return Err(fail(format!("{at}: {} has no values", axis.keys[0])));
+        }
+        axes.push(axis);
+    }
+    let mut keys: Vec<&String> = axes.iter().flat_map(|a| &a.keys).collect();
+    keys.sort();
+    if let Some(w) = keys.windows(2).find(|w| w[0] == w[1]) {
+        return Err(fail(format!("{at_base}: key {} is swept twice", w[0])));
+    }
+    for k in &keys {
+        if !k.contains('.') || k.starts_with("train.seed") || k.as_str() == "train.episodes" {
+            return Err(fail(format!(
+                "{at_base}: key `{k}` is not a section.key (train.seed and train.episodes come from `seeds` and the budget)"
+            )));
+        }
+    }
+    Ok(axes)
 }

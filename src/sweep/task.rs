@@ -259,9 +259,12 @@ fn run_steps(
             }
         }
     });
-    let restart = std::env::var("SLURM_RESTART_COUNT").unwrap_or_else(|_| "0".into());
+    let restart = std::env::var("SLURM_JOB_ID").map_or(String::new(), |job| {
+        let count = std::env::var("SLURM_RESTART_COUNT").unwrap_or_else(|_| "0".into());
+        format!(", Slurm job {job}, restart count {count}")
+    });
     log.line(&format!(
-        "task {} ({}, seed {}{}) starting on {} (pid {}, restart count {restart})",
+        "task {} ({}, seed {}{}) starting on {} (pid {}{restart})",
         row.id,
         row.scheme,
         row.seed,
