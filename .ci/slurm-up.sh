@@ -65,8 +65,9 @@ PartitionName=debug Nodes=ALL Default=YES MaxTime=INFINITE State=UP
 CONF
 export SLURM_CONF="$dir/slurm.conf"
 echo "export SLURM_CONF=$SLURM_CONF" >"$dir/env"
-/usr/sbin/slurmctld -i
-/usr/sbin/slurmd
+alive() { [ -f "$1" ] && kill -0 "$(cat "$1")" 2>/dev/null; }
+alive "$dir/slurmctld.pid" || /usr/sbin/slurmctld -i
+alive "$dir/slurmd.pid" || /usr/sbin/slurmd
 for _ in $(seq 1 60); do
   if sinfo -h -o %t 2>/dev/null | grep -qx idle; then
     echo "slurm-up.sh: node $host idle (SLURM_CONF=$SLURM_CONF)"

@@ -126,15 +126,25 @@ impl Experiment {
         let origin = path.display().to_string();
         let text =
             std::fs::read_to_string(path).with_context(|| format!("{origin}: cannot read"))?;
-        let doc: toml::Table = toml::from_str(&text)
-            .map_err(|e| anyhow::anyhow!("{origin}: TOML syntax error: {}", one_line(&e)))?;
+        let doc: toml::Table = toml::from_str(&text).map_err(|e| {
+            let at = e.span().map_or(0, |s| s.start).min(text.len());
+            let line = text.as_bytes()[..at]
+                .iter()
+                .filter(|&&b| b == b'\n')
+                .count()
+                + 1;
+            anyhow::anyhow!(
+                "{origin}: TOML syntax error at line {line}: {}",
+                one_line(&e.message())
+            )
+        })?;
         let doc = toml::Value::Table(doc);
         let file: ExperimentFile = serde_path_to_error::deserialize(doc).map_err(|e| {
-            anyhow::anyhow!(
-                "{origin}: {}: {}",
-                e.path(),
-                one_line(&e.inner().to_string())
-            )
+            let message = one_line(&e.inner().to_string());
+            match e.path().to_string() {
+                p if p == "." => anyhow::anyhow!("{origin}: {message}"),
+                p => anyhow::anyhow!("{origin}: {p}: {message}"),
+            }
         })?;
         let fail = |msg: String| -> anyhow::Error { anyhow::anyhow!("{origin}: {msg}") };
         if file.schemes.is_empty() {
