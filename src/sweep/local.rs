@@ -39,10 +39,14 @@ pub fn run(dir: &Path, jobs: usize, force: bool) -> Result<Report> {
         match task::state(dir, &row) {
             State::Done(_) if !force => report.skipped += 1,
             State::Stale(_) if !force => stale.push(row.id.clone()),
-            State::Running(pid) => bail!(
-                "task {} is running already ({}); wait for it or stop it first",
+            State::Running(Some(pid)) => bail!(
+                "task {} is running already (pid {pid}); wait for it or stop it first",
+                row.id
+            ),
+            State::Running(None) => bail!(
+                "task {} is running on another host ({}); wait for it, or delete that file if it no longer runs",
                 row.id,
-                pid.map_or("on another host".to_string(), |p| format!("pid {p}"))
+                manifest::task_dir(dir, &row.id).join("running").display()
             ),
             _ => todo.push(row),
         }

@@ -206,10 +206,13 @@ pub fn run(dir: &Path, index: usize, opts: Options) -> Result<u8> {
             short(&row.hash)
         ),
         State::Stale(_) => reset(&tdir)?,
-        State::Running(pid) => bail!(
-            "task {} is running already ({})",
+        State::Running(Some(pid)) => bail!("task {} is running already (pid {pid})", row.id),
+        // A Slurm array task owns its index: a marker of another host was left by an
+        // earlier attempt that was killed (time limit, node failure).
+        State::Running(None) if std::env::var_os("SLURM_JOB_ID").is_none() => bail!(
+            "task {} is running on another host ({}); if it no longer does, delete that file",
             row.id,
-            pid.map_or("on another host".to_string(), |p| format!("pid {p}"))
+            tdir.join("running").display()
         ),
         _ if opts.force => reset(&tdir)?,
         _ => {}
