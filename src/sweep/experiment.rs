@@ -436,3 +436,89 @@ fn parse_axes(
     }
     Ok(axes)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn experiment(text: &str) -> Experiment {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("e.toml");
+        std::fs::write(&path, text).unwrap();
+        Experiment::load(&path).unwrap()
+    }
+
+    #[test]
+    fn grid_and_zipped_axes_are_crossed_first_axis_slowest() {
+        let e = experiment(
+            r#"schemes = ["greedy", "random"]
+seeds = [1, 2]
+[[sweep]]
+zip = [{ key = "scenario.uavs", values = [1, 2] }, { key = "scenario.wns", values = [3, 4] }]
+[[sweep]]
+key = "wn.c_min"
+values = [50.0, 100.0, 150.0]
+[budget.quick]
+train_episodes = 1
+eval_episodes = 1
+"#,
+        );
+        let tasks = e.plan("quick").unwrap();
+        // 2 zipped points × 3 c_min × 2 schemes × 2 seeds.
+        assert_eq!(tasks.len(), 24);
+        assert_eq!(
+            e.keys(e.budget("quick").unwrap()),
+            ["scenario.uavs", "scenario.wns", "wn.c_min"]
+        );
+        let first: Vec<(String, u64, Vec<String>)> = tasks[..6]
+            .iter()
+            .map(|t| (t.scheme.clone(), t.seed, t.point.clone()))
+            .collect();
+        let p = |a: &str, b: &str, c: &str| vec![a.to_string(), b.to_string(), c.to_string()];
+        assert_eq!(
+            first,
+            [
+                ("greedy".into(), 1, p("1", "3", "50.0")),
+                ("greedy".into(), 2, p("1", "3", "50.0")),
+                ("random".into(), 1, p("1", "3", "50.0")),
+                ("random".into(), 2, p("1", "3", "50.0")),
+                ("greedy".into(), 1, p("1", "3", "100.0")),
+                ("greedy".into(), 2, p("1", "3", "100.0")),
+            ]
+        );
+        let last = &tasks[23];
+        assert_eq!((last.point.clone(), last.seed), (p("2", "4", "150.0"), 2));
+        assert_eq!(last.config.scenario.uavs, 2);
+        assert_eq!(last.config.scenario.wns, 4);
+        assert_eq!(last.config.wn.c_min, 150.0);
+        assert_eq!(last.config.train.seed, 2);
+        // Every task has its own hash.
+        let mut hashes: Vec<&String> = tasks.iter().map(|t| &t.hash).collect();
+        hashes.sort();
+        hashes.dedup();
+        assert_eq!(hashes.len(), 24);
+    }
+
+    #[test]
+    fn hash_covers_config_scheme_seed_and_budget() {
+        let b = Budget {
+            train_episodes: 10,
+            eval_episodes: 2,
+            set: vec![],
+            seeds: None,
+            axes: None,
+        };
+        let h = task_hash("cfg", "mahdrl", 1, "quick", &b);
+        assert_eq!(h.len(), 64);
+        assert_eq!(h, task_hash("cfg", "mahdrl", 1, "quick", &b));
+        assert_ne!(h, task_hash("cfg2", "mahdrl", 1, "quick", &b));
+        assert_ne!(h, task_hash("cfg", "no-hoe", 1, "quick", &b));
+        assert_ne!(h, task_hash("cfg", "mahdrl", 2, "quick", &b));
+        assert_ne!(h, task_hash("cfg", "mahdrl", 1, "full", &b));
+        let more = Budget {
+            eval_episodes: 3,
+            ..b.clone()
+        };
+        assert_ne!(h, task_hash("cfg", "mahdrl", 1, "quick", &more));
+    }
+}

@@ -7,7 +7,7 @@ use anyhow::{bail, Context, Result};
 use signal_hook::consts::{SIGINT, SIGTERM};
 use std::path::Path;
 use std::process::{Child, Command, Stdio};
-use std::sync::atomic::{AtomicI32, Ordering};
+use std::sync::atomic::{AtomicI32, AtomicUsize, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
@@ -65,29 +65,40 @@ pub fn run(dir: &Path, jobs: usize, force: bool) -> Result<Report> {
         report.skipped,
         todo.len()
     );
+    // The last signal and how many arrived: each is forwarded once to the running tasks (a
+    // second one makes their train exit at once, as a second Ctrl-C does to `train`).
     let stop = Arc::new(AtomicI32::new(0));
+    let received = Arc::new(AtomicUsize::new(0));
     let mut signals = signal_hook::iterator::Signals::new([SIGINT, SIGTERM])?;
     let handle = signals.handle();
-    let flag = Arc::clone(&stop);
+    let (flag, count) = (Arc::clone(&stop), Arc::clone(&received));
     let watcher = std::thread::spawn(move || {
-        if let Some(sig) = signals.forever().next() {
+        for sig in signals.forever() {
             flag.store(sig, Ordering::SeqCst);
+            count.fetch_add(1, Ordering::SeqCst);
         }
     });
     let exe = std::env::current_exe().context("cannot find the mahdrl binary")?;
     let mut queue = todo.into_iter();
     let mut running: Vec<(Child, TaskRow, Instant)> = Vec::new();
-    let mut forwarded = false;
+    let mut forwarded = 0usize;
     let started = Instant::now();
     loop {
         let sig = stop.load(Ordering::SeqCst);
-        if sig != 0 && !forwarded {
-            forwarded = true;
+        let arrived = received.load(Ordering::SeqCst);
+        if arrived > forwarded {
+            forwarded = arrived;
             let name = if sig == SIGINT { "INT" } else { "TERM" };
-            eprintln!(
-                "sweep: SIG{name}: stopping; {} running task(s) checkpoint and stop",
-                running.len()
-            );
+            if arrived == 1 {
+                eprintln!(
+                    "sweep: SIG{name}: stopping; {} running task(s) checkpoint and stop",
+                    running.len()
+                );
+            } else {
+                eprintln!(
+                    "sweep: SIG{name} again: the running tasks stop at once (their previous checkpoints stay)"
+                );
+            }
             for (c, _, _) in &running {
                 task::send_signal(c.id(), name);
             }
