@@ -496,6 +496,14 @@ fn changed_plan_is_refused_and_slurm_scripts_list_unfinished_tasks() {
         table(&dir.join("tasks/00004/eval/eval.csv"))[0]["episodes"],
         "3"
     );
+    // --force redoes only the tasks whose configuration changed.
+    let o = run(&["sweep", "run", &p(&dir), "--force"]);
+    ok(&o);
+    assert!(
+        stderr(&o).contains("sweep: 6 tasks, 6 done already (skipped), 0 to run"),
+        "{}",
+        stderr(&o)
+    );
 
     // Tasks 00001 and 00004 unfinished: the array lists 1 and 4.
     for id in ["00001", "00004"] {

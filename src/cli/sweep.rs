@@ -32,8 +32,8 @@ pub enum SweepCommand {
         /// Tasks at once.
         #[arg(long, default_value_t = 1)]
         jobs: usize,
-        /// Delete the results of tasks run with another configuration (or finished) and
-        /// run them again.
+        /// Delete the results of tasks run with another configuration than the manifest's
+        /// (the plan changed) and run them again.
         #[arg(long)]
         force: bool,
     },

@@ -37,8 +37,9 @@ pub fn run(dir: &Path, jobs: usize, force: bool) -> Result<Report> {
     let mut rows = manifest::Rows::open(dir, &meta)?;
     while let Some(row) = rows.next_row()? {
         match task::state(dir, &row) {
-            State::Done(_) if !force => report.skipped += 1,
+            State::Done(_) => report.skipped += 1,
             State::Stale(_) if !force => stale.push(row.id.clone()),
+            State::Stale(_) => todo.push((row, true)),
             State::Running(Some(pid)) => bail!(
                 "task {} is running already (pid {pid}); wait for it or stop it first",
                 row.id
@@ -48,7 +49,7 @@ pub fn run(dir: &Path, jobs: usize, force: bool) -> Result<Report> {
                 row.id,
                 manifest::task_dir(dir, &row.id).join("running").display()
             ),
-            _ => todo.push(row),
+            _ => todo.push((row, false)),
         }
     }
     if !stale.is_empty() {
@@ -104,7 +105,9 @@ pub fn run(dir: &Path, jobs: usize, force: bool) -> Result<Report> {
             }
         }
         while sig == 0 && running.len() < jobs {
-            let Some(row) = queue.next() else { break };
+            let Some((row, changed)) = queue.next() else {
+                break;
+            };
             let tdir = manifest::task_dir(dir, &row.id);
             let mut cmd = Command::new(&exe);
             cmd.arg("--threads").arg(threads.to_string());
@@ -112,7 +115,7 @@ pub fn run(dir: &Path, jobs: usize, force: bool) -> Result<Report> {
                 .arg("task")
                 .arg(dir)
                 .arg(row.index.to_string());
-            if force {
+            if changed {
                 cmd.arg("--force");
             }
             // Its own process group: a Ctrl-C reaches it once, forwarded from here.

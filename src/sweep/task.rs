@@ -149,6 +149,7 @@ struct Forward {
 #[derive(Debug, Clone, Copy)]
 pub struct Options {
     pub threads: usize,
+    /// Delete the results of a task run with another configuration and run it again.
     pub force: bool,
     /// Under Slurm: requeue this array task after a signal while fewer than this many
     /// restarts (`SLURM_RESTART_COUNT`) were made.
@@ -214,7 +215,6 @@ pub fn run(dir: &Path, index: usize, opts: Options) -> Result<u8> {
             row.id,
             tdir.join("running").display()
         ),
-        _ if opts.force => reset(&tdir)?,
         _ => {}
     }
     let mut log = Log::open(tdir.join("log.txt"))?;
