@@ -5,6 +5,7 @@ use crate::output::write_atomic;
 use crate::stats::{self, Bootstrap};
 use crate::sweep::experiment::{Experiment, EVAL_SEED};
 use crate::sweep::manifest::{self, SweepMeta, TaskRow};
+use crate::sweep::say;
 use crate::sweep::{cost, local, merge, slurm, status, task};
 use anyhow::{bail, Context, Result};
 use std::path::{Path, PathBuf};
@@ -161,7 +162,7 @@ pub fn run(cmd: SweepCommand, threads: usize) -> Result<()> {
                 submit,
             };
             let w = slurm::run(&dir, &opts)?;
-            println!(
+            say!(
                 "wrote {} ({} unfinished task(s): --array={}) and {}",
                 w.array.display(),
                 w.indices.len(),
@@ -169,7 +170,7 @@ pub fn run(cmd: SweepCommand, threads: usize) -> Result<()> {
                 w.merge.display()
             );
             if let (Some(a), Some(m)) = (&w.array_job, &w.merge_job) {
-                println!("submitted array job {a} and merge job {m} (afterany:{a})");
+                say!("submitted array job {a} and merge job {m} (afterany:{a})");
             }
             Ok(())
         }
@@ -298,7 +299,7 @@ fn plan(experiment: &Path, budget_name: &str, out: &Path) -> Result<()> {
     )?;
     let seeds = exp.seeds(&budget).len();
     let points = tasks.len() / (exp.schemes.len() * seeds);
-    println!(
+    say!(
         "{}: {} tasks ({points} sweep point(s) × {} scheme(s) × {} seed(s)), budget {budget_name}: {} training and {} evaluation episodes each",
         experiment.display(),
         tasks.len(),
@@ -307,14 +308,14 @@ fn plan(experiment: &Path, budget_name: &str, out: &Path) -> Result<()> {
         budget.train_episodes,
         budget.eval_episodes
     );
-    println!(
+    say!(
         "estimated training cost: {} of one core in all, the longest task {} (FLOP model of agents::flops at {:.1} GFLOP/s, the single-thread gemm rate measured now; environment, inference, evaluation and start-up are not counted, so small networks take longer); ≈ {} with `sweep run --jobs {cores}` here",
         cost::human(total_s),
         cost::human(longest_s),
         rate / 1e9,
         cost::human((total_s / cores as f64).max(longest_s))
     );
-    println!(
+    say!(
         "wrote {}, {} and {}/<id>/config.toml",
         manifest::manifest_path(out).display(),
         manifest::meta_path(out).display(),

@@ -14,6 +14,15 @@ pub mod slurm;
 pub mod status;
 pub mod task;
 
+/// A line on stdout; a closed stdout (`… | head`) ends the output, not the command.
+macro_rules! say {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        let _ = writeln!(std::io::stdout(), $($arg)*);
+    }};
+}
+pub(crate) use say;
+
 /// The schemes that train (`train --scheme`), MODEL.md §10.
 pub const LEARNING_SCHEMES: [&str; 6] = [
     "mahdrl",

@@ -3,6 +3,7 @@
 
 use super::manifest::{self, TaskRow};
 use super::task::{self, State};
+use crate::sweep::say;
 use anyhow::Result;
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -108,7 +109,7 @@ fn squeue(dir: &Path) -> Option<BTreeMap<String, Vec<usize>>> {
 /// Prints the overview.
 pub fn run(dir: &Path) -> Result<()> {
     let o = overview(dir)?;
-    println!(
+    say!(
         "{} tasks: {} done, {} running, {} failed, {} interrupted, {} not started{}",
         o.total,
         o.count("done"),
@@ -125,24 +126,24 @@ pub fn run(dir: &Path) -> Result<()> {
     );
     for label in ["running", "interrupted", "not started", "stale"] {
         if let Some(ids) = o.by_state.get(label) {
-            println!("{label}: {}", list(ids));
+            say!("{label}: {}", list(ids));
         }
     }
     for (id, why) in o.failures.iter().take(20) {
         let log = manifest::task_dir(dir, id).join("log.txt");
-        println!("failed: {id}: {why} (log {})", log.display());
+        say!("failed: {id}: {why} (log {})", log.display());
     }
     if o.failures.len() > 20 {
-        println!("failed: … and {} more", o.failures.len() - 20);
+        say!("failed: … and {} more", o.failures.len() - 20);
     }
     if let Some(states) = &o.slurm {
         let jobs = array_jobs(dir);
         if states.is_empty() {
-            println!("slurm: no task of job(s) {} in squeue", jobs.join(","));
+            say!("slurm: no task of job(s) {} in squeue", jobs.join(","));
         }
         for (state, indices) in states {
             let ids: Vec<String> = indices.iter().map(|&i| manifest::task_id(i)).collect();
-            println!("slurm {state}: {} ({})", indices.len(), list(&ids));
+            say!("slurm {state}: {} ({})", indices.len(), list(&ids));
         }
     }
     Ok(())
