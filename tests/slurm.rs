@@ -1,7 +1,8 @@
 //! `mahdrl sweep slurm --submit` against a real Slurm (the single-node cluster of
 //! `.ci/slurm-up.sh`): a tiny sweep's summary.csv equals the local run's, and an array task
-//! stopped by SIGUSR1 (`scancel --signal=USR1 --batch`) checkpoints, requeues itself and
-//! resumes. Without `sbatch` on PATH the test says so and passes, unless
+//! stopped by SIGUSR1 (`scancel --signal=USR1 --batch`), then by SIGTERM to every process
+//! of the job (`scancel --signal=TERM --full`), checkpoints, requeues itself and resumes each
+//! time. Without `sbatch` on PATH the test says so and passes, unless
 //! `MAHDRL_REQUIRE_SLURM=1` (CI), where it fails.
 
 use std::path::{Path, PathBuf};
@@ -213,7 +214,7 @@ eval_episodes = 2
         &p(&dir),
         "--submit",
         "--max-restarts",
-        "2",
+        "3",
     ]));
     let array = job(&dir, "array");
     let train_csv = dir.join("tasks/00000/train/train.csv");
@@ -231,13 +232,48 @@ eval_episodes = 2
         .output()
         .unwrap();
     ok(&o);
+    // 3. Once it resumed and trained on: SIGTERM to every process of the job (`--full`, as a
+    // cancellation or preemption does). train gets it from Slurm and must get no second
+    // one from the task, else it exits at once (131) without a checkpoint.
+    let log_path = dir.join("tasks/00000/log.txt");
+    let t0 = Instant::now();
+    let resumed_at = loop {
+        let log = std::fs::read_to_string(&log_path).unwrap_or_default();
+        if let Some(at) = log.find("restart count 1") {
+            break at;
+        }
+        assert!(
+            t0.elapsed() < Duration::from_secs(120),
+            "the task never restarted\n{}",
+            logs(&dir)
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    };
+    let episodes_before = episodes_of(&train_csv).len();
+    while episodes_of(&train_csv).len() < episodes_before + 2 {
+        assert!(
+            t0.elapsed() < Duration::from_secs(120),
+            "the restarted task never trained\n{}",
+            logs(&dir)
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let o = Command::new("scancel")
+        .args(["--signal=TERM", "--full", &format!("{array}_0")])
+        .output()
+        .unwrap();
+    ok(&o);
     wait_completed(&job(&dir, "merge"), &dir, Duration::from_secs(300));
-    let log = std::fs::read_to_string(dir.join("tasks/00000/log.txt")).unwrap();
-    assert!(log.contains("task 00000 interrupted by SIGUSR1"), "{log}");
+    let log = std::fs::read_to_string(&log_path).unwrap();
+    let (first, second) = log.split_at(resumed_at);
+    assert!(first.contains("task 00000 interrupted by SIGUSR1"), "{log}");
+    assert!(first.contains("(restart 1 of at most 3)"), "{log}");
+    assert!(second.contains("task 00000 interrupted by SIGTERM"), "{log}");
+    assert!(second.contains("(restart 2 of at most 3)"), "{log}");
+    assert!(second.contains("restart count 2"), "{log}");
+    assert_eq!(log.matches("resuming from checkpoint ep").count(), 2, "{log}");
+    assert!(!log.contains("train exited with status 131"), "{log}");
     assert!(log.contains("requeueing Slurm job "), "{log}");
-    assert!(log.contains("(restart 1 of at most 2)"), "{log}");
-    assert!(log.contains("restart count 1"), "{log}");
-    assert!(log.contains("resuming from checkpoint ep"), "{log}");
     assert_eq!(episodes_of(&train_csv), (1..=episodes).collect::<Vec<_>>());
     assert!(dir.join("tasks/00000/done.json").is_file());
     assert!(dir.join("summary.csv").is_file());

@@ -138,6 +138,35 @@ fn signal_name(sig: i32) -> &'static str {
     }
 }
 
+/// How a signal the task received goes on to its child (`train`, `eval`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Forwarding {
+    /// Sent on at once, as the same signal.
+    Now(&'static str),
+    /// Sent on as this signal after the delay, if the child still runs.
+    Later(&'static str, std::time::Duration),
+}
+
+/// How long a SIGTERM/SIGINT under Slurm waits before it goes on as SIGUSR1.
+pub const SLURM_FORWARD_DELAY: std::time::Duration = std::time::Duration::from_secs(1);
+
+/// The forwarding rule (README, "Slurm"). Outside Slurm every signal goes on at once: the
+/// child runs in its own process group, so only this process got it. Under Slurm
+/// (`SLURM_JOB_ID` set) SIGUSR1 comes from `--signal=B:USR1` or `scancel --batch` and reaches
+/// the batch shell (this process) only, so it goes on at once; SIGTERM and SIGINT come from a
+/// cancellation, time limit, preemption or `scancel --full`, which signal every process of
+/// the job (proctrack/linuxproc walks the process tree), so `train` got its own and a second
+/// one would stop it at once without a checkpoint. They go on only as a SIGUSR1 a moment
+/// later, which `train` counts as a stop request but never as a second signal: it stops a
+/// child that was not signalled (`scancel --batch --signal=TERM`) and changes nothing for one
+/// that was.
+pub fn forwarding(sig: i32, under_slurm: bool) -> Forwarding {
+    match (sig, under_slurm) {
+        (SIGTERM | SIGINT, true) => Forwarding::Later("USR1", SLURM_FORWARD_DELAY),
+        _ => Forwarding::Now(signal_name(sig)),
+    }
+}
+
 /// The signal that stopped the task, and the child it goes to.
 #[derive(Default)]
 struct Forward {
@@ -253,12 +282,27 @@ fn run_steps(
     let mut signals = signal_hook::iterator::Signals::new([SIGINT, SIGTERM, SIGUSR1])?;
     let handle = signals.handle();
     let fwd = Arc::clone(&forward);
+    let under_slurm = std::env::var_os("SLURM_JOB_ID").is_some();
     let watcher = std::thread::spawn(move || {
         for sig in signals.forever() {
             let mut f = fwd.lock().unwrap_or_else(|e| e.into_inner());
             f.signal.get_or_insert(sig);
-            if let Some(pid) = f.child {
-                send_signal(pid, signal_name(sig));
+            match forwarding(sig, under_slurm) {
+                Forwarding::Now(name) => {
+                    if let Some(pid) = f.child {
+                        send_signal(pid, name);
+                    }
+                }
+                Forwarding::Later(name, delay) => {
+                    let later = Arc::clone(&fwd);
+                    std::thread::spawn(move || {
+                        std::thread::sleep(delay);
+                        let f = later.lock().unwrap_or_else(|e| e.into_inner());
+                        if let Some(pid) = f.child {
+                            send_signal(pid, name);
+                        }
+                    });
+                }
             }
         }
     });
@@ -419,8 +463,11 @@ fn child(cmd: &mut Command, log: &mut Log, forward: &Mutex<Forward>) -> Result<O
     {
         let mut f = forward.lock().unwrap_or_else(|e| e.into_inner());
         f.child = Some(proc.id());
+        // A signal that came while it started: this child was not there to get it.
         if let Some(sig) = f.signal {
-            send_signal(proc.id(), signal_name(sig));
+            let under_slurm = std::env::var_os("SLURM_JOB_ID").is_some();
+            let (Forwarding::Now(name) | Forwarding::Later(name, _)) = forwarding(sig, under_slurm);
+            send_signal(proc.id(), name);
         }
     }
     let status = proc.wait()?;
@@ -481,4 +528,24 @@ fn last_elapsed(path: &Path) -> Result<f64> {
     let text = last.with_context(|| format!("{}: no episodes", path.display()))?;
     text.parse()
         .with_context(|| format!("{}: elapsed_s `{text}` is not a number", path.display()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn outside_slurm_every_signal_goes_on_at_once() {
+        assert_eq!(forwarding(SIGTERM, false), Forwarding::Now("TERM"));
+        assert_eq!(forwarding(SIGINT, false), Forwarding::Now("INT"));
+        assert_eq!(forwarding(SIGUSR1, false), Forwarding::Now("USR1"));
+    }
+
+    #[test]
+    fn under_slurm_term_and_int_go_on_later_as_usr1() {
+        let later = Forwarding::Later("USR1", std::time::Duration::from_secs(1));
+        assert_eq!(forwarding(SIGTERM, true), later);
+        assert_eq!(forwarding(SIGINT, true), later);
+        assert_eq!(forwarding(SIGUSR1, true), Forwarding::Now("USR1"));
+    }
 }
