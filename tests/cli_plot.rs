@@ -578,6 +578,161 @@ fn bars_from_several_eval_csvs_have_one_bar_per_scheme_and_whiskers() {
     assert_eq!(png_size(&png), (300, 300));
 }
 
+#[test]
+fn slots_of_several_eval_folders_pool_their_episodes() {
+    let d = tempfile::tempdir().unwrap();
+    let (a, b) = (d.path().join("a"), d.path().join("b"));
+    simulate(&a);
+    simulate(&b);
+    let out = d.path().join("slots.svg");
+    ok(&[
+        "plot",
+        "slots",
+        "--input",
+        p(&a),
+        p(&b),
+        "--out",
+        p(&out),
+        "--format",
+        "svg",
+    ]);
+    let svg = Svg::read(&out, (1200, 800));
+    // One scheme (greedy) over 2 + 2 episodes: one line, its legend sample, one band.
+    assert_eq!((svg.series_lines(), svg.count("polygon")), (2, 1));
+    assert!(svg.text.contains("greedy (4 episodes)"), "{}", svg.text);
+    assert!(svg.text.contains("slots.csv files pooled"), "{}", svg.text);
+}
+
+/// A stats.csv as `sweep merge` writes it: 2 C_min values × 3 U, one scheme; the point at
+/// U = 4, C_min = 150 has one seed (no interval).
+fn sweep_stats(dir: &Path) -> PathBuf {
+    let head = "scenario.uavs,scenario.wns,wn.c_min,scheme,metric,n,mean,std,ci95_t,iqm,iqm_lo,iqm_hi,mean_lo,mean_hi,min,max\n";
+    let mut text = String::from(head);
+    for (u, w) in [(1, 2), (2, 4), (4, 8)] {
+        for c in ["50.0", "150.0"] {
+            let (n, ci) = if u == 4 && c == "150.0" {
+                (1, "NaN")
+            } else {
+                (2, "3")
+            };
+            let mean = 10 * u;
+            text.push_str(&format!(
+                "{u},{w},{c},mahdrl,c_total_mean,{n},{mean},1,{ci},0,0,0,0,0,0,0\n"
+            ));
+            text.push_str(&format!(
+                "{u},{w},{c},mahdrl,train_s,{n},{u}.5,1,{ci},0,0,0,0,0,0,0\n"
+            ));
+        }
+    }
+    let path = dir.join("stats.csv");
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+#[test]
+fn sweep_lines_from_stats_csv_have_one_line_per_series_and_whiskers() {
+    let d = tempfile::tempdir().unwrap();
+    let stats = sweep_stats(d.path());
+    let out = d.path().join("sweep.svg");
+    ok(&[
+        "plot",
+        "sweep",
+        "--summary",
+        p(&stats),
+        "--x",
+        "scenario.uavs",
+        "--series",
+        "wn.c_min",
+        "--out",
+        p(&out),
+        "--format",
+        "svg",
+    ]);
+    let svg = Svg::read(&out, (1200, 800));
+    // 2 lines + 2 legend samples; 5 of the 6 points have an interval; a dot per point.
+    assert_eq!(svg.series_lines(), 2 * 2);
+    assert_eq!(svg.whiskers(), 5);
+    assert_eq!(svg.count("circle"), 6);
+    for label in [
+        "wn.c_min = 50.0",
+        "wn.c_min = 150.0",
+        "scenario.uavs",
+        "mean C_total per episode (bits/Hz)",
+        "c_total_mean vs scenario.uavs",
+        "1–2 seeds",
+    ] {
+        assert!(svg.text.contains(label), "{label}: {}", svg.text);
+    }
+    // Fig. 6: the training time, one line per scheme.
+    let time = d.path().join("time.svg");
+    // Without --series the two C_min rows at each U collide.
+    let e = error_line(&[
+        "plot",
+        "sweep",
+        "--summary",
+        p(&stats),
+        "--x",
+        "scenario.uavs",
+        "--metric",
+        "train_s",
+        "--out",
+        p(&time),
+        "--format",
+        "svg",
+    ]);
+    assert_eq!(
+        e,
+        format!("error: {}: lines 3 and 5: two rows of train_s for scheme mahdrl at scenario.uavs = 1; another swept key varies too: name it with --series", stats.display())
+    );
+    let e = error_line(&[
+        "plot",
+        "sweep",
+        "--summary",
+        p(&stats),
+        "--x",
+        "wn.cmin",
+        "--out",
+        p(&time),
+    ]);
+    assert!(e.contains("stats.csv: no column `wn.cmin`"), "{e}");
+    ok(&[
+        "plot",
+        "sweep",
+        "--summary",
+        p(&stats),
+        "--x",
+        "scenario.uavs",
+        "--series",
+        "wn.c_min",
+        "--metric",
+        "train_s",
+        "--out",
+        p(&time),
+        "--format",
+        "svg",
+    ]);
+    let svg = Svg::read(&time, (1200, 800));
+    assert_eq!(svg.series_lines(), 2 * 2);
+    assert!(svg.text.contains("training wall time (s)"), "{}", svg.text);
+    let png = d.path().join("sweep.png");
+    ok(&[
+        "plot",
+        "sweep",
+        "--summary",
+        p(&stats),
+        "--x",
+        "scenario.uavs",
+        "--series",
+        "wn.c_min",
+        "--out",
+        p(&png),
+        "--size",
+        "800x500",
+    ]);
+    assert_eq!(png_size(&png), (800, 500));
+    no_partial(d.path());
+}
+
 /// Runs a failing command; returns its one `error:` line.
 fn error_line(args: &[&str]) -> String {
     let o = mahdrl(args);

@@ -436,6 +436,39 @@ fn bad_experiment_files_are_refused_naming_file_and_key() {
         "unknown field `plots`",
     );
 
+    let swept = "[[sweep]]\nkey = \"wn.c_min\"\nvalues = [50.0]\n";
+    for (name, plot, want) in [
+        (
+            "plot_x_missing",
+            "plot = \"sweep\"\n",
+            "plot_x: plot = \"sweep\" needs the swept key of its x axis",
+        ),
+        (
+            "plot_x_not_swept",
+            "plot = \"sweep\"\nplot_x = \"scenario.uavs\"\n",
+            "plot_x: `scenario.uavs` is not a swept key of budget quick (swept: wn.c_min)",
+        ),
+        (
+            "plot_metric",
+            "plot = \"sweep\"\nplot_x = \"wn.c_min\"\nplot_metric = \"c_total\"\n",
+            "plot_metric: unknown metric `c_total`; valid: c_total_mean, wn_cmin_met_mean, uav_battery_ok_rate, safety_violations_mean, train_s, eval_s",
+        ),
+        (
+            "plot_x_for_bars",
+            "plot = \"bars\"\nplot_x = \"wn.c_min\"\n",
+            "plot_x: only for plot = \"sweep\" (plot is `bars`)",
+        ),
+    ] {
+        let f = write(
+            &tmp.path().join(format!("{name}.toml")),
+            &format!("{base}{plot}{swept}{budget}"),
+        );
+        fails_with(
+            &["sweep", "plan", &f, "--out", &out],
+            &format!("{f}: {want}"),
+        );
+    }
+
     let f = write(&tmp.path().join("no_budget.toml"), &base);
     fails_with(
         &["sweep", "plan", &f, "--out", &out, "--budget", "full"],
@@ -471,7 +504,7 @@ fn changed_plan_is_refused_and_slurm_scripts_list_unfinished_tasks() {
     let dir = tmp.path().join("sweep");
     let exp = |eval: usize| {
         let text = format!(
-            "config = \"{}\"\nschemes = [\"greedy\", \"random\"]\nseeds = [1, 2, 3]\nset = [\"scenario.slots=20\"]\n[budget.quick]\ntrain_episodes = 1\neval_episodes = {eval}\n",
+            "config = \"{}\"\nschemes = [\"greedy\", \"random\"]\nseeds = [1, 2, 3]\nset = [\"scenario.slots=20\"]\nplot = \"slots\"\n[budget.quick]\ntrain_episodes = 1\neval_episodes = {eval}\n",
             example()
         );
         write(&tmp.path().join("g.toml"), &text)
@@ -504,6 +537,23 @@ fn changed_plan_is_refused_and_slurm_scripts_list_unfinished_tasks() {
         "{}",
         stderr(&o)
     );
+    // Merge: greedy's and random's seeds repeat one value each (same evaluation episodes),
+    // and merge says so; plot = "slots" pools the 6 tasks' eval folders into a PNG.
+    let o = run(&["sweep", "merge", &p(&dir)]);
+    ok(&o);
+    for scheme in ["greedy", "random"] {
+        let note = format!("note: {scheme}: at 1 of 1 sweep point(s) its seeds (up to 3) give identical c_total_mean: {scheme} does not train and every task is evaluated on the same episodes (eval seed 1000001), so its seed changes nothing; stats.csv's std there is 0 and its intervals have zero width; the spread over episodes is eval.csv's c_total_ci95\n");
+        assert!(stderr(&o).contains(&note), "{}", stderr(&o));
+    }
+    let stats = table(&dir.join("stats.csv"));
+    let greedy = stats
+        .iter()
+        .find(|r| r["scheme"] == "greedy" && r["metric"] == "c_total_mean")
+        .unwrap();
+    assert_eq!((greedy["n"].as_str(), greedy["std"].as_str()), ("3", "0"));
+    let png = std::fs::read(dir.join("plot.png")).unwrap();
+    assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
+    assert_eq!(u32::from_be_bytes(png[16..20].try_into().unwrap()), 1200);
 
     // Tasks 00001 and 00004 unfinished: the array lists 1 and 4.
     for id in ["00001", "00004"] {
@@ -590,7 +640,7 @@ fn merge_of_thousands_of_synthetic_tasks() {
     let dir = tmp.path();
     let n = 3000;
     let meta = format!(
-        r#"{{"experiment":"x","budget":"quick","train_episodes":1,"eval_episodes":1,"eval_seed":1000001,"keys":["wn.c_min"],"plot":"none","tasks":{n}}}"#
+        r#"{{"experiment":"x","budget":"quick","train_episodes":1,"eval_episodes":1,"eval_seed":1000001,"keys":["wn.c_min"],"plot":"sweep","plot_sweep":{{"x":"wn.c_min","metric":"c_total_mean"}},"tasks":{n}}}"#
     );
     std::fs::write(dir.join("sweep.json"), meta).unwrap();
     let mut manifest = String::from("index,id,scheme,seed,wn.c_min,hash\n");
@@ -644,4 +694,9 @@ fn merge_of_thousands_of_synthetic_tasks() {
         })
         .unwrap();
     assert_eq!(r["p_improve"], "0.501");
+    // plot = "sweep": c_total_mean vs wn.c_min from stats.csv, a 1200×800 PNG.
+    let png = std::fs::read(dir.join("plot.png")).unwrap();
+    assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
+    assert_eq!(u32::from_be_bytes(png[16..20].try_into().unwrap()), 1200);
+    assert_eq!(u32::from_be_bytes(png[20..24].try_into().unwrap()), 800);
 }

@@ -268,10 +268,17 @@ eval_episodes = 2
     let (first, second) = log.split_at(resumed_at);
     assert!(first.contains("task 00000 interrupted by SIGUSR1"), "{log}");
     assert!(first.contains("(restart 1 of at most 3)"), "{log}");
-    assert!(second.contains("task 00000 interrupted by SIGTERM"), "{log}");
+    assert!(
+        second.contains("task 00000 interrupted by SIGTERM"),
+        "{log}"
+    );
     assert!(second.contains("(restart 2 of at most 3)"), "{log}");
     assert!(second.contains("restart count 2"), "{log}");
-    assert_eq!(log.matches("resuming from checkpoint ep").count(), 2, "{log}");
+    assert_eq!(
+        log.matches("resuming from checkpoint ep").count(),
+        2,
+        "{log}"
+    );
     assert!(!log.contains("train exited with status 131"), "{log}");
     assert!(log.contains("requeueing Slurm job "), "{log}");
     assert_eq!(episodes_of(&train_csv), (1..=episodes).collect::<Vec<_>>());

@@ -49,9 +49,10 @@ pub enum PlotCommand {
     /// C_total accumulated over the slots of slots.csv (Fig. 5), mean over episodes with a
     /// 95 % band.
     Slots {
-        /// An eval or simulate folder, or its slots.csv.
-        #[arg(long, value_name = "EVAL_DIR")]
-        input: PathBuf,
+        /// Eval or simulate folders, or their slots.csv; the episodes of several are pooled
+        /// per scheme (e.g. one eval folder per training seed).
+        #[arg(long, value_name = "EVAL_DIR", required = true, num_args = 1..)]
+        input: Vec<PathBuf>,
         #[command(flatten)]
         figure: FigureArgs,
     },
@@ -60,6 +61,25 @@ pub enum PlotCommand {
         /// eval.csv files (or folders holding one), e.g. one per training seed.
         #[arg(long, value_name = "EVAL_CSV", required = true, num_args = 1..)]
         input: Vec<PathBuf>,
+        #[command(flatten)]
+        figure: FigureArgs,
+    },
+    /// A metric of `sweep merge`'s stats.csv against a swept key (Figs. 6, 9, 10): one line
+    /// per scheme (and per value of --series) with 95 % Student-t whiskers across seeds.
+    Sweep {
+        /// The stats.csv of `mahdrl sweep merge`.
+        #[arg(long, value_name = "STATS_CSV")]
+        summary: PathBuf,
+        /// The swept key on the x axis, e.g. scenario.uavs.
+        #[arg(long, value_name = "KEY")]
+        x: String,
+        /// A swept key with one line per value, e.g. wn.c_min.
+        #[arg(long, value_name = "KEY")]
+        series: Option<String>,
+        /// The metric to draw: c_total_mean, wn_cmin_met_mean, uav_battery_ok_rate,
+        /// safety_violations_mean, train_s (Fig. 6) or eval_s.
+        #[arg(long, default_value = "c_total_mean")]
+        metric: String,
         #[command(flatten)]
         figure: FigureArgs,
     },
@@ -114,6 +134,17 @@ pub fn run(cmd: PlotCommand) -> Result<()> {
         }
         PlotCommand::Slots { input, figure } => {
             plot::draw_slots(&plot::read_slots(&input)?, &figure.figure())?;
+            figure.out
+        }
+        PlotCommand::Sweep {
+            summary,
+            x,
+            series,
+            metric,
+            figure,
+        } => {
+            let lines = plot::read_sweep(&summary, &x, series.as_deref(), &metric)?;
+            plot::draw_sweep(&lines, &figure.figure())?;
             figure.out
         }
         PlotCommand::Bars { input, figure } => {

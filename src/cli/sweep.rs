@@ -127,6 +127,9 @@ pub fn run(cmd: SweepCommand, threads: usize) -> Result<()> {
                     status::list(&m.missing)
                 );
             }
+            for note in &m.notes {
+                eprintln!("note: {note}");
+            }
             eprintln!(
                 "merged {} tasks: {}, {}, {}{}",
                 m.tasks,
@@ -290,6 +293,7 @@ fn plan(experiment: &Path, budget_name: &str, out: &Path) -> Result<()> {
         eval_seed: EVAL_SEED,
         keys: keys.clone(),
         plot: exp.plot.clone(),
+        plot_sweep: exp.plot_sweep.clone(),
         tasks: tasks.len(),
     };
     write_atomic(&manifest::manifest_path(out), &bytes)?;

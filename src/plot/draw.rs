@@ -1,6 +1,6 @@
 //! One drawing function per figure, each taking the series of [`super::read`].
 
-use super::read::{BandSeries, Bars, Curves, NodeTraces, SlotCurves, Trajectories};
+use super::read::{BandSeries, Bars, Curves, NodeTraces, SlotCurves, SweepLines, Trajectories};
 use super::{write_figure, Figure, FAMILY};
 use anyhow::{anyhow, bail, Result};
 use plotters::coord::ranged1d::ValueFormatter;
@@ -260,8 +260,16 @@ pub fn draw_curves(curves: &Curves, fig: &Figure) -> Result<()> {
 
 /// C_total accumulated over the slots of the test stage (Fig. 5).
 pub fn draw_slots(slots: &SlotCurves, fig: &Figure) -> Result<()> {
+    let pooled = if slots.inputs > 1 {
+        format!(
+            " (the episodes of {} slots.csv files pooled, e.g. one per training seed: n = files × episodes)",
+            slots.inputs
+        )
+    } else {
+        String::new()
+    };
     let caption = format!(
-        "Line: C_total accumulated up to each slot, mean over the evaluation episodes. \
+        "Line: C_total accumulated up to each slot, mean over the evaluation episodes{pooled}. \
          Band: 95 % Student-t interval of that mean over episodes, t(0.975, n−1)·s/√n.{}",
         no_band_note(&slots.series, "episode")
     );
@@ -275,6 +283,100 @@ pub fn draw_slots(slots: &SlotCurves, fig: &Figure) -> Result<()> {
             &slots.series,
             |s| format!("{} ({})", s.name, plural(s.samples, "episode")),
         )
+    })
+}
+
+/// The axis label of a `sweep merge` metric, with its unit.
+fn metric_label(metric: &str) -> String {
+    match metric {
+        "c_total_mean" => "mean C_total per episode (bits/Hz)".to_string(),
+        "wn_cmin_met_mean" => "fraction of WNs meeting C_min".to_string(),
+        "uav_battery_ok_rate" => {
+            "fraction of episodes with the UAV battery constraint met".to_string()
+        }
+        "safety_violations_mean" => "safety violations per episode".to_string(),
+        "train_s" => "training wall time (s)".to_string(),
+        "eval_s" => "evaluation wall time (s)".to_string(),
+        other => other.to_string(),
+    }
+}
+
+/// A metric of `stats.csv` against a swept key, one line per series with 95 % interval
+/// whiskers (Figs. 6, 9, 10).
+pub fn draw_sweep(lines: &SweepLines, fig: &Figure) -> Result<()> {
+    let points = || lines.series.iter().flat_map(|s| s.points.iter());
+    let (x0, x1) = padded(points().map(|p| p.x))?;
+    let (y0, y1) = padded(points().flat_map(|p| {
+        let h = p.half.unwrap_or(0.0);
+        [p.mean - h, p.mean + h]
+    }))?;
+    let (n_lo, n_hi) = points().fold((usize::MAX, 0), |(lo, hi), p| (lo.min(p.n), hi.max(p.n)));
+    let seeds = if n_lo == n_hi {
+        plural(n_hi, "seed")
+    } else {
+        format!("{n_lo}–{n_hi} seeds")
+    };
+    let no_whisker = if n_lo < 2 {
+        " No whisker where a point has one seed only."
+    } else {
+        ""
+    };
+    let caption = format!(
+        "Points: mean of {} over the seeds of each sweep point ({seeds}; stats.csv `mean`). \
+         Whiskers: 95 % Student-t interval of that mean across seeds, t(0.975, n−1)·s/√n \
+         (stats.csv `ci95_t`).{no_whisker}",
+        lines.metric
+    );
+    let title = format!("{} vs {}", lines.metric, lines.x_key);
+    let y_desc = metric_label(&lines.metric);
+    render!(fig, |root| {
+        let area = with_caption(root, &caption)?;
+        let mut chart = drawn(
+            ChartBuilder::on(&area)
+                .caption(&title, (FAMILY, TITLE_PX))
+                .margin(15)
+                .x_label_area_size(55)
+                .y_label_area_size(85)
+                .build_cartesian_2d(x0..x1, y0..y1),
+        )?;
+        draw_mesh(&mut chart, lines.x_key.as_str(), y_desc.as_str())?;
+        let cap = 0.01 * (x1 - x0);
+        for s in &lines.series {
+            for p in &s.points {
+                if let Some(h) = p.half {
+                    let (lo, hi) = (p.mean - h, p.mean + h);
+                    let whisker = vec![
+                        (p.x - cap, hi),
+                        (p.x + cap, hi),
+                        (p.x, hi),
+                        (p.x, lo),
+                        (p.x - cap, lo),
+                        (p.x + cap, lo),
+                    ];
+                    drawn(chart.draw_series(std::iter::once(PathElement::new(
+                        whisker,
+                        BLACK.stroke_width(2),
+                    ))))?;
+                }
+            }
+        }
+        for (i, s) in lines.series.iter().enumerate() {
+            let c = color(i);
+            drawn(chart.draw_series(LineSeries::new(
+                s.points.iter().map(|p| (p.x, p.mean)),
+                c.stroke_width(2),
+            )))?
+            .label(&s.name)
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], c.stroke_width(2)));
+            drawn(
+                chart.draw_series(
+                    s.points
+                        .iter()
+                        .map(|p| Circle::new((p.x, p.mean), 4, c.filled())),
+                ),
+            )?;
+        }
+        draw_legend(&mut chart, SeriesLabelPosition::UpperLeft, LABEL_PX)
     })
 }
 

@@ -40,6 +40,8 @@ pub struct Curves {
 #[derive(Debug, Clone, PartialEq)]
 pub struct SlotCurves {
     pub series: Vec<BandSeries>,
+    /// The slots.csv files pooled.
+    pub inputs: usize,
 }
 
 /// One bar: a scheme's mean C_total with its 95 % interval.
@@ -360,37 +362,166 @@ fn file_in(input: &Path, name: &str) -> Result<PathBuf> {
     }
 }
 
-/// C_total accumulated over slots from `slots.csv`: per scheme and slot, the mean and 95 %
-/// t interval over episodes.
-pub fn read_slots(input: &Path) -> Result<SlotCurves> {
-    let path = file_in(input, "slots.csv")?;
-    let mut t = Table::open(&path)?;
-    let (c_scheme, c_episode, c_slot, c_cum) = (
-        t.column("scheme")?,
-        t.column("episode")?,
-        t.column("slot")?,
-        t.column("c_total_cum")?,
-    );
+/// C_total accumulated over slots from the `slots.csv` of every input: per scheme and slot,
+/// the mean and 95 % t interval over its episodes, pooled across the inputs (e.g. one eval
+/// folder per training seed).
+pub fn read_slots(inputs: &[PathBuf]) -> Result<SlotCurves> {
     let mut acc = ByScheme::default();
-    t.for_each(|row| {
-        let s = acc.slot(row.str(c_scheme));
-        row.index(c_episode)?;
-        let slot = row.index(c_slot)?;
-        let v = row.f64(c_cum)?;
-        if !v.is_finite() {
-            return Err(row.bad(c_cum, "a finite number"));
+    for input in inputs {
+        let path = file_in(input, "slots.csv")?;
+        let mut t = Table::open(&path)?;
+        let (c_scheme, c_episode, c_slot, c_cum) = (
+            t.column("scheme")?,
+            t.column("episode")?,
+            t.column("slot")?,
+            t.column("c_total_cum")?,
+        );
+        let mut rows = 0usize;
+        t.for_each(|row| {
+            let s = acc.slot(row.str(c_scheme));
+            row.index(c_episode)?;
+            let slot = row.index(c_slot)?;
+            let v = row.f64(c_cum)?;
+            if !v.is_finite() {
+                return Err(row.bad(c_cum, "a finite number"));
+            }
+            acc.push(s, slot, v);
+            rows += 1;
+            Ok(())
+        })?;
+        if rows == 0 {
+            bail!("{}: no rows", path.display());
         }
-        acc.push(s, slot, v);
-        Ok(())
-    })?;
+    }
     for s in 0..acc.order.len() {
         acc.samples[s] = acc.stats[s].iter().map(|w| w.n).max().unwrap_or(0);
     }
-    let series = acc.into_series();
-    if series.is_empty() {
-        bail!("{}: no rows", path.display());
+    Ok(SlotCurves {
+        series: acc.into_series(),
+        inputs: inputs.len(),
+    })
+}
+
+/// A metric of `sweep merge`'s `stats.csv` against one swept key (Figs. 6, 9, 10).
+#[derive(Debug, Clone, PartialEq)]
+pub struct SweepLines {
+    pub x_key: String,
+    pub metric: String,
+    /// Lines per scheme and per value of this key (else per scheme).
+    pub series_key: Option<String>,
+    /// One per line: points in increasing x with their mean over seeds and the half-width
+    /// of its 95 % Student-t interval (`ci95_t`); `samples` is the most seeds of a point.
+    pub series: Vec<BandSeries>,
+}
+
+/// Reads `stats.csv` (columns: the swept keys, `scheme`, `metric`, `n`, `mean`, `ci95_t`, …):
+/// the rows of `metric`, one line per scheme (and value of `series_key`) over `x_key`.
+pub fn read_sweep(
+    stats: &Path,
+    x_key: &str,
+    series_key: Option<&str>,
+    metric: &str,
+) -> Result<SweepLines> {
+    if series_key == Some(x_key) {
+        bail!("--series {x_key} is the x axis too; pick another swept key");
     }
-    Ok(SlotCurves { series })
+    let mut t = Table::open(stats)?;
+    let c_x = t.column(x_key)?;
+    let c_series = series_key.map(|k| t.column(k)).transpose()?;
+    let (c_scheme, c_metric, c_n, c_mean, c_ci) = (
+        t.column("scheme")?,
+        t.column("metric")?,
+        t.column("n")?,
+        t.column("mean")?,
+        t.column("ci95_t")?,
+    );
+    // (scheme, series value) in order of first appearance, each with its points and the
+    // file line of each.
+    type Line = ((String, String), Vec<(BandPoint, u64)>);
+    let mut lines: Vec<Line> = Vec::new();
+    let mut metrics: Vec<String> = Vec::new();
+    t.for_each(|row| {
+        let m = row.str(c_metric);
+        if m != metric {
+            if !metrics.iter().any(|x| x == m) {
+                metrics.push(m.to_string());
+            }
+            return Ok(());
+        }
+        let x = row.f64(c_x)?;
+        if !x.is_finite() {
+            return Err(row.bad(c_x, "a finite number"));
+        }
+        let n: usize = row
+            .str(c_n)
+            .trim()
+            .parse()
+            .map_err(|_| row.bad(c_n, "a count"))?;
+        let mean = row.f64(c_mean)?;
+        let ci = row.f64(c_ci)?;
+        let key = (
+            row.str(c_scheme).to_string(),
+            c_series.map_or(String::new(), |c| row.str(c).to_string()),
+        );
+        let i = match lines.iter().position(|(k, _)| *k == key) {
+            Some(i) => i,
+            None => {
+                lines.push((key, Vec::new()));
+                lines.len() - 1
+            }
+        };
+        if let Some((_, line)) = lines[i].1.iter().find(|(p, _)| p.x == x) {
+            let series = series_key.map_or(String::new(), |k| format!(", {k} = {}", lines[i].0 .1));
+            bail!(
+                "{}: lines {line} and {}: two rows of {metric} for scheme {}{series} at {x_key} = {}; another swept key varies too: name it with --series",
+                stats.display(),
+                row.line(),
+                lines[i].0 .0,
+                row.str(c_x)
+            );
+        }
+        lines[i].1.push((
+            BandPoint {
+                x,
+                mean,
+                half: Some(ci).filter(|c| c.is_finite()),
+                n,
+            },
+            row.line(),
+        ));
+        Ok(())
+    })?;
+    if lines.is_empty() {
+        bail!(
+            "{}: no rows of metric `{metric}` (metrics: {})",
+            stats.display(),
+            metrics.join(", ")
+        );
+    }
+    let several_schemes = lines.iter().any(|((s, _), _)| *s != lines[0].0 .0);
+    let series = lines
+        .into_iter()
+        .map(|((scheme, value), points)| {
+            let mut points: Vec<BandPoint> = points.into_iter().map(|(p, _)| p).collect();
+            points.sort_by(|a, b| a.x.total_cmp(&b.x));
+            let name = match series_key {
+                None => scheme,
+                Some(k) if several_schemes => format!("{scheme}, {k} = {value}"),
+                Some(k) => format!("{k} = {value}"),
+            };
+            BandSeries {
+                name,
+                samples: points.iter().map(|p| p.n).max().unwrap_or(0),
+                points,
+            }
+        })
+        .collect();
+    Ok(SweepLines {
+        x_key: x_key.to_string(),
+        metric: metric.to_string(),
+        series_key: series_key.map(String::from),
+        series,
+    })
 }
 
 /// Bars of `c_total_mean` per scheme over the rows of the `eval.csv` files (or folders
@@ -737,7 +868,7 @@ mod tests {
             "scheme,episode,slot,c_total_cum,inodes\n\
              g,1,1,0,0\ng,1,2,2,1\ng,2,1,1,0\ng,2,2,6,2\nr,1,1,0,0\nr,1,2,1,0\n",
         );
-        let s = read_slots(d.path()).unwrap();
+        let s = read_slots(&[d.path().to_path_buf()]).unwrap();
         let g = &s.series[0];
         assert_eq!((g.name.as_str(), g.samples), ("g", 2));
         // Slot 1: (0 + 1)/2 = 0.5, s = 1/√2, half = t₀.₉₇₅(1)·(1/√2)/√2 = 12.7062/2;
@@ -747,6 +878,76 @@ mod tests {
         assert!(close(g.points[1].half.unwrap(), 12.706204736174698 * 2.0));
         assert_eq!(s.series[1].samples, 1);
         assert!(s.series[1].points.iter().all(|p| p.half.is_none()));
+    }
+
+    #[test]
+    fn slot_curves_pool_the_episodes_of_several_files() {
+        let d = tempfile::tempdir().unwrap();
+        let head = "scheme,episode,slot,c_total_cum,inodes\n";
+        let a = write(d.path(), "a/slots.csv", &format!("{head}m,1,1,2,0\n"));
+        let b = write(
+            d.path(),
+            "b/slots.csv",
+            &format!("{head}m,1,1,4,0\ng,1,1,1,0\n"),
+        );
+        let s = read_slots(&[a, b]).unwrap();
+        assert_eq!(s.inputs, 2);
+        // m: episodes 2 and 4 → mean 3, s = √2, half = t₀.₉₇₅(1)·√2/√2 = 12.7062.
+        let m = &s.series[0];
+        assert_eq!((m.name.as_str(), m.samples), ("m", 2));
+        assert!(
+            close(m.points[0].mean, 3.0) && close(m.points[0].half.unwrap(), 12.706204736174698)
+        );
+        assert_eq!((s.series[1].name.as_str(), s.series[1].samples), ("g", 1));
+    }
+
+    const STATS_HEAD: &str =
+        "scenario.uavs,scenario.wns,wn.c_min,scheme,metric,n,mean,std,ci95_t,iqm,iqm_lo,iqm_hi,mean_lo,mean_hi,min,max\n";
+
+    #[test]
+    fn sweep_lines_have_one_line_per_series_value_sorted_by_x() {
+        let d = tempfile::tempdir().unwrap();
+        let rows = "4,8,50.0,m,c_total_mean,2,30,1,9,0,0,0,0,0,0,0\n\
+                    4,8,50.0,m,train_s,2,5,1,2,0,0,0,0,0,0,0\n\
+                    2,4,50.0,m,c_total_mean,2,20,1,8,0,0,0,0,0,0,0\n\
+                    2,4,150.0,m,c_total_mean,1,10,NaN,NaN,0,0,0,0,0,0,0\n";
+        let f = write(d.path(), "stats.csv", &format!("{STATS_HEAD}{rows}"));
+        let l = read_sweep(&f, "scenario.uavs", Some("wn.c_min"), "c_total_mean").unwrap();
+        assert_eq!(l.series.len(), 2);
+        let a = &l.series[0];
+        assert_eq!((a.name.as_str(), a.samples), ("wn.c_min = 50.0", 2));
+        let xs: Vec<(f64, f64, Option<f64>)> =
+            a.points.iter().map(|p| (p.x, p.mean, p.half)).collect();
+        assert_eq!(xs, vec![(2.0, 20.0, Some(8.0)), (4.0, 30.0, Some(9.0))]);
+        let b = &l.series[1];
+        assert_eq!((b.name.as_str(), b.samples), ("wn.c_min = 150.0", 1));
+        assert_eq!(b.points[0].half, None);
+        let t = read_sweep(&f, "scenario.uavs", None, "train_s").unwrap();
+        assert_eq!(t.series[0].name, "m");
+        assert_eq!(t.series[0].points.len(), 1);
+    }
+
+    #[test]
+    fn sweep_lines_refuse_a_key_that_varies_unnamed_and_a_missing_metric() {
+        let d = tempfile::tempdir().unwrap();
+        let rows = "2,4,50.0,m,c_total_mean,2,20,1,8,0,0,0,0,0,0,0\n\
+                    2,4,150.0,m,c_total_mean,2,10,1,8,0,0,0,0,0,0,0\n";
+        let f = write(d.path(), "stats.csv", &format!("{STATS_HEAD}{rows}"));
+        let e = read_sweep(&f, "scenario.uavs", None, "c_total_mean").unwrap_err();
+        assert!(
+            format!("{e:#}").ends_with(
+                "stats.csv: lines 2 and 3: two rows of c_total_mean for scheme m at scenario.uavs = 2; another swept key varies too: name it with --series"
+            ),
+            "{e:#}"
+        );
+        let e = read_sweep(&f, "scenario.uavs", None, "eval_s").unwrap_err();
+        assert!(
+            format!("{e:#}")
+                .ends_with("stats.csv: no rows of metric `eval_s` (metrics: c_total_mean)"),
+            "{e:#}"
+        );
+        let e = read_sweep(&f, "wn.cmin", None, "c_total_mean").unwrap_err();
+        assert!(format!("{e:#}").contains("no column `wn.cmin`"), "{e:#}");
     }
 
     #[test]

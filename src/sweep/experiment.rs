@@ -3,7 +3,7 @@
 
 use crate::config::Config;
 use anyhow::{bail, Context, Result};
-use serde::Deserialize;
+use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -12,7 +12,15 @@ use std::path::{Path, PathBuf};
 pub const EVAL_SEED: u64 = 1_000_001;
 
 /// Plots `sweep merge` can draw through `mahdrl plot`.
-pub const PLOTS: [&str; 5] = ["none", "curves", "bars", "nodes", "trajectories"];
+pub const PLOTS: [&str; 7] = [
+    "none",
+    "curves",
+    "slots",
+    "bars",
+    "sweep",
+    "nodes",
+    "trajectories",
+];
 
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -31,6 +39,13 @@ struct ExperimentFile {
     set: Vec<String>,
     #[serde(default)]
     plot: Option<String>,
+    /// `plot = "sweep"`: the swept key on the x axis, one with a line per value, the metric.
+    #[serde(default)]
+    plot_x: Option<String>,
+    #[serde(default)]
+    plot_series: Option<String>,
+    #[serde(default)]
+    plot_metric: Option<String>,
     #[serde(default)]
     sweep: Vec<AxisFile>,
     budget: BTreeMap<String, BudgetFile>,
@@ -96,8 +111,19 @@ pub struct Experiment {
     pub seeds: Vec<u64>,
     pub set: Vec<String>,
     pub plot: String,
+    /// What `plot = "sweep"` draws (else `None`).
+    pub plot_sweep: Option<SweepPlot>,
     axes: Vec<Axis>,
     pub budgets: BTreeMap<String, Budget>,
+}
+
+/// What `plot = "sweep"` draws: `mahdrl plot sweep --x X [--series S] --metric M`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SweepPlot {
+    pub x: String,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub series: Option<String>,
+    pub metric: String,
 }
 
 /// One resolved task.
@@ -169,6 +195,48 @@ impl Experiment {
                 PLOTS.join(", ")
             )));
         }
+        let plot_sweep = match (plot.as_str(), &file.plot_x) {
+            ("sweep", None) => {
+                return Err(fail(
+                    "plot_x: plot = \"sweep\" needs the swept key of its x axis".into(),
+                ))
+            }
+            ("sweep", Some(x)) => {
+                let metric = file
+                    .plot_metric
+                    .clone()
+                    .unwrap_or_else(|| "c_total_mean".to_string());
+                if !super::merge::METRICS.contains(&metric.as_str()) {
+                    return Err(fail(format!(
+                        "plot_metric: unknown metric `{metric}`; valid: {}",
+                        super::merge::METRICS.join(", ")
+                    )));
+                }
+                if file.plot_series.as_deref() == Some(x.as_str()) {
+                    return Err(fail(format!(
+                        "plot_series: `{x}` is plot_x too; pick another swept key"
+                    )));
+                }
+                Some(SweepPlot {
+                    x: x.clone(),
+                    series: file.plot_series.clone(),
+                    metric,
+                })
+            }
+            _ => {
+                let given = [
+                    ("plot_x", &file.plot_x),
+                    ("plot_series", &file.plot_series),
+                    ("plot_metric", &file.plot_metric),
+                ];
+                if let Some((key, _)) = given.iter().find(|(_, v)| v.is_some()) {
+                    return Err(fail(format!(
+                        "{key}: only for plot = \"sweep\" (plot is `{plot}`)"
+                    )));
+                }
+                None
+            }
+        };
         if file.budget.is_empty() {
             return Err(fail(
                 "budget: no budget; add [budget.quick] and [budget.full]".into(),
@@ -217,7 +285,7 @@ impl Experiment {
                 .join(c)
                 .to_path_buf()
         });
-        Ok(Experiment {
+        let exp = Experiment {
             path: path.to_path_buf(),
             description: file.description,
             base_config,
@@ -225,9 +293,28 @@ impl Experiment {
             seeds: file.seeds,
             set: file.set,
             plot,
+            plot_sweep,
             axes,
             budgets,
-        })
+        };
+        if let Some(sp) = &exp.plot_sweep {
+            for (name, budget) in &exp.budgets {
+                let keys = exp.keys(budget);
+                for (what, key) in [("plot_x", Some(&sp.x)), ("plot_series", sp.series.as_ref())] {
+                    if let Some(key) = key.filter(|k| !keys.contains(k)) {
+                        return Err(fail(format!(
+                            "{what}: `{key}` is not a swept key of budget {name} (swept: {})",
+                            if keys.is_empty() {
+                                "none".to_string()
+                            } else {
+                                keys.join(", ")
+                            }
+                        )));
+                    }
+                }
+            }
+        }
+        Ok(exp)
     }
 
     /// The sweep axes of `budget` (its own, else the experiment's).

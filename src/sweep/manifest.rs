@@ -17,6 +17,9 @@ pub struct SweepMeta {
     /// The swept keys, the manifest's columns between `seed` and `hash`.
     pub keys: Vec<String>,
     pub plot: String,
+    /// What `plot = "sweep"` draws.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub plot_sweep: Option<super::experiment::SweepPlot>,
     pub tasks: usize,
 }
 

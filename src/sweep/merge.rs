@@ -3,6 +3,7 @@
 //! into `DIR/stats.csv` and `DIR/improvement.csv`. Tasks are read one at a time; only each
 //! group's values are kept.
 
+use super::experiment::EVAL_SEED;
 use super::manifest::{self, SweepMeta, TaskRow};
 use super::task::{self, State};
 use crate::output::{commit, AtomicCsv};
@@ -31,6 +32,70 @@ pub struct Merged {
     pub stats: PathBuf,
     pub improvement: PathBuf,
     pub plot: Option<PathBuf>,
+    /// One line per scheme whose seeds gave identical metrics (README, "Sweeps").
+    pub notes: Vec<String>,
+}
+
+/// Per scheme: sweep points seen with two or more seeds, and how many of those had the
+/// same `c_total_mean` for every seed.
+#[derive(Default)]
+struct SameSeeds {
+    /// (point and scheme, first value, seeds, all equal so far).
+    groups: Vec<(Vec<String>, f64, usize, bool)>,
+    index: std::collections::HashMap<Vec<String>, usize>,
+}
+
+impl SameSeeds {
+    fn add(&mut self, key: Vec<String>, value: f64) {
+        match self.index.get(&key) {
+            Some(&i) => {
+                let g = &mut self.groups[i];
+                g.2 += 1;
+                g.3 &= value.to_bits() == g.1.to_bits();
+            }
+            None => {
+                self.index.insert(key.clone(), self.groups.len());
+                self.groups.push((key, value, 1, true));
+            }
+        }
+    }
+
+    /// The notes, schemes in order of first appearance (the scheme is the key's last part).
+    fn notes(&self) -> Vec<String> {
+        let mut schemes: Vec<(String, usize, usize, usize)> = Vec::new();
+        for (key, _, seeds, same) in &self.groups {
+            if *seeds < 2 {
+                continue;
+            }
+            let scheme = key.last().cloned().unwrap_or_default();
+            let i = match schemes.iter().position(|s| s.0 == scheme) {
+                Some(i) => i,
+                None => {
+                    schemes.push((scheme, 0, 0, 0));
+                    schemes.len() - 1
+                }
+            };
+            schemes[i].1 += 1;
+            schemes[i].2 += usize::from(*same);
+            schemes[i].3 = schemes[i].3.max(*seeds);
+        }
+        schemes
+            .into_iter()
+            .filter(|s| s.2 > 0)
+            .map(|(scheme, points, same, seeds)| {
+                let why = if super::is_learning(&scheme) {
+                    String::new()
+                } else {
+                    format!(
+                        ": {scheme} does not train and every task is evaluated on the same episodes (eval seed {EVAL_SEED}), so its seed changes nothing"
+                    )
+                };
+                format!(
+                    "{scheme}: at {same} of {points} sweep point(s) its seeds (up to {seeds}) give identical c_total_mean{why}; stats.csv's std there is 0 and its intervals have zero width; the spread over episodes is eval.csv's c_total_ci95"
+                )
+            })
+            .collect()
+    }
 }
 
 /// The eval metrics of `scheme` in `path` (its one row naming the scheme).
@@ -96,6 +161,7 @@ pub fn run(dir: &Path, bootstrap: Bootstrap) -> Result<Merged> {
     let mut agg = Aggregator::new(group_columns, metrics, scheme_column);
     let mut rows = manifest::Rows::open(dir, &meta)?;
     let (mut tasks, mut missing) = (0usize, Vec::new());
+    let mut same_seeds = SameSeeds::default();
     while let Some(row) = rows.next_row()? {
         let State::Done(done) = task::state(dir, &row) else {
             missing.push(row.id.clone());
@@ -111,6 +177,7 @@ pub fn run(dir: &Path, bootstrap: Bootstrap) -> Result<Merged> {
         let mut key: Vec<&str> = row.point.iter().map(String::as_str).collect();
         key.push(&row.scheme);
         agg.add(&key, "", &values);
+        same_seeds.add(key.iter().map(|k| k.to_string()).collect(), values[0]);
         tasks += 1;
     }
     if tasks == 0 {
@@ -140,6 +207,7 @@ pub fn run(dir: &Path, bootstrap: Bootstrap) -> Result<Merged> {
         stats: stats_path,
         improvement: improvement_path,
         plot,
+        notes: same_seeds.notes(),
     })
 }
 
@@ -173,17 +241,25 @@ fn draw(dir: &Path, meta: &SweepMeta) -> Result<Option<PathBuf>> {
         "curves" => {
             cmd.arg("--input").arg(dir.join("tasks"));
         }
-        "bars" => {
+        "bars" | "slots" => {
+            // Every finished task's eval folder: each holds its own scheme only.
             cmd.arg("--input");
             let mut rows = manifest::Rows::open(dir, meta)?;
             while let Some(row) = rows.next_row()? {
                 if matches!(task::state(dir, &row), State::Done(_)) {
-                    cmd.arg(
-                        manifest::task_dir(dir, &row.id)
-                            .join("eval")
-                            .join("eval.csv"),
-                    );
+                    cmd.arg(manifest::task_dir(dir, &row.id).join("eval"));
                 }
+            }
+        }
+        "sweep" => {
+            let sp = meta
+                .plot_sweep
+                .as_ref()
+                .context("sweep.json: plot = \"sweep\" without plot_x; plan the sweep again")?;
+            cmd.arg("--summary").arg(dir.join("stats.csv"));
+            cmd.args(["--x", &sp.x, "--metric", &sp.metric]);
+            if let Some(series) = &sp.series {
+                cmd.args(["--series", series]);
             }
         }
         _ => {
