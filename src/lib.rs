@@ -11,6 +11,7 @@ pub mod parallel;
 pub mod plot;
 pub mod schemes;
 pub mod stats;
+pub mod sweep;
 pub mod train;
 
 /// Every binary, test and benchmark linking the crate allocates through mimalloc: candle
