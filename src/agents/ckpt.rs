@@ -522,8 +522,18 @@ mod tests {
         use crate::agents::sac::{SacAgent, SacParams};
         // one hidden layer: two Linear layers per net
         let sac = SacParams {
+            obs_dim: 1,
+            state_dim: 1,
+            act_dim: 3,
             hidden: vec![2],
-            ..crate::train::learners::sac_params(&crate::config::Config::default(), 1, 1)
+            lr: 3e-4,
+            alpha_lr: 2e-4,
+            alpha0: 1.0,
+            target_entropy: -3.0,
+            gamma: 0.99,
+            tau: 0.999,
+            batch: 4,
+            alpha_min: 0.0,
         };
         let want = (
             array_keys(
@@ -564,7 +574,11 @@ mod tests {
             obs_dim: 1,
             n_actions: 2,
             hidden: vec![2],
-            ..crate::train::learners::dqn_params(&crate::config::Config::default())
+            gamma: 0.99,
+            target_sync: 100,
+            batch: 4,
+            lr: 0.01,
+            stability: Default::default(),
         };
         let want = (
             array_keys(&["q_eval", "q_target"], &[("opt.q", &["q_eval"])], &[]),
@@ -584,8 +598,15 @@ mod tests {
         assert_eq!(keys_of(&exported(&FusedDqn::new(dqn, 1).unwrap())), want);
 
         let ddpg = DdpgParams {
+            obs_dim: 1,
+            state_dim: 1,
+            act_dim: 3,
             hidden: vec![2],
-            ..crate::train::learners::ddpg_params(&crate::config::Config::default(), 1, 1)
+            lr: 3e-4,
+            gamma: 0.99,
+            tau: 0.999,
+            batch: 4,
+            noise_std: 0.1,
         };
         let want = (
             array_keys(
