@@ -649,9 +649,20 @@ fn sweep_lines_from_stats_csv_have_one_line_per_series_and_whiskers() {
         "svg",
     ]);
     let svg = Svg::read(&out, (1200, 800));
-    // 2 lines + 2 legend samples; 5 of the 6 points have an interval; a dot per point.
+    // 2 lines + 2 legend samples; 5 of the 6 points have an interval (a 1-px whisker in
+    // the line's colour); a dot per point.
     assert_eq!(svg.series_lines(), 2 * 2);
-    assert_eq!(svg.whiskers(), 5);
+    let whiskers = |svg: &Svg| {
+        svg.elements
+            .iter()
+            .filter(|e| {
+                e.name == "polyline"
+                    && e.attrs["stroke-width"] == "1"
+                    && ["#1F77B4", "#D62728"].contains(&e.attrs["stroke"].as_str())
+            })
+            .count()
+    };
+    assert_eq!(whiskers(&svg), 5);
     assert_eq!(svg.count("circle"), 6);
     for label in [
         "wn.c_min = 50.0",

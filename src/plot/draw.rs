@@ -323,8 +323,9 @@ pub fn draw_sweep(lines: &SweepLines, fig: &Figure) -> Result<()> {
     };
     let caption = format!(
         "Points: mean of {} over the seeds of each sweep point ({seeds}; stats.csv `mean`). \
-         Whiskers: 95 % Student-t interval of that mean across seeds, t(0.975, n−1)·s/√n \
-         (stats.csv `ci95_t`).{no_whisker}",
+         Whiskers (in the line's colour, side by side where lines share an x): 95 % \
+         Student-t interval of that mean across seeds, t(0.975, n−1)·s/√n (stats.csv \
+         `ci95_t`).{no_whisker}",
         lines.metric
     );
     let title = format!("{} vs {}", lines.metric, lines.x_key);
@@ -340,22 +341,25 @@ pub fn draw_sweep(lines: &SweepLines, fig: &Figure) -> Result<()> {
                 .build_cartesian_2d(x0..x1, y0..y1),
         )?;
         draw_mesh(&mut chart, lines.x_key.as_str(), y_desc.as_str())?;
-        let cap = 0.01 * (x1 - x0);
-        for s in &lines.series {
+        // Each line's whiskers in its colour, side by side where lines share an x.
+        let cap = 0.006 * (x1 - x0);
+        let count = lines.series.len() as f64;
+        for (i, s) in lines.series.iter().enumerate() {
+            let dx = (i as f64 - (count - 1.0) / 2.0) * 2.5 * cap;
             for p in &s.points {
                 if let Some(h) = p.half {
-                    let (lo, hi) = (p.mean - h, p.mean + h);
+                    let (x, lo, hi) = (p.x + dx, p.mean - h, p.mean + h);
                     let whisker = vec![
-                        (p.x - cap, hi),
-                        (p.x + cap, hi),
-                        (p.x, hi),
-                        (p.x, lo),
-                        (p.x - cap, lo),
-                        (p.x + cap, lo),
+                        (x - cap, hi),
+                        (x + cap, hi),
+                        (x, hi),
+                        (x, lo),
+                        (x - cap, lo),
+                        (x + cap, lo),
                     ];
                     drawn(chart.draw_series(std::iter::once(PathElement::new(
                         whisker,
-                        BLACK.stroke_width(2),
+                        color(i).stroke_width(1),
                     ))))?;
                 }
             }
