@@ -700,3 +700,90 @@ fn merge_of_thousands_of_synthetic_tasks() {
     assert_eq!(u32::from_be_bytes(png[16..20].try_into().unwrap()), 1200);
     assert_eq!(u32::from_be_bytes(png[20..24].try_into().unwrap()), 800);
 }
+
+/// The children of process `pid` (from /proc/*/stat).
+fn children_of(pid: u32) -> Vec<u32> {
+    let mut out = Vec::new();
+    for e in std::fs::read_dir("/proc").unwrap().flatten() {
+        let Ok(child) = e.file_name().to_string_lossy().parse::<u32>() else {
+            continue;
+        };
+        let Ok(stat) = std::fs::read_to_string(format!("/proc/{child}/stat")) else {
+            continue;
+        };
+        // `pid (comm) state ppid …`: the fields after the last `)`.
+        let rest = &stat[stat.rfind(')').unwrap() + 1..];
+        if rest.split_whitespace().nth(1) == Some(pid.to_string().as_str()) {
+            out.push(child);
+        }
+    }
+    out
+}
+
+/// Under Slurm (`SLURM_JOB_ID` set) a SIGTERM that reaches both the task and its train, as
+/// proctrack/cgroup delivers a cancellation or preemption to every process of the job:
+/// train gets no second signal from the task, so it checkpoints (130) instead of exiting at
+/// once (131), and the task resumes from that checkpoint.
+#[test]
+fn sigterm_to_task_and_train_together_under_slurm_checkpoints() {
+    let tmp = tempfile::tempdir().unwrap();
+    let episodes = 6;
+    let exp = write(
+        &tmp.path().join("long.toml"),
+        &format!(
+            "config = \"{}\"\n{TINY_SETS}\nschemes = [\"mahdrl\"]\nseeds = [1]\n[budget.quick]\ntrain_episodes = {episodes}\neval_episodes = 1\nset = [\"scenario.slots=20000\"]\n",
+            example()
+        ),
+    );
+    let dir = tmp.path().join("sweep");
+    ok(&run(&["sweep", "plan", &exp, "--out", &p(&dir)]));
+    let task = bin()
+        .args(["sweep", "task", &p(&dir), "0"])
+        .env("SLURM_JOB_ID", "4242")
+        .env_remove("SLURM_RESTART_COUNT")
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let train_csv = dir.join("tasks/00000/train/train.csv");
+    let t0 = Instant::now();
+    while std::fs::read_to_string(&train_csv).map_or(0, |s| s.lines().count()) < 3 {
+        assert!(
+            t0.elapsed() < Duration::from_secs(60),
+            "task 00000 never trained"
+        );
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    let train = children_of(task.id());
+    assert_eq!(train.len(), 1, "{train:?}");
+    // The task first, train 50 ms later, in the middle of its ≈ 1 s episode: a SIGTERM the
+    // task forwarded at once would be train's first, Slurm's its second (two signals that
+    // arrive together may merge into one, so they are sent apart).
+    for pid in [task.id(), train[0]] {
+        let kill = Command::new("kill")
+            .args(["-s", "TERM", &pid.to_string()])
+            .status()
+            .unwrap();
+        assert!(
+            kill.success(),
+            "pid {pid} is gone: train stopped on a forwarded signal"
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let o = task.wait_with_output().unwrap();
+    let log = std::fs::read_to_string(dir.join("tasks/00000/log.txt")).unwrap();
+    assert_eq!(o.status.code(), Some(130), "{log}");
+    assert!(log.contains("task 00000 interrupted by SIGTERM"), "{log}");
+    assert!(!log.contains("after the signal, not 130"), "{log}");
+    // train finished its episode and saved a checkpoint there (it says so).
+    let stopped_at = episodes_of(&train_csv).len();
+    assert!(stopped_at < episodes, "stopped after {stopped_at} episodes");
+    let saved = format!("checkpoint after episode {stopped_at} of {episodes} saved");
+    assert!(log.contains(&saved), "{saved}: {log}");
+    // Run again: it resumes, every episode appears once.
+    ok(&run(&["sweep", "task", &p(&dir), "0"]));
+    let log = std::fs::read_to_string(dir.join("tasks/00000/log.txt")).unwrap();
+    assert!(log.contains("resuming from checkpoint ep"), "{log}");
+    assert_eq!(episodes_of(&train_csv), (1..=episodes).collect::<Vec<_>>());
+    assert!(dir.join("tasks/00000/done.json").is_file());
+}

@@ -199,12 +199,13 @@ eval_episodes = 2
     assert!(String::from_utf8_lossy(&o.stderr).contains("every task is done; nothing to submit"));
 
     // 2. One long task, signalled while it trains: it checkpoints, requeues and resumes.
-    let episodes = 150;
+    // 2000-slot episodes (≈ 0.3 s each), so that the signals come while train still trains.
+    let episodes = 60;
     let exp = experiment(
         tmp.path(),
         "long.toml",
         &format!(
-            "schemes = [\"mahdrl\"]\nseeds = [1]\n[budget.quick]\ntrain_episodes = {episodes}\neval_episodes = 2\n"
+            "schemes = [\"mahdrl\"]\nseeds = [1]\n[budget.quick]\ntrain_episodes = {episodes}\neval_episodes = 2\nset = [\"scenario.slots=2000\"]\n"
         ),
     );
     let dir = tmp.path().join("requeue");
@@ -232,9 +233,9 @@ eval_episodes = 2
         .output()
         .unwrap();
     ok(&o);
-    // 3. Once it resumed and trained on: SIGTERM to every process of the job (`--full`, as a
-    // cancellation or preemption does). train gets it from Slurm and must get no second
-    // one from the task, else it exits at once (131) without a checkpoint.
+    // 3. Once it resumed and trained on: SIGTERM to the whole job (`--full`). Under
+    // proctrack/linuxproc it reaches the job's process group, i.e. the task and not its
+    // train (own group), which the task stops with a SIGUSR1.
     let log_path = dir.join("tasks/00000/log.txt");
     let t0 = Instant::now();
     let resumed_at = loop {

@@ -153,13 +153,13 @@ pub const SLURM_FORWARD_DELAY: std::time::Duration = std::time::Duration::from_s
 /// The forwarding rule (README, "Slurm"). Outside Slurm every signal goes on at once: the
 /// child runs in its own process group, so only this process got it. Under Slurm
 /// (`SLURM_JOB_ID` set) SIGUSR1 comes from `--signal=B:USR1` or `scancel --batch` and reaches
-/// the batch shell (this process) only, so it goes on at once; SIGTERM and SIGINT come from a
-/// cancellation, time limit, preemption or `scancel --full`, which signal every process of
-/// the job (proctrack/linuxproc walks the process tree), so `train` got its own and a second
-/// one would stop it at once without a checkpoint. They go on only as a SIGUSR1 a moment
-/// later, which `train` counts as a stop request but never as a second signal: it stops a
-/// child that was not signalled (`scancel --batch --signal=TERM`) and changes nothing for one
-/// that was.
+/// the batch shell (this process) only, so it goes on at once. SIGTERM and SIGINT (a
+/// cancellation, time limit, preemption, `scancel --full`) may have reached `train` too:
+/// proctrack/cgroup signals every process of the job, while proctrack/linuxproc signals the
+/// job's process group, which `train` is not in. A second one would stop `train` at once
+/// without a checkpoint, so they go on only as a SIGUSR1 a moment later, which `train`
+/// counts as a stop request but never as a second signal: it stops a child that was not
+/// signalled and changes nothing for one that was.
 pub fn forwarding(sig: i32, under_slurm: bool) -> Forwarding {
     match (sig, under_slurm) {
         (SIGTERM | SIGINT, true) => Forwarding::Later("USR1", SLURM_FORWARD_DELAY),
@@ -338,6 +338,12 @@ fn run_steps(
             cmd.arg("--out").arg(&train_dir).arg("--resume");
             let code = child(&mut cmd, log, &forward)?;
             if stopped(&forward).is_some() || code == Some(EXIT_INTERRUPTED as i32) {
+                if code != Some(EXIT_INTERRUPTED as i32) && code != Some(0) {
+                    log.line(&format!(
+                        "train exited with {} after the signal, not 130: it stopped without a new checkpoint",
+                        exit_text(code)
+                    ));
+                }
                 return Ok(None);
             }
             if code != Some(0) {
