@@ -554,4 +554,19 @@ mod tests {
         assert_eq!(forwarding(SIGINT, true), later);
         assert_eq!(forwarding(SIGUSR1, true), Forwarding::Now("USR1"));
     }
+
+    #[test]
+    fn done_json_reads_back_the_exact_train_time() {
+        // 0.48712412000000005 is a value train.csv wrote; without serde_json's
+        // float_roundtrip it parsed one ulp off, as 0.4871241200000001.
+        let done = Done {
+            hash: "h".into(),
+            train_s: 0.48712412000000005,
+            eval_s: 1.5,
+        };
+        let text = serde_json::to_string_pretty(&done).unwrap();
+        let back: Done = serde_json::from_str(&text).unwrap();
+        assert_eq!(back.train_s.to_bits(), done.train_s.to_bits());
+        assert_eq!(back, done);
+    }
 }
