@@ -305,9 +305,17 @@ pub fn list_names(names: &[String]) -> String {
     s
 }
 
-/// Shortest round-trip decimal of `v`, with `-0` written as `0`.
-fn f(v: f64) -> String {
+/// A float as the project's CSV files write it: Rust's shortest round-trip form, `-0` as
+/// `0`, NaN as `NaN`.
+pub fn float_field(v: f64) -> String {
     (v + 0.0).to_string()
+}
+
+/// One CSV record (quoted where needed, with its line end) as bytes.
+pub fn csv_row(fields: &[String]) -> anyhow::Result<Vec<u8>> {
+    let mut w = csv::Writer::from_writer(Vec::new());
+    w.write_record(fields)?;
+    w.into_inner().map_err(|e| anyhow::anyhow!("{}", e.error()))
 }
 
 fn b(v: bool) -> &'static str {
@@ -367,8 +375,13 @@ impl EpisodeRows {
     pub fn write_slot(&mut self, scheme: &str, episode: usize, rec: &SlotRecord) -> Result<()> {
         let (ep, t) = (episode.to_string(), rec.slot.to_string());
         let inodes = rec.wn_is_inode.iter().filter(|&&i| i).count();
-        self.slots
-            .write_record([scheme, &ep, &t, &f(rec.c_total_cum), &inodes.to_string()])?;
+        self.slots.write_record([
+            scheme,
+            &ep,
+            &t,
+            &float_field(rec.c_total_cum),
+            &inodes.to_string(),
+        ])?;
         for w in 0..rec.wn_is_inode.len() {
             self.wn_trace.write_record([
                 scheme,
@@ -376,9 +389,9 @@ impl EpisodeRows {
                 &t,
                 &(w + 1).to_string(),
                 b(rec.wn_is_inode[w]),
-                &f(rec.wn_battery_j[w]),
-                &f(rec.wn_harvested_j[w]),
-                &f(rec.wn_data[w]),
+                &float_field(rec.wn_battery_j[w]),
+                &float_field(rec.wn_harvested_j[w]),
+                &float_field(rec.wn_data[w]),
                 &rec.wn_hoe[w].to_string(),
             ])?;
         }
@@ -390,17 +403,17 @@ impl EpisodeRows {
                 &ep,
                 &t,
                 &(u + 1).to_string(),
-                &f(rec.uav_xy[u][0]),
-                &f(rec.uav_xy[u][1]),
-                &f(rec.uav_speed[u]),
+                &float_field(rec.uav_xy[u][0]),
+                &float_field(rec.uav_xy[u][1]),
+                &float_field(rec.uav_speed[u]),
                 b(rec.uav_wet[u]),
-                &f(rec.uav_battery_j[u]),
-                &f(rec.uav_energy_j[u]),
-                &f(parts.b_wet),
-                &f(parts.b_wdc),
-                &f(parts.b_es),
-                &f(parts.b_sd),
-                &f(rec.reward[u]),
+                &float_field(rec.uav_battery_j[u]),
+                &float_field(rec.uav_energy_j[u]),
+                &float_field(parts.b_wet),
+                &float_field(parts.b_wdc),
+                &float_field(parts.b_es),
+                &float_field(parts.b_sd),
+                &float_field(rec.reward[u]),
             ])?;
         }
         for (i, e) in rec.schedule.iter().enumerate() {
@@ -411,9 +424,9 @@ impl EpisodeRows {
                 &(i / uavs + 1).to_string(),
                 &(i % uavs + 1).to_string(),
                 &e.wn.map_or(0, |w| w + 1).to_string(),
-                &f(e.sinr),
-                &f(e.data),
-                &f(e.dqn_reward),
+                &float_field(e.sinr),
+                &float_field(e.data),
+                &float_field(e.dqn_reward),
             ])?;
         }
         Ok(())
@@ -431,10 +444,10 @@ impl EpisodeRows {
             scheme,
             &seed.to_string(),
             &episode.to_string(),
-            &f(s.c_total),
-            &f(s.wn_min_data),
+            &float_field(s.c_total),
+            &float_field(s.wn_min_data),
             &s.wn_cmin_met.to_string(),
-            &f(s.uav_min_end_battery_j),
+            &float_field(s.uav_min_end_battery_j),
             b(s.uav_battery_ok),
             &s.safety_violations.to_string(),
         ])?)

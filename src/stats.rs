@@ -7,6 +7,7 @@
 //! writes `summary.csv` and `improvement.csv`; the functions below it do the arithmetic.
 
 use crate::output::AtomicCsv;
+use crate::output::{csv_row, float_field};
 use anyhow::Result;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -495,18 +496,6 @@ impl Aggregator {
             tasks_unmatched: unmatched,
         }
     }
-}
-
-/// A float as the project's CSV files write it: Rust's shortest round-trip form, `-0` as
-/// `0`, NaN as `NaN`.
-fn float_field(v: f64) -> String {
-    (v + 0.0).to_string()
-}
-
-fn csv_row(fields: &[String]) -> Result<Vec<u8>> {
-    let mut w = csv::Writer::from_writer(Vec::new());
-    w.write_record(fields)?;
-    w.into_inner().map_err(|e| anyhow::anyhow!("{}", e.error()))
 }
 
 /// Writes `summary.csv` rows to `path` (as `path.partial` until committed).

@@ -62,7 +62,7 @@ impl EvalStats {
         phase_split: Option<usize>,
         run: Option<(&str, &TrainedRun)>,
     ) -> String {
-        let f = |v: f64| (v + 0.0).to_string();
+        let f = crate::output::float_field;
         format!(
             "{scheme},{},{},{},{},{},{},{},{},{}",
             self.episodes,
@@ -368,7 +368,7 @@ pub fn run(
                 for r in search {
                     let st = EvalStats::of(&play_run_on(r, selection, false, &mut sink)?);
                     let label = run_label(checkpoint, r);
-                    let f = |v: f64| (v + 0.0).to_string();
+                    let f = crate::output::float_field;
                     splits.push(format!(
                         "{},{},{},{},{},{},{}",
                         r.phase_split.unwrap_or(0),

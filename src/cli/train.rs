@@ -96,7 +96,7 @@ fn check_new_run_dir(dir: &Path) -> Result<()> {
 }
 
 fn fmt_row(scheme: &str, r: &TrainRow, elapsed_s: f64) -> String {
-    let f = |v: f64| (v + 0.0).to_string();
+    let f = crate::output::float_field;
     let diagnostics = [
         r.r_wet,
         r.r_wdc,

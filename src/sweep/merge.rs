@@ -7,6 +7,7 @@ use super::experiment::EVAL_SEED;
 use super::manifest::{self, SweepMeta, TaskRow};
 use super::task::{self, State};
 use crate::output::{commit, AtomicCsv};
+use crate::output::{csv_row, float_field};
 use crate::stats::{self, Aggregator, Bootstrap};
 use anyhow::{bail, Context, Result};
 use std::path::{Path, PathBuf};
@@ -130,16 +131,6 @@ fn eval_metrics(path: &Path, scheme: &str) -> Result<[f64; EVAL_METRICS]> {
         }
     }
     bail!("{}: no row of scheme {scheme}", path.display())
-}
-
-fn float_field(v: f64) -> String {
-    (v + 0.0).to_string()
-}
-
-fn csv_row(fields: &[String]) -> Result<Vec<u8>> {
-    let mut w = csv::Writer::from_writer(Vec::new());
-    w.write_record(fields)?;
-    w.into_inner().map_err(|e| anyhow::anyhow!("{}", e.error()))
 }
 
 /// Merges the sweep in `dir`.
