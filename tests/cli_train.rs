@@ -366,6 +366,38 @@ fn epsilon_follows_the_geometric_schedule_to_eps_end() {
     assert_close("last ε", num(&rows[4][ce]), 0.02, 1e-12);
 }
 
+/// The default temperature is fixed (`sac.alpha_lr = 0`): every episode reports α = 0.2 on
+/// both backends, while `sac.alpha_lr = 2e-4` (the paper's) moves it.
+#[test]
+fn alpha_stays_at_alpha0_when_alpha_lr_is_zero_on_both_backends() {
+    let tmp = tempfile::tempdir().unwrap();
+    for backend in ["fused", "candle"] {
+        let b = format!("train.backend=\"{backend}\"");
+        let fixed = tmp.path().join(format!("fixed_{backend}"));
+        train_tiny(&fixed, &[&b], &["--episodes", "3"]);
+        let (h, rows) = csv(&fixed.join("train.csv"));
+        let ca = col(&h, "alpha");
+        for r in &rows {
+            // log α = ln 0.2 is held in f32, so α = exp(f32(ln 0.2)) = 0.199999994 (not 0.2).
+            assert_close(
+                &format!("{backend}: α of episode {}", r[1]),
+                num(&r[ca]),
+                0.2,
+                1e-6,
+            );
+            assert_eq!(r[ca], rows[0][ca], "{backend}: α changed");
+        }
+        let learned = tmp.path().join(format!("learned_{backend}"));
+        train_tiny(&learned, &[&b, "sac.alpha_lr=2e-4"], &["--episodes", "3"]);
+        let (h, rows) = csv(&learned.join("train.csv"));
+        let ca = col(&h, "alpha");
+        assert_ne!(
+            rows[2][ca], rows[0][ca],
+            "{backend}: α did not move at alpha_lr = 2e-4"
+        );
+    }
+}
+
 // ---------------------------------------------------------------- 2. resume
 
 /// Spawns `cmd`, waits until train.csv has `rows` data rows, then SIGKILLs it.

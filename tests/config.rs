@@ -632,16 +632,19 @@ fn repeated_set_last_wins_even_over_an_invalid_value() {
 }
 
 #[test]
-fn dqn_stabiliser_keys_default_to_the_paper_and_map_to_the_learner() {
+fn dqn_stabiliser_keys_are_on_by_default_literal_in_paper_literal_and_map_to_the_learner() {
     use mahdrl::agents::dqn::DqnStability;
     use mahdrl::config::TargetActions;
     let d = Config::default().dqn;
     assert_eq!(
         (d.huber_delta, d.grad_clip_norm, d.double),
-        (0.0, 0.0, false)
+        (1.0, 10.0, true)
     );
-    assert_eq!(d.target_actions, TargetActions::All);
-    assert!(d.stability().is_paper());
+    assert_eq!(d.target_actions, TargetActions::KnownInodes);
+    assert!(!d.stability().is_paper());
+    let literal = Config::load(Some(&config_file("paper_literal.toml")), &[]).unwrap();
+    assert!(literal.dqn.stability().is_paper());
+    assert_eq!(literal.dqn.target_actions, TargetActions::All);
     let c = set(&[
         "dqn.huber_delta=1.5",
         "dqn.grad_clip_norm=10",
@@ -696,4 +699,80 @@ fn train_random_steps_defaults_to_none() {
     );
     let msg = err_msg(set(&["train.random_steps=-1"]));
     assert_contains(&msg, &["train.random_steps"]);
+}
+
+/// The keys whose defaults depart from the paper's literal text (README "Departures from the
+/// paper"), with the default and the literal value (MODEL.md §8–§9) of each.
+fn departures(c: &Config) -> Vec<(&'static str, String)> {
+    vec![
+        ("reward.xi", format!("{:?}", c.reward.xi)),
+        ("sac.hidden", format!("{:?}", c.sac.hidden)),
+        ("sac.alpha_lr", format!("{:?}", c.sac.alpha_lr)),
+        ("sac.alpha0", format!("{:?}", c.sac.alpha0)),
+        ("dqn.hidden", format!("{:?}", c.dqn.hidden)),
+        ("dqn.huber_delta", format!("{:?}", c.dqn.huber_delta)),
+        ("dqn.grad_clip_norm", format!("{:?}", c.dqn.grad_clip_norm)),
+        ("dqn.double", format!("{:?}", c.dqn.double)),
+        ("dqn.target_actions", format!("{:?}", c.dqn.target_actions)),
+    ]
+}
+
+#[test]
+fn paper_literal_restores_every_departure_and_nothing_else() {
+    let literal = Config::load(Some(&config_file("paper_literal.toml")), &[]).unwrap();
+    // MODEL.md §8: ξ = (20, 0.01, 1e-6, 1); §9: 3 × 256 hidden units, α auto-tuned from 1 at
+    // lr 2e-4, ½·MSE, no clipping, no double DQN, the target's max over all W actions.
+    let want = [
+        "[20.0, 0.01, 1e-6, 1.0]",
+        "[256, 256, 256]",
+        "0.0002",
+        "1.0",
+        "[256, 256, 256]",
+        "0.0",
+        "0.0",
+        "false",
+        "All",
+    ];
+    let got = departures(&literal);
+    for ((key, value), want) in got.iter().zip(want) {
+        assert_eq!(value, want, "paper_literal.toml: {key}");
+    }
+    // every departure differs from the default ...
+    for ((key, d), (_, l)) in departures(&Config::default()).iter().zip(&got) {
+        assert_ne!(
+            d, l,
+            "{key} is listed as a departure but its default is literal"
+        );
+    }
+    // ... and restoring them gives the default back: nothing else differs.
+    let mut back = literal.clone();
+    let d = Config::default();
+    back.reward.xi = d.reward.xi;
+    back.sac.hidden = d.sac.hidden.clone();
+    back.sac.alpha_lr = d.sac.alpha_lr;
+    back.sac.alpha0 = d.sac.alpha0;
+    back.dqn.hidden = d.dqn.hidden.clone();
+    back.dqn.huber_delta = d.dqn.huber_delta;
+    back.dqn.grad_clip_norm = d.dqn.grad_clip_norm;
+    back.dqn.double = d.dqn.double;
+    back.dqn.target_actions = d.dqn.target_actions;
+    assert_eq!(back, d);
+    // example_literal.toml: the network example with the same literal learners.
+    let ex = Config::load(Some(&config_file("example_literal.toml")), &[]).unwrap();
+    let mut want_ex = literal;
+    want_ex.scenario.uavs = 2;
+    want_ex.scenario.wns = 4;
+    want_ex.scenario.area_m = [300.0, 300.0];
+    assert_eq!(ex, want_ex);
+}
+
+#[test]
+fn sac_alpha_lr_zero_keeps_alpha_fixed_and_negative_is_refused() {
+    assert_eq!(Config::default().sac.alpha_lr, 0.0);
+    assert_eq!(Config::default().sac.alpha0, 0.2);
+    let msg = err_msg(set(&["sac.alpha_lr=-1e-4"]));
+    assert_contains(
+        &msg,
+        &["sac.alpha_lr = -0.0001 must be finite and >= 0 (0: α fixed at sac.alpha0)"],
+    );
 }

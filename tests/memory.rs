@@ -18,6 +18,8 @@ fn tiny(extra: &[&str]) -> Config {
         "dqn.batch=8",
         "sac.buffer=1000",
         "dqn.buffer=1000",
+        // the paper's DQN target, whose replay stores no next-valid mask
+        "dqn.target_actions=\"all\"",
     ]
     .iter()
     .map(|s| s.to_string())
@@ -157,8 +159,10 @@ fn eval_estimate_counts_networks_per_worker_and_no_replay() {
 }
 
 #[test]
-fn the_paper_config_fits_in_two_gigabytes() {
-    let cfg = Config::default();
+fn the_paper_literal_config_fits_in_two_gigabytes() {
+    // configs/paper_literal.toml: the paper's 256-unit networks and DQN target.
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/paper_literal.toml");
+    let cfg = Config::load(Some(&path), &[]).unwrap();
     let e = Estimate::of(
         &cfg,
         &Workload::Train {

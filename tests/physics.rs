@@ -582,6 +582,8 @@ fn weighted_reward() {
 /// UAVs: u0 = (16, 10), u1 = (10, 18).
 fn e2e_config() -> Config {
     let mut c = Config::default();
+    // The hand-computed rewards below use the paper's ξ (README "Departures from the paper").
+    c.reward.xi = [20.0, 0.01, 1e-6, 1.0];
     c.scenario.uavs = 2;
     c.scenario.wns = 3;
     c.scenario.area_m = [60.0, 40.0];

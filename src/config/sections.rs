@@ -258,6 +258,8 @@ pub enum WetRatio {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct RewardConfig {
+    /// ξ1..ξ4. Default ξ1 = 2e4, a departure from the paper's 20 (README "Departures from
+    /// the paper"; `configs/paper_literal.toml` restores it).
     pub xi: [f64; 4],
     pub hoe: bool,
     /// Our addition (MODEL.md §12's last row): which denominator the WET share uses.
@@ -267,7 +269,7 @@ pub struct RewardConfig {
 impl Default for RewardConfig {
     fn default() -> Self {
         Self {
-            xi: [20.0, 0.01, 1e-6, 1.0],
+            xi: [2e4, 0.01, 1e-6, 1.0],
             hoe: true,
             wet_ratio: WetRatio::Harvested,
         }
@@ -278,9 +280,12 @@ impl Default for RewardConfig {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SacConfig {
+    /// Hidden layer widths. Default [64, 64] (the paper: three of 256).
     pub hidden: Vec<usize>,
     pub lr: f64,
+    /// Learning rate of log α; 0 keeps α fixed at `alpha0` (the default; the paper: 2e-4).
     pub alpha_lr: f64,
+    /// Initial temperature. Default 0.2 (the paper: 1).
     pub alpha0: f64,
     pub target_entropy: f64,
     pub gamma: f64,
@@ -297,10 +302,10 @@ pub struct SacConfig {
 impl Default for SacConfig {
     fn default() -> Self {
         Self {
-            hidden: vec![256, 256, 256],
+            hidden: vec![64, 64],
             lr: 3e-4,
-            alpha_lr: 2e-4,
-            alpha0: 1.0,
+            alpha_lr: 0.0,
+            alpha0: 0.2,
             target_entropy: -3.0,
             gamma: 0.99,
             tau: 0.999,
@@ -337,6 +342,7 @@ pub enum TargetActions {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct DqnConfig {
+    /// Hidden layer widths. Default [64, 64] (the paper: three of 256).
     pub hidden: Vec<usize>,
     pub lr_start: f64,
     pub lr_end: f64,
@@ -347,12 +353,14 @@ pub struct DqnConfig {
     pub buffer: usize,
     pub batch: usize,
     pub next_obs: NextObs,
-    /// Huber threshold δ on the TD error; 0: the paper's ½·MSE.
+    /// Huber threshold δ on the TD error; 0: the paper's ½·MSE. Default 1.
     pub huber_delta: f64,
-    /// Global gradient-norm limit of each update; 0: no clipping.
+    /// Global gradient-norm limit of each update; 0: no clipping (the paper's). Default 10.
     pub grad_clip_norm: f64,
-    /// Double-DQN target (the evaluate net picks a', the target net values it).
+    /// Double-DQN target (the evaluate net picks a', the target net values it). Default
+    /// on (the paper: off).
     pub double: bool,
+    /// Default `known_inodes` (the paper: `all`).
     pub target_actions: TargetActions,
 }
 
@@ -371,7 +379,7 @@ impl DqnConfig {
 impl Default for DqnConfig {
     fn default() -> Self {
         Self {
-            hidden: vec![256, 256, 256],
+            hidden: vec![64, 64],
             lr_start: 0.01,
             lr_end: 1e-6,
             eps_start: 0.9,
@@ -381,10 +389,10 @@ impl Default for DqnConfig {
             buffer: 131072,
             batch: 128,
             next_obs: NextObs::SameSubslot,
-            huber_delta: 0.0,
-            grad_clip_norm: 0.0,
-            double: false,
-            target_actions: TargetActions::All,
+            huber_delta: 1.0,
+            grad_clip_norm: 10.0,
+            double: true,
+            target_actions: TargetActions::KnownInodes,
         }
     }
 }

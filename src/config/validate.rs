@@ -351,7 +351,16 @@ impl Config {
         let q = &self.sac;
         check_network("sac.hidden", &q.hidden)?;
         positive("sac.lr", q.lr)?;
-        positive("sac.alpha_lr", q.alpha_lr)?;
+        ensure(
+            q.alpha_lr >= 0.0 && q.alpha_lr.is_finite(),
+            &["sac.alpha_lr"],
+            || {
+                format!(
+                    "sac.alpha_lr = {} must be finite and >= 0 (0: α fixed at sac.alpha0)",
+                    q.alpha_lr
+                )
+            },
+        )?;
         positive("sac.alpha0", q.alpha0)?;
         ensure(
             q.alpha_min >= 0.0 && q.alpha_min.is_finite(),

@@ -225,7 +225,8 @@ mod tests {
         assert_eq!((l.tier1.len(), l.tier2.len()), (2, 0));
         let l = Learners::new(&c, Scheme::Mahdrl, 1).unwrap();
         assert_eq!((l.tier1.len(), l.tier2.len()), (2, 2));
-        assert!(l.tier1[0].has_v() && l.tier1[0].alpha() == c.sac.alpha0);
+        // α = exp(f32(ln alpha0)): within f32 rounding of alpha0 (0.2 by default).
+        assert!(l.tier1[0].has_v() && (l.tier1[0].alpha() - c.sac.alpha0).abs() < 1e-7);
         let d = Learners::new(&c, Scheme::DdpgDqn, 1).unwrap();
         let refused = Learners::new(&c, Scheme::Greedy, 1).err().unwrap();
         assert_eq!(refused.to_string(), "scheme `greedy` has no learners");

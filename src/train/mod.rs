@@ -669,7 +669,7 @@ mod tests {
             }
         }
         // With the paper's target no mask is stored.
-        let cfg = tiny(&[]);
+        let cfg = tiny(&["dqn.target_actions=\"all\""]);
         let mut t = Trainer::new(&cfg, Mask::new(Scheme::Mahdrl, None), 1, 3).unwrap();
         t.train_episode().unwrap();
         assert!(stored(&mut t, 0).iter().all(|(_, _, v)| v.is_none()));
