@@ -215,7 +215,7 @@ fn train_all_writes_every_learning_scheme_with_its_columns() {
         let mut last_elapsed = 0.0;
         for (i, r) in rows.iter().enumerate() {
             let what = format!("{folder} episode {}", i + 1);
-            assert_eq!(r.len(), 25, "{what}: {r:?}");
+            assert_eq!(r.len(), 26, "{what}: {r:?}");
             assert_eq!(r[c("scheme")], scheme, "{what}");
             assert_eq!(r[c("episode")], (i + 1).to_string(), "{what}");
             assert!(finite(&what, &r[c("c_total")]) >= 0.0, "{what}: c_total");
@@ -247,8 +247,9 @@ fn train_all_writes_every_learning_scheme_with_its_columns() {
             assert!(el >= last_elapsed, "{what}: elapsed_s decreases");
             last_elapsed = el;
             // The weighted reward terms are per-slot means over the T slots and U UAVs, and
-            // return_sac is the UAVs' mean return: return_sac = T·(r_wet + r_wdc + r_es + r_sd).
-            let terms: f64 = ["r_wet", "r_wdc", "r_es", "r_sd"]
+            // return_sac is the UAVs' mean return: return_sac = T·(r_wet + … + r_bat).
+            assert_eq!(r[c("r_bat")], "0", "{what}: no battery penalty by default");
+            let terms: f64 = ["r_wet", "r_wdc", "r_es", "r_sd", "r_bat"]
                 .iter()
                 .map(|t| finite(&what, &r[c(t)]))
                 .sum();
@@ -364,6 +365,55 @@ fn epsilon_follows_the_geometric_schedule_to_eps_end() {
     }
     assert_eq!(rows[0][ce], "0.9");
     assert_close("last ε", num(&rows[4][ce]), 0.02, 1e-12);
+}
+
+/// `reward.battery_penalty = 2` with B_U^max = 3.3e4 J, B_U^min = 3e4 J: a UAV spends at least
+/// the 936 W of its most economical speed a slot, so it is below B_U^min from slot 4 at the
+/// latest; `r_bat` is −2 × the share of UAV-slots below it, and return_sac still equals T·Σ r.
+#[test]
+fn battery_penalty_shows_in_r_bat_and_the_return() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("bat");
+    train_tiny(
+        &out,
+        &[
+            "reward.battery_penalty=2",
+            "uav.battery_max_j=3.3e4",
+            "uav.battery_min_j=3e4",
+        ],
+        &["--episodes", "2"],
+    );
+    let (h, rows) = csv(&out.join("train.csv"));
+    for r in &rows {
+        let r_bat = num(&r[col(&h, "r_bat")]);
+        // at least slots 4..=12 of 12 below: r_bat ≤ −2·9/12 = −1.5; at most all: −2.
+        assert!((-2.0..=-1.5).contains(&r_bat), "r_bat {r_bat}");
+        let terms: f64 = ["r_wet", "r_wdc", "r_es", "r_sd", "r_bat"]
+            .iter()
+            .map(|t| num(&r[col(&h, t)]))
+            .sum();
+        assert_close(
+            "return_sac",
+            TINY_T as f64 * terms,
+            num(&r[col(&h, "return_sac")]),
+            1e-9,
+        );
+    }
+    let msg = fails(&args(
+        None,
+        "train",
+        &TINY,
+        &[
+            "--set",
+            "reward.battery_penalty=-1",
+            "--out",
+            &p(&tmp.path().join("neg")),
+        ],
+    ));
+    assert!(
+        msg.contains("reward.battery_penalty = -1 must be finite and >= 0"),
+        "{msg}"
+    );
 }
 
 /// The default temperature is fixed (`sac.alpha_lr = 0`): every episode reports α = 0.2 on

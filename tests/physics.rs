@@ -564,12 +564,63 @@ fn weighted_reward() {
         b_wdc: -20.0,
         b_es: 3.7e5,
         b_sd: -1.0,
+        b_bat: -1.0,
     };
-    close(parts.weighted(&[20.0, 0.01, 1e-6, 1.0]), -0.81, 0.0, 1e-12);
-    assert_eq!(
-        RewardParts::default().weighted(&[20.0, 0.01, 1e-6, 1.0]),
-        0.0
-    );
+    let xi = [20.0, 0.01, 1e-6, 1.0];
+    close(parts.weighted(&xi), -0.81, 0.0, 1e-12);
+    assert_eq!(RewardParts::default().weighted(&xi), 0.0);
+    // With ξ_B = 5 and b_BAT = −1: −0.81 − 5 = −5.81; ξ_B = 0 is the paper's sum, bit for bit.
+    close(parts.total(&xi, 5.0), -5.81, 0.0, 1e-12);
+    assert_eq!(parts.total(&xi, 0.0), parts.weighted(&xi));
+}
+
+/// b_BAT and ξ_B (`reward.battery_penalty`): one UAV hovering with WET on, B_U^max = 1500 J,
+/// B_U^min = 100 J. Slot 1 uses P_pro(0)·θ + P_U·θ = 1371.32 + 1 = 1372.32 J → B_u[2] =
+/// 127.68 J ≥ 100: b_BAT = 0. Slot 2: B_u[3] = max(127.68 − 1372.32, 0) = 0 < 100: b_BAT = −1.
+/// Slot 3: grounded at 0 J, still below: −1. With ξ_B = 7 the reward is 7 lower exactly there.
+#[test]
+fn battery_penalty_applies_while_a_uav_is_below_its_minimum() {
+    let mut c = Config::default();
+    c.scenario.uavs = 1;
+    c.scenario.wns = 1;
+    c.scenario.area_m = [40.0, 40.0];
+    c.scenario.slots = 3;
+    c.scenario.subslots = 1;
+    c.scenario.wn_positions = Some(vec![[30.0, 30.0]]);
+    c.scenario.uav_start = Some(vec![[10.0, 10.0]]);
+    c.uav.battery_max_j = 1500.0;
+    c.uav.battery_min_j = 100.0;
+    c.schemes.phase_split_grid = vec![1];
+    c.validate().unwrap();
+    let play = |penalty: f64| {
+        let mut c = c.clone();
+        c.reward.battery_penalty = penalty;
+        let mut env = Env::new(&c);
+        env.reset(3);
+        let mut out = Vec::new();
+        for _ in 0..3 {
+            env.begin_slot(&[Tier1Action {
+                heading: 0.0,
+                speed: 0.0,
+                wet: true,
+            }]);
+            env.subslot(&prefs_of(&[&[]], 1));
+            let rec = env.end_slot().clone();
+            out.push((rec.parts[0].b_bat, rec.reward[0], env.uav_batteries_j()[0]));
+        }
+        out
+    };
+    let paper = play(0.0);
+    let penalised = play(7.0);
+    near(paper[0].2, 127.68);
+    assert_eq!(paper[1].2, 0.0);
+    let want_bat = [0.0, -1.0, -1.0];
+    for t in 0..3 {
+        assert_eq!(paper[t].0, want_bat[t], "b_BAT of slot {}", t + 1);
+        assert_eq!(penalised[t].0, want_bat[t]);
+        close(penalised[t].1, paper[t].1 + 7.0 * want_bat[t], 0.0, 1e-12);
+    }
+    assert_eq!(penalised[0].1, paper[0].1);
 }
 
 // ---------------------------------------------------------------------------------------

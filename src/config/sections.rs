@@ -261,6 +261,9 @@ pub struct RewardConfig {
     /// ξ1..ξ4. Default ξ1 = 2e4, a departure from the paper's 20 (README "Departures from
     /// the paper"; `configs/paper_literal.toml` restores it).
     pub xi: [f64; 4],
+    /// Our addition: ξ_B, the per-slot penalty `ξ_B·b_BAT` for a UAV whose battery is below
+    /// B_U^min after the slot (0: none, the paper's reward).
+    pub battery_penalty: f64,
     pub hoe: bool,
     /// Our addition (MODEL.md §12's last row): which denominator the WET share uses.
     pub wet_ratio: WetRatio,
@@ -270,6 +273,7 @@ impl Default for RewardConfig {
     fn default() -> Self {
         Self {
             xi: [2e4, 0.01, 1e-6, 1.0],
+            battery_penalty: 0.0,
             hoe: true,
             wet_ratio: WetRatio::Harvested,
         }

@@ -342,6 +342,16 @@ impl Config {
             positive(key, v)?;
         }
 
+        ensure(
+            self.reward.battery_penalty >= 0.0 && self.reward.battery_penalty.is_finite(),
+            &["reward.battery_penalty"],
+            || {
+                format!(
+                    "reward.battery_penalty = {} must be finite and >= 0 (0: none)",
+                    self.reward.battery_penalty
+                )
+            },
+        )?;
         for (i, &x) in self.reward.xi.iter().enumerate() {
             ensure(x >= 0.0, &["reward.xi"], || {
                 format!("reward.xi[{i}] = {x} must be >= 0")

@@ -58,6 +58,8 @@ pub struct Params {
     pub v_max: f64,
     pub safe_distance_m: f64,
     pub xi: [f64; 4],
+    /// ξ_B, the weight of b_BAT (`reward.battery_penalty`).
+    pub battery_penalty: f64,
     pub hoe: bool,
     pub wet_ratio: WetRatio,
     pub uav_start: Option<Vec<[f64; 2]>>,
@@ -101,6 +103,7 @@ impl Params {
             v_max: c.uav.v_max,
             safe_distance_m: c.uav.safe_distance_m,
             xi: c.reward.xi,
+            battery_penalty: c.reward.battery_penalty,
             hoe: c.reward.hoe,
             wet_ratio: c.reward.wet_ratio,
             uav_start: s.uav_start.clone(),
@@ -552,9 +555,10 @@ impl Env {
                 } else {
                     0.0
                 },
+                b_bat: reward::b_bat(self.uav_battery_j[u], p.uav_battery_min_j),
             };
             rec.parts[u] = parts;
-            rec.reward[u] = parts.weighted(&p.xi);
+            rec.reward[u] = parts.total(&p.xi, p.battery_penalty);
         }
         &self.record
     }

@@ -10,12 +10,35 @@ pub struct RewardParts {
     pub b_wdc: f64,
     pub b_es: f64,
     pub b_sd: f64,
+    /// Our addition: `b_BAT = −1` if `B_u[t+1] < B_U^min`, else 0 (the constraint the paper
+    /// states but b_ES only weighs linearly).
+    pub b_bat: f64,
 }
 
 impl RewardParts {
     /// `r = ξ1·b_WET + ξ2·b_WDC + ξ3·b_ES + ξ4·b_SD`.
     pub fn weighted(&self, xi: &[f64; 4]) -> f64 {
         xi[0] * self.b_wet + xi[1] * self.b_wdc + xi[2] * self.b_es + xi[3] * self.b_sd
+    }
+
+    /// The paper's weighted sum plus `ξ_B·b_BAT` (`reward.battery_penalty`; 0: the paper's
+    /// reward, unchanged to the bit).
+    pub fn total(&self, xi: &[f64; 4], battery_penalty: f64) -> f64 {
+        let r = self.weighted(xi);
+        if battery_penalty == 0.0 {
+            r
+        } else {
+            r + battery_penalty * self.b_bat
+        }
+    }
+}
+
+/// `b_BAT`: −1 when the UAV's battery after the slot is below `B_U^min`, else 0.
+pub fn b_bat(battery_after_j: f64, battery_min_j: f64) -> f64 {
+    if battery_after_j < battery_min_j {
+        -1.0
+    } else {
+        0.0
     }
 }
 

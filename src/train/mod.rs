@@ -303,6 +303,7 @@ impl Trainer {
             r_wdc: sc.diag.reward_term(1),
             r_es: sc.diag.reward_term(2),
             r_sd: sc.diag.reward_term(3),
+            r_bat: sc.diag.reward_term(4),
             entropy: sc.diag.entropy.get(),
             q_abs_mean: sc.diag.q_abs_mean.get(),
             q_abs_max: sc.diag.q_abs_max.max(),
@@ -523,6 +524,7 @@ impl Controller for Learning {
             {
                 sc.diag.reward_terms[i] += xi[i] * b;
             }
+            sc.diag.reward_terms[4] += self.cfg.reward.battery_penalty * parts.b_bat;
             sc.diag.uav_slots += 1;
             self.sac_replay[u].push(ContinuousTransition {
                 state: &sc.state,
