@@ -70,6 +70,13 @@ fn non_negative(key: &str, v: f64) -> Result<(), ConfigError> {
     ensure(v >= 0.0, &[key], || format!("{key} = {v} must be >= 0"))
 }
 
+/// `v` finite and ≥ 0; `zero` says what 0 means for the key.
+fn finite_non_negative(key: &str, v: f64, zero: &str) -> Result<(), ConfigError> {
+    ensure(v >= 0.0 && v.is_finite(), &[key], || {
+        format!("{key} = {v} must be finite and >= 0 (0: {zero})")
+    })
+}
+
 fn unit_interval(key: &str, v: f64) -> Result<(), ConfigError> {
     ensure((0.0..=1.0).contains(&v), &[key], || {
         format!("{key} = {v} must be in [0, 1]")
@@ -342,15 +349,10 @@ impl Config {
             positive(key, v)?;
         }
 
-        ensure(
-            self.reward.battery_penalty >= 0.0 && self.reward.battery_penalty.is_finite(),
-            &["reward.battery_penalty"],
-            || {
-                format!(
-                    "reward.battery_penalty = {} must be finite and >= 0 (0: none)",
-                    self.reward.battery_penalty
-                )
-            },
+        finite_non_negative(
+            "reward.battery_penalty",
+            self.reward.battery_penalty,
+            "none",
         )?;
         for (i, &x) in self.reward.xi.iter().enumerate() {
             ensure(x >= 0.0, &["reward.xi"], || {
@@ -361,36 +363,13 @@ impl Config {
         let q = &self.sac;
         check_network("sac.hidden", &q.hidden)?;
         positive("sac.lr", q.lr)?;
-        ensure(
-            q.alpha_lr >= 0.0 && q.alpha_lr.is_finite(),
-            &["sac.alpha_lr"],
-            || {
-                format!(
-                    "sac.alpha_lr = {} must be finite and >= 0 (0: α fixed at sac.alpha0)",
-                    q.alpha_lr
-                )
-            },
-        )?;
+        finite_non_negative("sac.alpha_lr", q.alpha_lr, "α fixed at sac.alpha0")?;
         positive("sac.alpha0", q.alpha0)?;
-        ensure(
-            q.alpha_min >= 0.0 && q.alpha_min.is_finite(),
-            &["sac.alpha_min"],
-            || {
-                format!(
-                    "sac.alpha_min = {} must be finite and >= 0 (0: no floor)",
-                    q.alpha_min
-                )
-            },
-        )?;
-        ensure(
-            q.ddpg_noise_std >= 0.0 && q.ddpg_noise_std.is_finite(),
-            &["sac.ddpg_noise_std"],
-            || {
-                format!(
-                    "sac.ddpg_noise_std = {} must be finite and >= 0 (0: no exploration noise)",
-                    q.ddpg_noise_std
-                )
-            },
+        finite_non_negative("sac.alpha_min", q.alpha_min, "no floor")?;
+        finite_non_negative(
+            "sac.ddpg_noise_std",
+            q.ddpg_noise_std,
+            "no exploration noise",
         )?;
         unit_interval("sac.gamma", q.gamma)?;
         ensure((0.0..1.0).contains(&q.tau), &["sac.tau"], || {
@@ -407,14 +386,8 @@ impl Config {
         unit_interval("dqn.gamma", d.gamma)?;
         at_least_one("dqn.target_sync", d.target_sync)?;
         check_replay("dqn", d.buffer, d.batch)?;
-        for (key, v) in [
-            ("dqn.huber_delta", d.huber_delta),
-            ("dqn.grad_clip_norm", d.grad_clip_norm),
-        ] {
-            ensure(v >= 0.0 && v.is_finite(), &[key], || {
-                format!("{key} = {v} must be finite and >= 0 (0: off)")
-            })?;
-        }
+        finite_non_negative("dqn.huber_delta", d.huber_delta, "off")?;
+        finite_non_negative("dqn.grad_clip_norm", d.grad_clip_norm, "off")?;
 
         let t = &self.train;
         at_least_one("train.episodes", t.episodes)?;
