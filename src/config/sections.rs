@@ -301,6 +301,9 @@ pub struct SacConfig {
     /// σ of the `ddpg-dqn` benchmark's Gaussian exploration noise on its action (MODEL.md
     /// §9; DDPG takes its networks and optimiser from this section too).
     pub ddpg_noise_std: f64,
+    /// Steps of the tier-1 return before the bootstrap (1: the one-step target of the
+    /// paper; n > 1: Σ γ^i r_{t+i} over n steps, bootstrapped with γ^n; SAC and DDPG).
+    pub n_step: usize,
 }
 
 impl Default for SacConfig {
@@ -317,6 +320,7 @@ impl Default for SacConfig {
             batch: 128,
             alpha_min: 0.0,
             ddpg_noise_std: 0.1,
+            n_step: 1,
         }
     }
 }

@@ -376,6 +376,7 @@ impl Config {
             format!("sac.tau = {} must be in [0, 1) (keep-fraction)", q.tau)
         })?;
         check_replay("sac", q.buffer, q.batch)?;
+        at_least_one("sac.n_step", q.n_step)?;
 
         let d = &self.dqn;
         check_network("dqn.hidden", &d.hidden)?;

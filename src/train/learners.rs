@@ -7,6 +7,7 @@ use crate::agents::ddpg::{DdpgAgent, DdpgParams};
 use crate::agents::dqn::{DqnAgent, DqnParams};
 use crate::agents::fused::{FusedDdpg, FusedDqn, FusedSac};
 use crate::agents::learner::{Tier1Learner, Tier2Learner, ACTION_DIM};
+use crate::agents::replay::NStep;
 use crate::agents::sac::{SacAgent, SacParams};
 use crate::config::{Backend, Config};
 use crate::env::observe;
@@ -26,7 +27,7 @@ pub fn sac_params(cfg: &Config, obs: usize, state: usize) -> SacParams {
         alpha_lr: s.alpha_lr,
         alpha0: s.alpha0,
         target_entropy: s.target_entropy,
-        gamma: s.gamma,
+        gamma: NStep::bootstrap_discount(s.n_step, s.gamma),
         tau: s.tau,
         batch: s.batch,
         alpha_min: s.alpha_min,
@@ -43,7 +44,7 @@ pub fn ddpg_params(cfg: &Config, obs: usize, state: usize) -> DdpgParams {
         act_dim: ACTION_DIM,
         hidden: s.hidden.clone(),
         lr: s.lr,
-        gamma: s.gamma,
+        gamma: NStep::bootstrap_discount(s.n_step, s.gamma),
         tau: s.tau,
         batch: s.batch,
         noise_std: s.ddpg_noise_std,

@@ -12,7 +12,7 @@ use crate::agents::dqn::DqnStats;
 use crate::agents::exp_decay;
 use crate::agents::fused::ContinuousSlices;
 use crate::agents::learner::{Mode, Tier1Learner, Tier1Losses, Tier2Learner, ACTION_DIM};
-use crate::agents::replay::{ContinuousReplay, ContinuousTransition, DqnReplay, DqnSlices};
+use crate::agents::replay::{ContinuousReplay, ContinuousTransition, DqnReplay, DqnSlices, NStep};
 use crate::config::{Config, NextObs, TargetActions};
 use crate::env::{Env, PreferenceOrders, Tier1Action};
 use crate::schemes::kind::{Mask, Tier2Kind};
@@ -41,6 +41,8 @@ pub(crate) struct Learning {
     tier2_kind: Tier2Kind,
     pub(crate) learners: Learners,
     pub(crate) sac_replay: Vec<ContinuousReplay>,
+    /// Each UAV's tier-1 steps not yet stored (`sac.n_step`; empty between episodes).
+    sac_nstep: Vec<NStep>,
     pub(crate) dqn_replay: Vec<DqnReplay>,
     /// Warm-up actions, ε-greedy exploration, the random tier-2 rule and batch sampling.
     pub(crate) rng: ChaCha8Rng,
@@ -156,6 +158,7 @@ impl Trainer {
         let obs = crate::env::observe::tier1_len_of(&cfg);
         let obs2 = crate::env::observe::tier2_len(w_n);
         let mut sac_replay = Vec::new();
+        let mut sac_nstep = Vec::new();
         let mut dqn_replay = Vec::new();
         for _ in 0..u_n {
             sac_replay.push(ContinuousReplay::new(
@@ -164,6 +167,7 @@ impl Trainer {
                 obs,
                 ACTION_DIM,
             )?);
+            sac_nstep.push(NStep::new(cfg.sac.n_step, cfg.sac.gamma)?);
             if tier2_kind == Tier2Kind::Dqn {
                 let valid_width = match cfg.dqn.target_actions {
                     TargetActions::All => 0,
@@ -189,6 +193,7 @@ impl Trainer {
                 mask,
                 tier2_kind,
                 sac_replay,
+                sac_nstep,
                 dqn_replay,
                 rng,
                 episodes_done: 0,
@@ -526,15 +531,18 @@ impl Controller for Learning {
             }
             sc.diag.reward_terms[4] += self.cfg.reward.battery_penalty * parts.b_bat;
             sc.diag.uav_slots += 1;
-            self.sac_replay[u].push(ContinuousTransition {
-                state: &sc.state,
-                obs: &sc.state[u * o1..(u + 1) * o1],
-                action: &sc.squashed[u],
-                reward: r as f32,
-                next_state: &sc.next_state,
-                next_obs: &sc.next_state[u * o1..(u + 1) * o1],
-                done,
-            })?;
+            self.sac_nstep[u].push(
+                ContinuousTransition {
+                    state: &sc.state,
+                    obs: &sc.state[u * o1..(u + 1) * o1],
+                    action: &sc.squashed[u],
+                    reward: r as f32,
+                    next_state: &sc.next_state,
+                    next_obs: &sc.next_state[u * o1..(u + 1) * o1],
+                    done,
+                },
+                &mut self.sac_replay[u],
+            )?;
         }
         if self.tier2_kind == Tier2Kind::Dqn {
             self.store_tier2(env, done)?;
@@ -676,6 +684,64 @@ mod tests {
         t.train_episode().unwrap();
         assert!(stored(&mut t, 0).iter().all(|(_, _, v)| v.is_none()));
     }
+    /// Every stored tier-1 transition as (state, reward, next_state, done).
+    fn stored_tier1(t: &mut Trainer, u: usize) -> Vec<(Vec<f32>, f32, Vec<f32>, f32)> {
+        let r = &mut t.learning.sac_replay[u];
+        let idx: Vec<usize> = (0..r.len()).collect();
+        let b = r.gather(&idx).unwrap();
+        let state = b.state.to_vec2::<f32>().unwrap();
+        let reward = b.reward.to_vec2::<f32>().unwrap();
+        let next = b.next_state.to_vec2::<f32>().unwrap();
+        let done = b.done.to_vec2::<f32>().unwrap();
+        (0..idx.len())
+            .map(|i| (state[i].clone(), reward[i][0], next[i].clone(), done[i][0]))
+            .collect()
+    }
+
+    #[test]
+    fn n_step_stores_each_slot_with_the_discounted_sum_of_the_next_n_rewards() {
+        // Warm-up slots only (uniform tier-1 actions from the trainer's stream, no tier-1
+        // step), so n = 1 and n = 3 play the same episode of T = 6 slots; row t of n = 3
+        // must be r_t + γ r_{t+1} + γ² r_{t+2} (fewer terms past T), bootstrapping from
+        // s_{t+3}, done for t ≥ T − 3 (its window reaches the terminal slot).
+        let play = |n: &str| {
+            let cfg = tiny(&["train.random_steps=1000", &format!("sac.n_step={n}")]);
+            let mut t = Trainer::new(&cfg, Mask::new(Scheme::Mahdrl, None), 1, 3).unwrap();
+            t.train_episode().unwrap();
+            assert!(t.learning.sac_nstep.iter().all(|a| a.held() == 0));
+            t
+        };
+        let (mut one, mut three) = (play("1"), play("3"));
+        let gamma = 0.99f64;
+        for u in 0..2 {
+            let (a, b) = (stored_tier1(&mut one, u), stored_tier1(&mut three, u));
+            assert_eq!((a.len(), b.len()), (6, 6), "UAV {u}");
+            for t in 0..6 {
+                let want: f64 = (t..(t + 3).min(6))
+                    .map(|i| gamma.powi((i - t) as i32) * f64::from(a[i].1))
+                    .sum();
+                assert_eq!(b[t].0, a[t].0, "UAV {u}, slot {t}: state");
+                assert!(
+                    (f64::from(b[t].1) - want).abs() <= 1e-6 * want.abs().max(1.0),
+                    "UAV {u}, slot {t}: reward {} vs {want}",
+                    b[t].1
+                );
+                let last = (t + 2).min(5);
+                assert_eq!(b[t].2, a[last].2, "UAV {u}, slot {t}: next state");
+                assert_eq!(b[t].3, if t >= 3 { 1.0 } else { 0.0 }, "UAV {u}, slot {t}");
+            }
+            assert!(a.iter().map(|r| r.1).any(|r| r != 0.0), "UAV {u}: rewards all 0");
+        }
+        // The bootstrap of the stored transitions is discounted by γ³.
+        let cfg = tiny(&["sac.n_step=3"]);
+        let obs = crate::env::observe::tier1_len_of(&cfg);
+        let sac = super::learners::sac_params(&cfg, obs, 2 * obs);
+        assert_eq!(sac.gamma, 0.99 * 0.99 * 0.99);
+        assert_eq!(super::learners::ddpg_params(&cfg, obs, 2 * obs).gamma, sac.gamma);
+        let err = Config::load(None, &["sac.n_step=0".to_string()]).unwrap_err();
+        assert!(format!("{err:#}").contains("sac.n_step"), "{err:#}");
+    }
+
     #[test]
     fn random_warm_up_makes_no_tier1_step_for_its_slots_and_counts_across_episodes() {
         // T = 6, random_steps = 9: episode 1 (slots 0–5 of the run) and slots 6–8 of

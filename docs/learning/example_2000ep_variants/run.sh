@@ -1,22 +1,27 @@
 #!/bin/bash
 # Network example, 2000 episodes, the defaults (= docs/learning.md §4's settings) plus one
 # change per variant. Usage: run.sh VARIANT SEED... (one --threads 1 run per seed, nice 19).
-# Re-run to resume. Binary: runs/study_var/mahdrl (a copy, so rebuilding does not disturb it).
+# Re-run to resume. Binary: $MAHDRL, default runs/study_var/mahdrl (a copy, so rebuilding does
+# not disturb it).
 #   battery20  reward.battery_penalty = 20 (ξ_B·b_BAT while a UAV is below B_U^min)
 #   xi1_2e3    reward.xi = [2e3, 0.01, 1e-6, 1] (ξ1 ten times smaller: WET ≈ 2.5/slot, WDC ≈ 1)
 #   battery20_xi1_2e3  both
 #   battery20_slot     battery20 with observe.slot_index = true (t/T in the tier-1 observation:
 #                      how many slots the battery must last)
+#   xi1_2e3_tau995     xi1_2e3 with sac.tau = 0.995 (targets follow 5x faster, CleanRL's 0.005)
+#   xi1_2e3_nstep3     xi1_2e3 with sac.n_step = 3 (three-step returns for tier 1)
 # Evaluation (10 test episodes, the seeds of §4):
 #   mahdrl eval --config runs/study_var/V/seed1/config.toml --checkpoint runs/study_var/V \
 #     --seed 77 --episodes 10 --out runs/study_var/V_eval
-M=/work/main/runs/study_var/mahdrl
+M=${MAHDRL:-/work/main/runs/study_var/mahdrl}
 CFG=/work/main/configs/example.toml
 variant=$1; shift
 case $variant in
   battery20) SETS=(--set reward.battery_penalty=20) ;;
   xi1_2e3)   SETS=(--set 'reward.xi=[2000,0.01,1e-6,1]') ;;
   battery20_slot) SETS=(--set reward.battery_penalty=20 --set observe.slot_index=true) ;;
+  xi1_2e3_tau995) SETS=(--set 'reward.xi=[2000,0.01,1e-6,1]' --set sac.tau=0.995) ;;
+  xi1_2e3_nstep3) SETS=(--set 'reward.xi=[2000,0.01,1e-6,1]' --set sac.n_step=3) ;;
   battery20_xi1_2e3) SETS=(--set reward.battery_penalty=20 --set 'reward.xi=[2000,0.01,1e-6,1]') ;;
   *) echo "unknown variant $variant" >&2; exit 2 ;;
 esac

@@ -8,6 +8,7 @@
 //! state `[S]`, obs `[O]`, action `[A]`, reward, next_state `[S]`, next_obs `[O]`, done.
 //! [`DqnReplay`]: obs `[O]`, action index, reward, next_obs `[O]`, done, and optionally the
 //! actions valid at next_obs `[A]` (1.0 / 0.0) for a target max restricted to them.
+//! [`NStep`] holds tier-1 steps back until their n-step return is known.
 //! Both save/load their full contents (and ring position) to one safetensors file.
 //!
 //! This file holds the ring bookkeeping and the row gathering, index drawing and length
@@ -23,11 +24,13 @@ use super::{Result, DEVICE};
 
 mod continuous;
 mod dqn;
+mod nstep;
 
 pub use continuous::{
     ContinuousBatch, ContinuousReplay, ContinuousSlices, ContinuousTransition, SacBatch, SacReplay,
 };
 pub use dqn::{DqnBatch, DqnReplay, DqnSlices};
+pub use nstep::NStep;
 
 /// Ring-buffer bookkeeping shared by the buffers.
 #[derive(Debug, Clone, PartialEq)]
