@@ -429,3 +429,61 @@ fn phase_division_chooses_t_on_validation_episodes_and_reports_it_on_the_evaluat
         ],
     ));
 }
+
+#[test]
+fn a_sampled_test_stage_is_reproducible_across_workers_and_differs_from_the_mean_action() {
+    let tmp = tempfile::tempdir().unwrap();
+    let runs = tmp.path().join("runs");
+    for scheme in ["mahdrl", "ddpg-dqn"] {
+        train(scheme, "1", &runs.join(scheme));
+    }
+    let eval = |threads: usize, test_tier1: &str, out: &Path| {
+        let set = format!("schemes.test_tier1=\"{test_tier1}\"");
+        let sets: Vec<&str> = TINY.iter().copied().chain([set.as_str()]).collect();
+        ok(&common::args(
+            Some(threads),
+            "eval",
+            &sets,
+            &[
+                "--checkpoint",
+                &p(&runs),
+                "--schemes",
+                "mahdrl,ddpg-dqn",
+                "--episodes",
+                "4",
+                "--seed",
+                "5",
+                "--out",
+                &p(out),
+            ],
+        ));
+        ["eval.csv", "episodes.csv", "uav_trace.csv"].map(|f| read(&out.join(f)))
+    };
+    let one = eval(1, "sample", &tmp.path().join("sample1"));
+    let two = eval(2, "sample", &tmp.path().join("sample2"));
+    assert_eq!(one, two, "sampled test stage differs between 1 and 2 workers");
+    let mean = eval(1, "mean", &tmp.path().join("mean"));
+    // Both schemes' rows of the UAV trace move differently once tier 1 samples.
+    for scheme in ["mahdrl", "ddpg-dqn"] {
+        let rows = |files: &[String; 3]| -> Vec<String> {
+            files[2]
+                .lines()
+                .filter(|l| l.starts_with(&format!("{scheme},")))
+                .map(str::to_string)
+                .collect()
+        };
+        let (s, m) = (rows(&one), rows(&mean));
+        assert!(!s.is_empty() && s.len() == m.len(), "{scheme}: trace rows");
+        assert_ne!(s, m, "{scheme}: sampled and mean test stages flew alike");
+    }
+    let err = fails(&args(
+        "eval",
+        &TINY
+            .iter()
+            .copied()
+            .chain(["schemes.test_tier1=\"median\""])
+            .collect::<Vec<_>>(),
+        &["--checkpoint", &p(&runs), "--out", &p(&tmp.path().join("bad"))],
+    ));
+    assert!(err.contains("schemes.test_tier1"), "{err}");
+}

@@ -75,6 +75,9 @@ pub trait Tier1Learner: Send {
     fn act(&mut self, obs: &[f32], mode: Mode, out: &mut [f32; ACTION_DIM]) -> Result<()>;
     /// One update from a replay batch.
     fn update(&mut self, batch: &ContinuousSlices<'_>) -> Result<Tier1Losses>;
+    /// Restarts the stream [`Mode::Explore`]'s noise is drawn from (a sampled test stage
+    /// reseeds it per episode, so results do not depend on how episodes share workers).
+    fn reseed_exploration(&mut self, seed: u64);
     /// The SAC temperature α (NaN where the learner has none).
     fn alpha(&self) -> f64 {
         f64::NAN

@@ -546,6 +546,10 @@ impl Checkpoint for SacAgent {
 }
 
 impl crate::agents::learner::Tier1Learner for SacAgent {
+    fn reseed_exploration(&mut self, seed: u64) {
+        self.rng = ChaCha8Rng::seed_from_u64(seed);
+    }
+
     fn act(
         &mut self,
         obs: &[f32],

@@ -21,7 +21,8 @@ pub use errors::ConfigError;
 pub use sections::{
     Airframe, Backend, ChannelConfig, DqnConfig, HarvesterConfig, HarvesterModel, NextObs,
     ObserveConfig, PowerConfig, RewardConfig, SacConfig, ScenarioConfig, SchemesConfig,
-    TargetActions, TrainConfig, TxEnergy, UavConfig, WetRatio, WnConfig, DEFAULT_EFFICIENCY_CURVE,
+    TargetActions, TestTier1, TrainConfig, TxEnergy, UavConfig, WetRatio, WnConfig,
+    DEFAULT_EFFICIENCY_CURVE,
 };
 pub use validate::{check_run_seeds, MAX_SEED};
 

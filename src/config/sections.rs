@@ -444,17 +444,30 @@ impl Default for TrainConfig {
     }
 }
 
+/// How a learned scheme's tier 1 acts in the test stage (`schemes.test_tier1`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TestTier1 {
+    /// The deterministic action (SAC: tanh(mean); DDPG: μ(o)), MODEL.md §10.
+    Mean,
+    /// The training stage's stochastic action (SAC: a sample of π; DDPG: μ(o) plus its
+    /// noise), drawn from a stream seeded by the episode and the UAV: our addition.
+    Sample,
+}
+
 /// `[schemes]` (MODEL.md §10).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SchemesConfig {
     pub phase_split_grid: Vec<usize>,
+    pub test_tier1: TestTier1,
 }
 
 impl Default for SchemesConfig {
     fn default() -> Self {
         Self {
             phase_split_grid: vec![50, 100, 150, 200, 250],
+            test_tier1: TestTier1::Mean,
         }
     }
 }

@@ -1,14 +1,16 @@
 //! The test stage of a learned scheme (MODEL.md §10): each UAV's tier-1 learner acts
-//! deterministically (SAC: tanh(mean); DDPG: μ(o)), tier 2 follows the scheme's rule
+//! deterministically (SAC: tanh(mean); DDPG: μ(o); or, with `schemes.test_tier1 =
+//! "sample"`, as in training, from a stream per episode and UAV), tier 2 follows the scheme's rule
 //! (greedy DQN or random orders), and the scheme's masks apply. Training (Algorithm 1)
 //! lives in `crate::train`, which builds the learners this controller is given.
 
 use super::kind::{Mask, Tier2Kind};
 use super::Controller;
 use crate::agents::learner::{Mode, Tier1Learner, Tier2Learner, ACTION_DIM};
+use crate::config::TestTier1;
 use crate::env::{Env, PreferenceOrders, Tier1Action};
 use anyhow::{bail, Context, Result};
-use rand::SeedableRng;
+use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 /// UAV u's tier-1 action: the learner's squashed action for `obs` in `mode` (into
@@ -41,6 +43,8 @@ pub fn learned_tier2(
 pub struct LearnedController {
     mask: Mask,
     tier2_kind: Tier2Kind,
+    /// Tier 1's mode: [`Mode::Test`], or [`Mode::Explore`] for a sampled test stage.
+    tier1_mode: Mode,
     tier1: Vec<Box<dyn Tier1Learner>>,
     /// One DQN per UAV where the scheme's tier 2 is [`Tier2Kind::Dqn`].
     tier2: Vec<Box<dyn Tier2Learner>>,
@@ -53,11 +57,12 @@ pub struct LearnedController {
 
 impl LearnedController {
     /// The controller of `mask`'s learned scheme with its learners (one DQN per UAV where
-    /// its tier 2 is one, else none).
+    /// its tier 2 is one, else none), its tier 1 acting as `test_tier1` says.
     pub fn new(
         mask: Mask,
         tier1: Vec<Box<dyn Tier1Learner>>,
         tier2: Vec<Box<dyn Tier2Learner>>,
+        test_tier1: TestTier1,
     ) -> Result<Self> {
         let Some(tier2_kind) = mask.scheme.tier2() else {
             bail!("scheme `{}` has no learners", mask.scheme);
@@ -65,6 +70,10 @@ impl LearnedController {
         Ok(Self {
             mask,
             tier2_kind,
+            tier1_mode: match test_tier1 {
+                TestTier1::Mean => Mode::Test,
+                TestTier1::Sample => Mode::Explore,
+            },
             tier1,
             tier2,
             obs: Vec::new(),
@@ -79,6 +88,13 @@ impl Controller for LearnedController {
     fn begin_episode(&mut self, _env: &Env, episode_seed: u64) -> Result<()> {
         self.rng = ChaCha8Rng::seed_from_u64(episode_seed);
         self.rng.set_stream(1);
+        if self.tier1_mode == Mode::Explore {
+            let mut seeds = ChaCha8Rng::seed_from_u64(episode_seed);
+            seeds.set_stream(2);
+            for learner in &mut self.tier1 {
+                learner.reseed_exploration(seeds.random());
+            }
+        }
         Ok(())
     }
 
@@ -89,7 +105,7 @@ impl Controller for LearnedController {
             *a = learned_tier1(
                 self.tier1[u].as_mut(),
                 &self.obs,
-                Mode::Test,
+                self.tier1_mode,
                 env.p.v_max,
                 &mut self.squashed,
             )

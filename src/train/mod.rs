@@ -730,14 +730,20 @@ mod tests {
                 assert_eq!(b[t].2, a[last].2, "UAV {u}, slot {t}: next state");
                 assert_eq!(b[t].3, if t >= 3 { 1.0 } else { 0.0 }, "UAV {u}, slot {t}");
             }
-            assert!(a.iter().map(|r| r.1).any(|r| r != 0.0), "UAV {u}: rewards all 0");
+            assert!(
+                a.iter().map(|r| r.1).any(|r| r != 0.0),
+                "UAV {u}: rewards all 0"
+            );
         }
         // The bootstrap of the stored transitions is discounted by γ³.
         let cfg = tiny(&["sac.n_step=3"]);
         let obs = crate::env::observe::tier1_len_of(&cfg);
         let sac = super::learners::sac_params(&cfg, obs, 2 * obs);
         assert_eq!(sac.gamma, 0.99 * 0.99 * 0.99);
-        assert_eq!(super::learners::ddpg_params(&cfg, obs, 2 * obs).gamma, sac.gamma);
+        assert_eq!(
+            super::learners::ddpg_params(&cfg, obs, 2 * obs).gamma,
+            sac.gamma
+        );
         let err = Config::load(None, &["sac.n_step=0".to_string()]).unwrap_err();
         assert!(format!("{err:#}").contains("sac.n_step"), "{err:#}");
     }

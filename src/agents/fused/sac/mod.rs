@@ -429,6 +429,10 @@ impl Checkpoint for FusedSac {
 }
 
 impl crate::agents::learner::Tier1Learner for FusedSac {
+    fn reseed_exploration(&mut self, seed: u64) {
+        self.rng = ChaCha8Rng::seed_from_u64(seed);
+    }
+
     fn act(
         &mut self,
         obs: &[f32],
