@@ -196,9 +196,12 @@ fn tiny_sweep_plan_run_interrupt_resume_merge() {
     );
     assert!(st.contains("interrupted: 00000\n"), "{st}");
 
-    // run again: 00000 resumes from its checkpoint, every episode appears once.
-    let o = run(&["sweep", "run", &p(&dir), "--jobs", "2"]);
+    // run again: 00000 resumes from its checkpoint, every episode appears once; the global
+    // --threads is the number of cores the jobs share.
+    let o = run(&["--threads", "2", "sweep", "run", &p(&dir), "--jobs", "2"]);
     ok(&o);
+    let err = stderr(&o);
+    assert!(err.contains("2 at a time with --threads 1"), "{err}");
     let log = std::fs::read_to_string(dir.join("tasks/00000/log.txt")).unwrap();
     let ckpt = format!("resuming from checkpoint ep{:06}", stopped_at.len());
     assert!(log.contains(&ckpt), "{ckpt} not in\n{log}");

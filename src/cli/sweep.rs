@@ -25,7 +25,8 @@ pub enum SweepCommand {
         #[arg(long, value_name = "DIR")]
         out: PathBuf,
     },
-    /// Run the unfinished tasks locally, N at a time, each with --threads cores/N; finished
+    /// Run the unfinished tasks locally, N at a time, each with cores/N threads (cores: the
+    /// global --threads, default every core); finished
     /// tasks are skipped, interrupted ones resume. SIGINT/SIGTERM: the running tasks
     /// checkpoint and stop.
     Run {
@@ -103,7 +104,7 @@ pub fn run(cmd: SweepCommand, threads: usize) -> Result<()> {
             budget,
             out,
         } => plan(&experiment, &budget, &out),
-        SweepCommand::Run { dir, jobs, force } => run_local(&dir, jobs, force),
+        SweepCommand::Run { dir, jobs, force } => run_local(&dir, jobs, threads, force),
         SweepCommand::Status { dir } => status::run(&dir),
         SweepCommand::Merge {
             dir,
@@ -205,8 +206,8 @@ pub fn run(cmd: SweepCommand, threads: usize) -> Result<()> {
     }
 }
 
-fn run_local(dir: &Path, jobs: usize, force: bool) -> Result<()> {
-    let r = local::run(dir, jobs, force)?;
+fn run_local(dir: &Path, jobs: usize, cores: usize, force: bool) -> Result<()> {
+    let r = local::run(dir, jobs, cores, force)?;
     let logs = |rows: &[TaskRow]| {
         rows.iter()
             .map(|r| {

@@ -22,13 +22,13 @@ pub struct Report {
     pub not_started: usize,
 }
 
-/// Runs the sweep in `dir`; `Err` only for a sweep that cannot start.
-pub fn run(dir: &Path, jobs: usize, force: bool) -> Result<Report> {
+/// Runs the sweep in `dir`, `jobs` tasks at a time sharing `cores`; `Err` only for a sweep
+/// that cannot start.
+pub fn run(dir: &Path, jobs: usize, cores: usize, force: bool) -> Result<Report> {
     if jobs == 0 {
         bail!("--jobs must be at least 1");
     }
     let meta = manifest::read_meta(dir)?;
-    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     let threads = (cores / jobs).max(1);
     // Which tasks to run; stale ones are refused before anything starts.
     let mut todo = Vec::new();
