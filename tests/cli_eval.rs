@@ -461,7 +461,10 @@ fn a_sampled_test_stage_is_reproducible_across_workers_and_differs_from_the_mean
     };
     let one = eval(1, "sample", &tmp.path().join("sample1"));
     let two = eval(2, "sample", &tmp.path().join("sample2"));
-    assert_eq!(one, two, "sampled test stage differs between 1 and 2 workers");
+    assert_eq!(
+        one, two,
+        "sampled test stage differs between 1 and 2 workers"
+    );
     let mean = eval(1, "mean", &tmp.path().join("mean"));
     // Both schemes' rows of the UAV trace move differently once tier 1 samples.
     for scheme in ["mahdrl", "ddpg-dqn"] {
@@ -483,7 +486,71 @@ fn a_sampled_test_stage_is_reproducible_across_workers_and_differs_from_the_mean
             .copied()
             .chain(["schemes.test_tier1=\"median\""])
             .collect::<Vec<_>>(),
-        &["--checkpoint", &p(&runs), "--out", &p(&tmp.path().join("bad"))],
+        &[
+            "--checkpoint",
+            &p(&runs),
+            "--out",
+            &p(&tmp.path().join("bad")),
+        ],
     ));
     assert!(err.contains("schemes.test_tier1"), "{err}");
+}
+
+#[test]
+fn a_rectified_speed_map_hovers_for_every_non_positive_speed_output() {
+    // Sampled test stage of a run trained 2 episodes: its speed outputs a1 spread around
+    // their mean, so with V = V_max·max(a1, 0) some slots hover (V exactly 0) and some fly,
+    // while V = V_max(a1 + 1)/2 is 0 only where a1 rounds to −1.
+    let tmp = tempfile::tempdir().unwrap();
+    let speeds = |map: &str| -> Vec<f64> {
+        let set = format!("sac.speed_map=\"{map}\"");
+        let sets: Vec<&str> = TINY
+            .iter()
+            .copied()
+            .chain([set.as_str(), "schemes.test_tier1=\"sample\""])
+            .collect();
+        let run = tmp.path().join(format!("train_{map}"));
+        ok(&args(
+            "train",
+            &sets,
+            &["--episodes", "2", "--out", &p(&run)],
+        ));
+        let out = tmp.path().join(format!("eval_{map}"));
+        ok(&args(
+            "eval",
+            &sets,
+            &[
+                "--checkpoint",
+                &p(&run),
+                "--schemes",
+                "mahdrl",
+                "--episodes",
+                "4",
+                "--out",
+                &p(&out),
+            ],
+        ));
+        let (h, rows) = common::csv(&out.join("uav_trace.csv"));
+        let c = common::col(&h, "speed");
+        rows.iter().map(|r| common::num(&r[c])).collect()
+    };
+    let rectified = speeds("rectified");
+    let hovering = rectified.iter().filter(|&&v| v == 0.0).count();
+    assert!(
+        hovering > 0 && hovering < rectified.len(),
+        "rectified: {hovering} of {} slots hover",
+        rectified.len()
+    );
+    let affine = speeds("affine");
+    assert!(affine.iter().filter(|&&v| v == 0.0).count() < hovering);
+    let err = fails(&args(
+        "train",
+        &TINY
+            .iter()
+            .copied()
+            .chain(["sac.speed_map=\"linear\""])
+            .collect::<Vec<_>>(),
+        &["--out", &p(&tmp.path().join("bad"))],
+    ));
+    assert!(err.contains("sac.speed_map"), "{err}");
 }

@@ -20,7 +20,7 @@ use overrides::{apply_override, key_catalog};
 pub use errors::ConfigError;
 pub use sections::{
     Airframe, Backend, ChannelConfig, DqnConfig, HarvesterConfig, HarvesterModel, NextObs,
-    ObserveConfig, PowerConfig, RewardConfig, SacConfig, ScenarioConfig, SchemesConfig,
+    ObserveConfig, PowerConfig, RewardConfig, SacConfig, ScenarioConfig, SchemesConfig, SpeedMap,
     TargetActions, TestTier1, TrainConfig, TxEnergy, UavConfig, WetRatio, WnConfig,
     DEFAULT_EFFICIENCY_CURVE,
 };

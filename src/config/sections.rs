@@ -280,6 +280,16 @@ impl Default for RewardConfig {
     }
 }
 
+/// How tier 1's squashed speed output a1 ∈ (−1, 1) becomes the UAV's speed (`sac.speed_map`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SpeedMap {
+    /// V = V_max·(a1 + 1)/2 (MODEL.md §9): hovering is the edge of the range.
+    Affine,
+    /// V = V_max·max(a1, 0): every a1 ≤ 0 hovers (our addition).
+    Rectified,
+}
+
 /// `[sac]` (MODEL.md §9).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -304,6 +314,8 @@ pub struct SacConfig {
     /// Steps of the tier-1 return before the bootstrap (1: the one-step target of the
     /// paper; n > 1: Σ γ^i r_{t+i} over n steps, bootstrapped with γ^n; SAC and DDPG).
     pub n_step: usize,
+    /// Tier 1's speed mapping (SAC and DDPG); default affine, the paper's.
+    pub speed_map: SpeedMap,
 }
 
 impl Default for SacConfig {
@@ -321,6 +333,7 @@ impl Default for SacConfig {
             alpha_min: 0.0,
             ddpg_noise_std: 0.1,
             n_step: 1,
+            speed_map: SpeedMap::Affine,
         }
     }
 }

@@ -56,6 +56,8 @@ pub struct Params {
     pub uav_battery_max_j: f64,
     pub uav_battery_min_j: f64,
     pub v_max: f64,
+    /// Tier 1's speed mapping (`sac.speed_map`).
+    pub speed_map: crate::config::SpeedMap,
     pub safe_distance_m: f64,
     pub xi: [f64; 4],
     /// ξ_B, the weight of b_BAT (`reward.battery_penalty`).
@@ -101,6 +103,7 @@ impl Params {
             uav_battery_max_j: c.uav.battery_max_j,
             uav_battery_min_j: c.uav.battery_min_j,
             v_max: c.uav.v_max,
+            speed_map: c.sac.speed_map,
             safe_distance_m: c.uav.safe_distance_m,
             xi: c.reward.xi,
             battery_penalty: c.reward.battery_penalty,

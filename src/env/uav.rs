@@ -1,5 +1,7 @@
 //! UAV motion and energy (MODEL.md §6, `equ: UAV battery update`).
 
+use crate::config::SpeedMap;
+
 /// Tier-1 action of one UAV for one slot: heading φ (rad, counter-clockwise from +x),
 /// speed V (m/s, in `[0, V_max]`) and the binary WET decision Z.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -11,11 +13,17 @@ pub struct Tier1Action {
 
 impl Tier1Action {
     /// Maps a squashed policy output `a ∈ (−1, 1)³` (MODEL.md §9):
-    /// `φ = π(a0 + 1)`, `V = V_max(a1 + 1)/2`, `Z = [a2 > 0]`.
-    pub fn from_squashed(a: [f32; 3], v_max: f64) -> Self {
+    /// `φ = π(a0 + 1)`, `V = V_max(a1 + 1)/2` (`SpeedMap::Rectified`: `V_max·max(a1, 0)`),
+    /// `Z = [a2 > 0]`.
+    pub fn from_squashed(a: [f32; 3], v_max: f64, speed_map: SpeedMap) -> Self {
+        let a1 = a[1] as f64;
+        let speed = match speed_map {
+            SpeedMap::Affine => v_max * (a1 + 1.0) / 2.0,
+            SpeedMap::Rectified => v_max * a1.max(0.0),
+        };
         Self {
             heading: std::f64::consts::PI * (a[0] as f64 + 1.0),
-            speed: (v_max * (a[1] as f64 + 1.0) / 2.0).clamp(0.0, v_max),
+            speed: speed.clamp(0.0, v_max),
             wet: a[2] > 0.0,
         }
     }
@@ -48,4 +56,27 @@ pub fn too_close(positions: &[[f64; 2]], u: usize, d_min: f64) -> bool {
         .iter()
         .enumerate()
         .any(|(j, &p)| j != u && distance(positions[u], p) < d_min)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn speed_maps_by_hand() {
+        let v = |a1: f32, map| Tier1Action::from_squashed([0.0, a1, 0.0], 30.0, map).speed;
+        // Affine: 30·(a1 + 1)/2 → −0.5: 7.5, 0: 15, 0.5: 22.5; hovering only as a1 → −1.
+        assert_eq!(v(-0.5, SpeedMap::Affine), 7.5);
+        assert_eq!(v(0.0, SpeedMap::Affine), 15.0);
+        assert_eq!(v(0.5, SpeedMap::Affine), 22.5);
+        // Rectified: 30·max(a1, 0) → every a1 ≤ 0 hovers, 0.5: 15, 0.25: 7.5.
+        assert_eq!(v(-0.9, SpeedMap::Rectified), 0.0);
+        assert_eq!(v(-0.5, SpeedMap::Rectified), 0.0);
+        assert_eq!(v(0.0, SpeedMap::Rectified), 0.0);
+        assert_eq!(v(0.5, SpeedMap::Rectified), 15.0);
+        assert_eq!(v(0.25, SpeedMap::Rectified), 7.5);
+        // Heading and WET bit do not depend on the map: φ = π(0.5 + 1), Z = [0.1 > 0].
+        let a = Tier1Action::from_squashed([0.5, -1.0, 0.1], 30.0, SpeedMap::Rectified);
+        assert_eq!((a.heading, a.wet), (std::f64::consts::PI * 1.5, true));
+    }
 }

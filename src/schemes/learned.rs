@@ -8,22 +8,22 @@ use super::kind::{Mask, Tier2Kind};
 use super::Controller;
 use crate::agents::learner::{Mode, Tier1Learner, Tier2Learner, ACTION_DIM};
 use crate::config::TestTier1;
-use crate::env::{Env, PreferenceOrders, Tier1Action};
+use crate::env::{Env, Params, PreferenceOrders, Tier1Action};
 use anyhow::{bail, Context, Result};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 /// UAV u's tier-1 action: the learner's squashed action for `obs` in `mode` (into
-/// `squashed`), mapped to heading, speed and WET bit (MODEL.md §9).
+/// `squashed`), mapped to heading, speed and WET bit (MODEL.md §9) by `p`'s mapping.
 pub fn learned_tier1(
     learner: &mut dyn Tier1Learner,
     obs: &[f32],
     mode: Mode,
-    v_max: f64,
+    p: &Params,
     squashed: &mut [f32; ACTION_DIM],
 ) -> Result<Tier1Action> {
     learner.act(obs, mode, squashed)?;
-    Ok(Tier1Action::from_squashed(*squashed, v_max))
+    Ok(Tier1Action::from_squashed(*squashed, p.v_max, p.speed_map))
 }
 
 /// UAV u's preference order: WNs by descending Q-value of `obs` (`q`: W values of scratch).
@@ -106,7 +106,7 @@ impl Controller for LearnedController {
                 self.tier1[u].as_mut(),
                 &self.obs,
                 self.tier1_mode,
-                env.p.v_max,
+                &env.p,
                 &mut self.squashed,
             )
             .with_context(|| format!("UAV {}", u + 1))?;
