@@ -258,7 +258,7 @@ pub enum WetRatio {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct RewardConfig {
-    /// ξ1..ξ4. Default ξ1 = 2e4, a departure from the paper's 20 (README "Departures from
+    /// ξ1..ξ4. Default ξ1 = 2e3, a departure from the paper's 20 (README "Departures from
     /// the paper"; `configs/paper_literal.toml` restores it).
     pub xi: [f64; 4],
     /// Our addition: ξ_B, the per-slot penalty `ξ_B·b_BAT` for a UAV whose battery is below
@@ -272,7 +272,7 @@ pub struct RewardConfig {
 impl Default for RewardConfig {
     fn default() -> Self {
         Self {
-            xi: [2e4, 0.01, 1e-6, 1.0],
+            xi: [2e3, 0.01, 1e-6, 1.0],
             battery_penalty: 0.0,
             hoe: true,
             wet_ratio: WetRatio::Harvested,

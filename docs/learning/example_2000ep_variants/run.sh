@@ -1,5 +1,6 @@
 #!/bin/bash
-# Network example, 2000 episodes, the defaults (= docs/learning.md §4's settings) plus one
+# Network example, 2000 episodes, docs/learning.md §4's settings (the defaults then; today's
+# defaults differ only in ξ1 = 2e3, so §4's ξ1 = 2e4 is set where a variant keeps it) plus one
 # change per variant. Usage: run.sh VARIANT SEED... (one --threads 1 run per seed, nice 19).
 # Re-run to resume. Binary: $MAHDRL, default runs/study_var/mahdrl (a copy, so rebuilding does
 # not disturb it).
@@ -19,9 +20,9 @@ M=${MAHDRL:-/work/main/runs/study_var/mahdrl}
 CFG=/work/main/configs/example.toml
 variant=$1; shift
 case $variant in
-  battery20) SETS=(--set reward.battery_penalty=20) ;;
+  battery20) SETS=(--set 'reward.xi=[20000,0.01,1e-6,1]' --set reward.battery_penalty=20) ;;
   xi1_2e3)   SETS=(--set 'reward.xi=[2000,0.01,1e-6,1]') ;;
-  battery20_slot) SETS=(--set reward.battery_penalty=20 --set observe.slot_index=true) ;;
+  battery20_slot) SETS=(--set 'reward.xi=[20000,0.01,1e-6,1]' --set reward.battery_penalty=20 --set observe.slot_index=true) ;;
   xi1_2e3_tau995) SETS=(--set 'reward.xi=[2000,0.01,1e-6,1]' --set sac.tau=0.995) ;;
   xi1_2e3_rect) SETS=(--set 'reward.xi=[2000,0.01,1e-6,1]' --set 'sac.speed_map="rectified"') ;;
   xi1_2e3_nstep3) SETS=(--set 'reward.xi=[2000,0.01,1e-6,1]' --set sac.n_step=3) ;;
