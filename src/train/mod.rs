@@ -684,6 +684,7 @@ mod tests {
         t.train_episode().unwrap();
         assert!(stored(&mut t, 0).iter().all(|(_, _, v)| v.is_none()));
     }
+
     /// Every stored tier-1 transition as (state, reward, next_state, done).
     fn stored_tier1(t: &mut Trainer, u: usize) -> Vec<(Vec<f32>, f32, Vec<f32>, f32)> {
         let r = &mut t.learning.sac_replay[u];
