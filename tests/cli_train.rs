@@ -27,6 +27,9 @@ const ALL_RUNS: [(&str, &str); 7] = [
     ("ddpg-dqn", "ddpg-dqn"),
 ];
 
+/// The weighted tier-1 reward terms of `train.csv`: their per-slot means sum to return_sac / T.
+const TERMS: [&str; 7] = ["r_wet", "r_wdc", "r_es", "r_sd", "r_bat", "r_cmin", "r_res"];
+
 // ---------------------------------------------------------------- helpers
 
 /// Runs and asserts success and an escape-free stderr; returns stderr.
@@ -215,7 +218,7 @@ fn train_all_writes_every_learning_scheme_with_its_columns() {
         let mut last_elapsed = 0.0;
         for (i, r) in rows.iter().enumerate() {
             let what = format!("{folder} episode {}", i + 1);
-            assert_eq!(r.len(), 26, "{what}: {r:?}");
+            assert_eq!(r.len(), 28, "{what}: {r:?}");
             assert_eq!(r[c("scheme")], scheme, "{what}");
             assert_eq!(r[c("episode")], (i + 1).to_string(), "{what}");
             assert!(finite(&what, &r[c("c_total")]) >= 0.0, "{what}: c_total");
@@ -247,12 +250,11 @@ fn train_all_writes_every_learning_scheme_with_its_columns() {
             assert!(el >= last_elapsed, "{what}: elapsed_s decreases");
             last_elapsed = el;
             // The weighted reward terms are per-slot means over the T slots and U UAVs, and
-            // return_sac is the UAVs' mean return: return_sac = T·(r_wet + … + r_bat).
-            assert_eq!(r[c("r_bat")], "0", "{what}: no battery penalty by default");
-            let terms: f64 = ["r_wet", "r_wdc", "r_es", "r_sd", "r_bat"]
-                .iter()
-                .map(|t| finite(&what, &r[c(t)]))
-                .sum();
+            // return_sac is the UAVs' mean return: return_sac = T·(r_wet + … + r_res).
+            for t in ["r_bat", "r_cmin", "r_res"] {
+                assert_eq!(r[c(t)], "0", "{what}: no {t} penalty by default");
+            }
+            let terms: f64 = TERMS.iter().map(|t| finite(&what, &r[c(t)])).sum();
             assert_close(&what, TINY_T as f64 * terms, num(&r[c("return_sac")]), 1e-9);
             // ξ3·b_ES = 1e-6·(B_u[t+1] − B_U^min) > 0 while the UAVs fly above B_U^min.
             assert!(num(&r[c("r_es")]) > 0.0, "{what}: r_es");
@@ -388,10 +390,7 @@ fn battery_penalty_shows_in_r_bat_and_the_return() {
         let r_bat = num(&r[col(&h, "r_bat")]);
         // at least slots 4..=12 of 12 below: r_bat ≤ −2·9/12 = −1.5; at most all: −2.
         assert!((-2.0..=-1.5).contains(&r_bat), "r_bat {r_bat}");
-        let terms: f64 = ["r_wet", "r_wdc", "r_es", "r_sd", "r_bat"]
-            .iter()
-            .map(|t| num(&r[col(&h, t)]))
-            .sum();
+        let terms: f64 = TERMS.iter().map(|t| num(&r[col(&h, t)])).sum();
         assert_close(
             "return_sac",
             TINY_T as f64 * terms,
@@ -414,6 +413,66 @@ fn battery_penalty_shows_in_r_bat_and_the_return() {
         msg.contains("reward.battery_penalty = -1 must be finite and >= 0"),
         "{msg}"
     );
+}
+
+/// `reward.cmin_penalty = 1`, `reward.reserve_penalty = 3` with B_U^max = 3.3e4 J,
+/// B_U^min = 3e4 J: r_cmin lies in [−W·(T+1)/(2T), 0] (each WN's shortfall is at most
+/// (t/T)·C_min, in units of C_min, and the mean of t/T over T slots is (T+1)/(2T)); the
+/// 3000 J above B_U^min are less than the 12·936 J the cheapest speed needs, so every slot's
+/// b_RES < 0, and at most (3e4 + 11·936.07)/3000 ≈ 13.43 in size (an empty battery, 11 slots'
+/// reserve still due): r_res in [−3·13.43, 0). return_sac still equals T·Σ r.
+#[test]
+fn cmin_and_reserve_penalties_show_in_train_csv() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("shortfalls");
+    train_tiny(
+        &out,
+        &[
+            "reward.cmin_penalty=1",
+            "reward.reserve_penalty=3",
+            "uav.battery_max_j=3.3e4",
+            "uav.battery_min_j=3e4",
+        ],
+        &["--episodes", "2"],
+    );
+    let (h, rows) = csv(&out.join("train.csv"));
+    let t = TINY_T as f64;
+    for r in &rows {
+        let r_cmin = num(&r[col(&h, "r_cmin")]);
+        let floor = -(TINY_W as f64) * (t + 1.0) / (2.0 * t);
+        assert!((floor..=0.0).contains(&r_cmin), "r_cmin {r_cmin}");
+        assert!(
+            r_cmin < 0.0,
+            "no WN meets C_min in the first slot: {r_cmin}"
+        );
+        let r_res = num(&r[col(&h, "r_res")]);
+        let most = 3.0 * (3e4 + 11.0 * 936.07) / 3000.0;
+        assert!(r_res < 0.0 && r_res >= -most, "r_res {r_res}");
+        let terms: f64 = TERMS.iter().map(|n| num(&r[col(&h, n)])).sum();
+        assert_close(
+            "return_sac",
+            t * terms,
+            num(&r[col(&h, "return_sac")]),
+            1e-9,
+        );
+    }
+    for key in ["reward.cmin_penalty", "reward.reserve_penalty"] {
+        let msg = fails(&args(
+            None,
+            "train",
+            &TINY,
+            &[
+                "--set",
+                &format!("{key}=-2"),
+                "--out",
+                &p(&tmp.path().join("neg")),
+            ],
+        ));
+        assert!(
+            msg.contains(&format!("{key} = -2 must be finite and >= 0")),
+            "{msg}"
+        );
+    }
 }
 
 /// The default temperature is fixed (`sac.alpha_lr = 0`): every episode reports α = 0.2 on

@@ -10,7 +10,7 @@ use mahdrl::env::channel::{dbm_to_w, w_to_dbm, Channel};
 use mahdrl::env::harvester::Harvester;
 use mahdrl::env::node::{enode_battery, inode_battery, next_hoe, next_type};
 use mahdrl::env::propulsion::Propulsion;
-use mahdrl::env::reward::{b_wdc, b_wet, tier2, RewardParts};
+use mahdrl::env::reward::{b_cmin, b_res, b_wdc, b_wet, tier2, ConstraintWeights, RewardParts};
 use mahdrl::env::schedule::{associate, data_bits_per_hz, sinr, PreferenceOrders};
 use mahdrl::env::{Env, Tier1Action};
 
@@ -565,13 +565,55 @@ fn weighted_reward() {
         b_es: 3.7e5,
         b_sd: -1.0,
         b_bat: -1.0,
+        b_cmin: -0.5,
+        b_res: -0.25,
     };
     let xi = [20.0, 0.01, 1e-6, 1.0];
     close(parts.weighted(&xi), -0.81, 0.0, 1e-12);
     assert_eq!(RewardParts::default().weighted(&xi), 0.0);
-    // With ξ_B = 5 and b_BAT = −1: −0.81 − 5 = −5.81; ξ_B = 0 is the paper's sum, bit for bit.
-    close(parts.total(&xi, 5.0), -5.81, 0.0, 1e-12);
-    assert_eq!(parts.total(&xi, 0.0), parts.weighted(&xi));
+    // With ξ_B = 5 and b_BAT = −1: −0.81 − 5 = −5.81; all weights 0 is the paper's sum, bit
+    // for bit.
+    let battery_only = ConstraintWeights {
+        battery: 5.0,
+        ..Default::default()
+    };
+    close(parts.total(&xi, &battery_only), -5.81, 0.0, 1e-12);
+    assert_eq!(
+        parts.total(&xi, &ConstraintWeights::default()),
+        parts.weighted(&xi)
+    );
+    // ξ_B = 5, ξ_C = 2, ξ_R = 4: −0.81 − 5 + 2·(−0.5) + 4·(−0.25) = −7.81
+    let all = ConstraintWeights {
+        battery: 5.0,
+        cmin: 2.0,
+        reserve: 4.0,
+    };
+    close(parts.total(&xi, &all), -7.81, 0.0, 1e-12);
+}
+
+/// b_CMIN counts every WN's shortfall below (t/T)·C_min and no surplus; b_RES the UAV's
+/// shortfall below the reserve it needs, in units of B_U^max − B_U^min.
+#[test]
+fn constraint_terms_by_hand() {
+    // t = 5 of T = 10, C_min = 100: pro-rata 50. Data 80, 20, 50, 0 → shortfalls 0, 30, 0, 50:
+    // b_CMIN = −80/100 = −0.8 (b_WDC's sum would let WN 1's surplus offset WN 2's).
+    let acc = [80.0, 20.0, 50.0, 0.0];
+    near(b_cmin(&acc, 5, 10, 100.0), -0.8);
+    // t = T: shortfalls 20, 80, 50, 100 → −2.5; at t = 0 nothing is due.
+    near(b_cmin(&acc, 10, 10, 100.0), -2.5);
+    assert_eq!(b_cmin(&acc, 0, 10, 100.0), 0.0);
+    assert_eq!(b_cmin(&acc, 5, 10, 0.0), 0.0, "C_min = 0: nothing is due");
+    // B = 2e5 J, B_min = 3e4, B_max = 4e5, 200 slots left at 936 J: margin 1.7e5 − 187200 =
+    // −17200 → −17200/3.7e5 = −0.0464865; 100 slots left: margin 76400 > 0 → 0.
+    close(
+        b_res(2e5, 3e4, 4e5, 200, 936.0),
+        -17200.0 / 3.7e5,
+        0.0,
+        1e-15,
+    );
+    assert_eq!(b_res(2e5, 3e4, 4e5, 100, 936.0), 0.0);
+    // the last slot (none left): the battery below B_min by 1e4 J → −1e4/3.7e5
+    close(b_res(2e4, 3e4, 4e5, 0, 936.0), -1e4 / 3.7e5, 0.0, 1e-15);
 }
 
 /// b_BAT and ξ_B (`reward.battery_penalty`): one UAV hovering with WET on, B_U^max = 1500 J,
@@ -621,6 +663,80 @@ fn battery_penalty_applies_while_a_uav_is_below_its_minimum() {
         close(penalised[t].1, paper[t].1 + 7.0 * want_bat[t], 0.0, 1e-12);
     }
     assert_eq!(penalised[0].1, paper[0].1);
+}
+
+/// b_CMIN, b_RES and their weights (`reward.cmin_penalty`, `reward.reserve_penalty`): one UAV
+/// hovering with WET on over a WN that never transmits (no tier-2 preference), T = 3,
+/// C_min = 100, B_U^max = 3000 J, B_U^min = 100 J. Each slot costs 1371.32 + 1 = 1372.32 J:
+/// B_u[2] = 1627.68, B_u[3] = 255.36, B_u[4] = 0 (grounded).
+/// b_CMIN = −((t/3)·100 − 0)/100 = −1/3, −2/3, −1.
+/// P_min = P_pro(21.5 m/s) = 936.0674 W (the 100 N airframe's cheapest speed), θ = 1 s:
+/// b_RES = min(0, B_u[t+1] − 100 − (3 − t)·936.0674)/2900 =
+///   (1527.68 − 1872.1348)/2900 = −0.118778, (155.36 − 936.0674)/2900 = −0.269209,
+///   (0 − 100 − 0)/2900 = −0.034483.
+/// With ξ_C = 2, ξ_R = 3 the reward is 2·b_CMIN + 3·b_RES above the paper's; both 0 (the
+/// default) is the paper's reward to the bit.
+#[test]
+fn cmin_and_reserve_penalties_weigh_the_shortfalls() {
+    let mut c = Config::default();
+    c.scenario.uavs = 1;
+    c.scenario.wns = 1;
+    c.scenario.area_m = [40.0, 40.0];
+    c.scenario.slots = 3;
+    c.scenario.subslots = 1;
+    c.scenario.wn_positions = Some(vec![[30.0, 30.0]]);
+    c.scenario.uav_start = Some(vec![[10.0, 10.0]]);
+    c.uav.battery_max_j = 3000.0;
+    c.uav.battery_min_j = 100.0;
+    c.schemes.phase_split_grid = vec![1];
+    c.validate().unwrap();
+    let play = |cmin: f64, reserve: f64| {
+        let mut c = c.clone();
+        c.reward.cmin_penalty = cmin;
+        c.reward.reserve_penalty = reserve;
+        let mut env = Env::new(&c);
+        env.reset(3);
+        let mut out = Vec::new();
+        for _ in 0..3 {
+            env.begin_slot(&[Tier1Action {
+                heading: 0.0,
+                speed: 0.0,
+                wet: true,
+            }]);
+            env.subslot(&prefs_of(&[&[]], 1));
+            let rec = env.end_slot().clone();
+            out.push((rec.parts[0], rec.reward[0], env.uav_batteries_j()[0]));
+        }
+        out
+    };
+    let paper = play(0.0, 0.0);
+    let weighed = play(2.0, 3.0);
+    near(paper[0].2, 1627.68);
+    near(paper[1].2, 255.36);
+    assert_eq!(paper[2].2, 0.0);
+    let want_cmin = [-1.0 / 3.0, -2.0 / 3.0, -1.0];
+    let want_res = [-0.118778, -0.269209, -0.034483];
+    for t in 0..3 {
+        let parts = paper[t].0;
+        close(parts.b_cmin, want_cmin[t], 0.0, 1e-12);
+        close(parts.b_res, want_res[t], 0.0, 1e-6);
+        assert_eq!(
+            weighed[t].0, parts,
+            "the parts do not depend on the weights"
+        );
+        assert_eq!(
+            paper[t].1,
+            parts.weighted(&c.reward.xi),
+            "slot {}: weights 0 give the paper's reward",
+            t + 1
+        );
+        close(
+            weighed[t].1,
+            paper[t].1 + 2.0 * want_cmin[t] + 3.0 * parts.b_res,
+            0.0,
+            1e-12,
+        );
+    }
 }
 
 // ---------------------------------------------------------------------------------------

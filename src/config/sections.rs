@@ -264,6 +264,12 @@ pub struct RewardConfig {
     /// Our addition: ξ_B, the per-slot penalty `ξ_B·b_BAT` for a UAV whose battery is below
     /// B_U^min after the slot (0: none, the paper's reward).
     pub battery_penalty: f64,
+    /// Our addition: ξ_C, the per-slot weight of b_CMIN, the WNs' summed shortfall below the
+    /// pro-rata C_min in units of C_min (0: none, the paper's reward).
+    pub cmin_penalty: f64,
+    /// Our addition: ξ_R, the per-slot weight of b_RES, the UAV's shortfall below the energy
+    /// that ends it above B_U^min at its most economical speed (0: none, the paper's reward).
+    pub reserve_penalty: f64,
     pub hoe: bool,
     /// Our addition (MODEL.md §12's last row): which denominator the WET share uses.
     pub wet_ratio: WetRatio,
@@ -274,6 +280,8 @@ impl Default for RewardConfig {
         Self {
             xi: [2e3, 0.01, 1e-6, 1.0],
             battery_penalty: 0.0,
+            cmin_penalty: 0.0,
+            reserve_penalty: 0.0,
             hoe: true,
             wet_ratio: WetRatio::Harvested,
         }

@@ -349,11 +349,13 @@ impl Config {
             positive(key, v)?;
         }
 
-        finite_non_negative(
-            "reward.battery_penalty",
-            self.reward.battery_penalty,
-            "none",
-        )?;
+        for (key, v) in [
+            ("reward.battery_penalty", self.reward.battery_penalty),
+            ("reward.cmin_penalty", self.reward.cmin_penalty),
+            ("reward.reserve_penalty", self.reward.reserve_penalty),
+        ] {
+            finite_non_negative(key, v, "none")?;
+        }
         for (i, &x) in self.reward.xi.iter().enumerate() {
             ensure(x >= 0.0, &["reward.xi"], || {
                 format!("reward.xi[{i}] = {x} must be >= 0")

@@ -21,7 +21,7 @@ use observe::InputScale;
 use propulsion::Propulsion;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use reward::RewardParts;
+use reward::{ConstraintWeights, RewardParts};
 pub use schedule::PreferenceOrders;
 pub use uav::Tier1Action;
 
@@ -60,8 +60,10 @@ pub struct Params {
     pub speed_map: crate::config::SpeedMap,
     pub safe_distance_m: f64,
     pub xi: [f64; 4],
-    /// ξ_B, the weight of b_BAT (`reward.battery_penalty`).
-    pub battery_penalty: f64,
+    /// ξ_B, ξ_C, ξ_R: the weights of b_BAT, b_CMIN, b_RES (`reward.*_penalty`).
+    pub constraints: ConstraintWeights,
+    /// `θ·min_V P_pro(V)`: the least propulsion energy of a slot, b_RES's reserve per slot.
+    pub reserve_per_slot_j: f64,
     pub hoe: bool,
     pub wet_ratio: WetRatio,
     pub uav_start: Option<Vec<[f64; 2]>>,
@@ -106,7 +108,15 @@ impl Params {
             speed_map: c.sac.speed_map,
             safe_distance_m: c.uav.safe_distance_m,
             xi: c.reward.xi,
-            battery_penalty: c.reward.battery_penalty,
+            constraints: ConstraintWeights {
+                battery: c.reward.battery_penalty,
+                cmin: c.reward.cmin_penalty,
+                reserve: c.reward.reserve_penalty,
+            },
+            reserve_per_slot_j: {
+                let prop = Propulsion::from_config(&c.uav);
+                s.slot_s * prop.power_w(prop.min_power_speed(c.uav.v_max))
+            },
             hoe: c.reward.hoe,
             wet_ratio: c.reward.wet_ratio,
             uav_start: s.uav_start.clone(),
@@ -536,6 +546,7 @@ impl Env {
         let rec = &mut self.record;
         let wns = p.wns;
         let delta = &mut self.delta_scratch;
+        let b_cmin = reward::b_cmin(&self.data_acc, t, p.slots, p.c_min);
         for u in 0..p.uavs {
             let row = u * wns..(u + 1) * wns;
             for (w, d) in delta.iter_mut().enumerate() {
@@ -559,9 +570,17 @@ impl Env {
                     0.0
                 },
                 b_bat: reward::b_bat(self.uav_battery_j[u], p.uav_battery_min_j),
+                b_cmin,
+                b_res: reward::b_res(
+                    self.uav_battery_j[u],
+                    p.uav_battery_min_j,
+                    p.uav_battery_max_j,
+                    p.slots - t,
+                    p.reserve_per_slot_j,
+                ),
             };
             rec.parts[u] = parts;
-            rec.reward[u] = parts.total(&p.xi, p.battery_penalty);
+            rec.reward[u] = parts.total(&p.xi, &p.constraints);
         }
         &self.record
     }

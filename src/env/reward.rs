@@ -13,6 +13,24 @@ pub struct RewardParts {
     /// Our addition: `b_BAT = −1` if `B_u[t+1] < B_U^min`, else 0 (the constraint the paper
     /// states but b_ES only weighs linearly).
     pub b_bat: f64,
+    /// Our addition: `b_CMIN`, minus the WNs' summed shortfall below the pro-rata C_min,
+    /// in units of C_min ([`b_cmin`]).
+    pub b_cmin: f64,
+    /// Our addition: `b_RES`, minus the UAV's shortfall below the energy it needs to end above
+    /// B_U^min at its most economical speed, in units of B_U^max − B_U^min ([`b_res`]).
+    pub b_res: f64,
+}
+
+/// Weights of our constraint terms (`reward.battery_penalty`, `reward.cmin_penalty`,
+/// `reward.reserve_penalty`); all 0 is the paper's reward.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ConstraintWeights {
+    /// ξ_B, weight of b_BAT.
+    pub battery: f64,
+    /// ξ_C, weight of b_CMIN.
+    pub cmin: f64,
+    /// ξ_R, weight of b_RES.
+    pub reserve: f64,
 }
 
 impl RewardParts {
@@ -21,16 +39,50 @@ impl RewardParts {
         xi[0] * self.b_wet + xi[1] * self.b_wdc + xi[2] * self.b_es + xi[3] * self.b_sd
     }
 
-    /// The paper's weighted sum plus `ξ_B·b_BAT` (`reward.battery_penalty`; 0: the paper's
-    /// reward, unchanged to the bit).
-    pub fn total(&self, xi: &[f64; 4], battery_penalty: f64) -> f64 {
-        let r = self.weighted(xi);
-        if battery_penalty == 0.0 {
-            r
-        } else {
-            r + battery_penalty * self.b_bat
+    /// The paper's weighted sum plus `ξ_B·b_BAT + ξ_C·b_CMIN + ξ_R·b_RES`, each added only
+    /// when its weight is non-zero (all 0: the paper's reward, unchanged to the bit).
+    pub fn total(&self, xi: &[f64; 4], w: &ConstraintWeights) -> f64 {
+        let mut r = self.weighted(xi);
+        for (weight, b) in [
+            (w.battery, self.b_bat),
+            (w.cmin, self.b_cmin),
+            (w.reserve, self.b_res),
+        ] {
+            if weight != 0.0 {
+                r += weight * b;
+            }
         }
+        r
     }
+}
+
+/// `b_CMIN = −Σ_w max(0, (t/T)·C_min − Σ_{t'≤t} C_w[t']) / C_min` over every WN (E- and
+/// I-nodes): unlike b_WDC, one WN's surplus does not offset another's shortfall. 0 when
+/// C_min = 0.
+pub fn b_cmin(data_acc: &[f64], slot: usize, slots: usize, c_min: f64) -> f64 {
+    if c_min <= 0.0 {
+        return 0.0;
+    }
+    let expected = slot as f64 / slots as f64 * c_min;
+    -data_acc
+        .iter()
+        .map(|c| (expected - c).max(0.0))
+        .sum::<f64>()
+        / c_min
+}
+
+/// `b_RES = min(0, B_u[t+1] − B_U^min − (T − t)·θ·P_min) / (B_U^max − B_U^min)` with
+/// `P_min = min_V P_pro(V)`: negative once the UAV cannot end above B_U^min even flying at
+/// its most economical speed for the remaining T − t slots, and growing with the shortfall.
+pub fn b_res(
+    battery_after_j: f64,
+    battery_min_j: f64,
+    battery_max_j: f64,
+    slots_left: usize,
+    reserve_per_slot_j: f64,
+) -> f64 {
+    let margin = battery_after_j - battery_min_j - slots_left as f64 * reserve_per_slot_j;
+    margin.min(0.0) / (battery_max_j - battery_min_j)
 }
 
 /// `b_BAT`: −1 when the UAV's battery after the slot is below `B_U^min`, else 0.

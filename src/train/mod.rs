@@ -309,6 +309,8 @@ impl Trainer {
             r_es: sc.diag.reward_term(2),
             r_sd: sc.diag.reward_term(3),
             r_bat: sc.diag.reward_term(4),
+            r_cmin: sc.diag.reward_term(5),
+            r_res: sc.diag.reward_term(6),
             entropy: sc.diag.entropy.get(),
             q_abs_mean: sc.diag.q_abs_mean.get(),
             q_abs_max: sc.diag.q_abs_max.max(),
@@ -529,7 +531,17 @@ impl Controller for Learning {
             {
                 sc.diag.reward_terms[i] += xi[i] * b;
             }
-            sc.diag.reward_terms[4] += self.cfg.reward.battery_penalty * parts.b_bat;
+            let weights = &env.p.constraints;
+            for (i, (weight, b)) in [
+                (weights.battery, parts.b_bat),
+                (weights.cmin, parts.b_cmin),
+                (weights.reserve, parts.b_res),
+            ]
+            .into_iter()
+            .enumerate()
+            {
+                sc.diag.reward_terms[4 + i] += weight * b;
+            }
             sc.diag.uav_slots += 1;
             self.sac_nstep[u].push(
                 ContinuousTransition {

@@ -22,7 +22,10 @@ pub struct TrainRow {
     pub r_wdc: f64,
     pub r_es: f64,
     pub r_sd: f64,
+    /// ξ_B·b_BAT, ξ_C·b_CMIN, ξ_R·b_RES: our constraint terms, means as above.
     pub r_bat: f64,
+    pub r_cmin: f64,
+    pub r_res: f64,
     /// Means over the episode's tier-1 updates: policy entropy estimate, mean |Q(s,a)| of
     /// the critics; the max |Q| over them.
     pub entropy: f64,
@@ -72,8 +75,8 @@ impl Mean {
 #[derive(Default, Clone, Copy)]
 pub struct Diagnostics {
     /// Weighted reward terms ξ_i·b_i, summed over slots and UAVs.
-    /// Sums of ξ1·b_WET, ξ2·b_WDC, ξ3·b_ES, ξ4·b_SD and ξ_B·b_BAT.
-    pub reward_terms: [f64; 5],
+    /// Sums of ξ1·b_WET, ξ2·b_WDC, ξ3·b_ES, ξ4·b_SD, ξ_B·b_BAT, ξ_C·b_CMIN and ξ_R·b_RES.
+    pub reward_terms: [f64; 7],
     pub uav_slots: usize,
     pub entropy: Mean,
     pub q_abs_mean: Mean,
