@@ -543,6 +543,22 @@ fn a_rectified_speed_map_hovers_for_every_non_positive_speed_output() {
     );
     let affine = speeds("affine");
     assert!(affine.iter().filter(|&&v| v == 0.0).count() < hovering);
+    // A run trained with one map is refused under the other, naming the key.
+    let err = fails(&args(
+        "eval",
+        &TINY,
+        &[
+            "--checkpoint",
+            &p(&tmp.path().join("train_rectified")),
+            "--schemes",
+            "mahdrl",
+            "--episodes",
+            "1",
+            "--out",
+            &p(&tmp.path().join("eval_mismatch")),
+        ],
+    ));
+    assert!(err.contains("sac.speed_map rectified vs affine"), "{err}");
     let err = fails(&args(
         "train",
         &TINY

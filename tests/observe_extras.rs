@@ -104,4 +104,17 @@ fn a_checkpoint_with_other_extras_is_refused_naming_the_key() {
         a.differences(&b).unwrap(),
         "observe.slot_index false vs true"
     );
+    // The speed map changes what the actor's output means: refused as well, unless the
+    // checkpoint predates recording it (None: not checked).
+    let rect = Shape::of(&cfg(&["sac.speed_map=\"rectified\""]));
+    assert_eq!(
+        a.differences(&rect).unwrap(),
+        "sac.speed_map affine vs rectified"
+    );
+    let unrecorded = Shape {
+        speed_map: None,
+        ..a.clone()
+    };
+    assert_eq!(unrecorded.differences(&rect), None);
+    assert_eq!(rect.differences(&unrecorded), None);
 }

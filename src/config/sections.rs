@@ -298,6 +298,16 @@ pub enum SpeedMap {
     Rectified,
 }
 
+impl SpeedMap {
+    /// The key's value as the TOML spells it.
+    pub fn name(self) -> &'static str {
+        match self {
+            SpeedMap::Affine => "affine",
+            SpeedMap::Rectified => "rectified",
+        }
+    }
+}
+
 /// `[sac]` (MODEL.md §9).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]

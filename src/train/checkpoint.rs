@@ -26,6 +26,10 @@ pub struct Shape {
     /// The tier-1 observation extras (absent from `state.json` when off).
     #[serde(default, skip_serializing_if = "is_default")]
     pub observe: crate::config::ObserveConfig,
+    /// How the actor's speed output maps to V (`sac.speed_map`); `None` in the `state.json`
+    /// of a mahdrl that did not record it, which is then not checked.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub speed_map: Option<crate::config::SpeedMap>,
 }
 
 fn is_default<T: Default + PartialEq>(v: &T) -> bool {
@@ -41,6 +45,7 @@ impl Shape {
             sac_hidden: cfg.sac.hidden.clone(),
             dqn_hidden: cfg.dqn.hidden.clone(),
             observe: cfg.observe,
+            speed_map: Some(cfg.sac.speed_map),
         }
     }
 
@@ -79,6 +84,11 @@ impl Shape {
         ] {
             if a != b {
                 d.push(format!("{key} {a} vs {b}"));
+            }
+        }
+        if let (Some(a), Some(b)) = (self.speed_map, other.speed_map) {
+            if a != b {
+                d.push(format!("sac.speed_map {} vs {}", a.name(), b.name()));
             }
         }
         if self.dqn_hidden != other.dqn_hidden {
