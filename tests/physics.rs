@@ -616,12 +616,13 @@ fn constraint_terms_by_hand() {
     close(b_res(2e4, 3e4, 4e5, 0, 936.0), -1e4 / 3.7e5, 0.0, 1e-15);
 }
 
-/// b_BAT and ξ_B (`reward.battery_penalty`): one UAV hovering with WET on, B_U^max = 1500 J,
-/// B_U^min = 100 J. Slot 1 uses P_pro(0)·θ + P_U·θ = 1371.32 + 1 = 1372.32 J → B_u[2] =
-/// 127.68 J ≥ 100: b_BAT = 0. Slot 2: B_u[3] = max(127.68 − 1372.32, 0) = 0 < 100: b_BAT = −1.
-/// Slot 3: grounded at 0 J, still below: −1. With ξ_B = 7 the reward is 7 lower exactly there.
-#[test]
-fn battery_penalty_applies_while_a_uav_is_below_its_minimum() {
+/// One UAV hovering with WET on for T = 3 slots (K = 1) over a WN at 28 m that it never
+/// schedules, B_U^min = 100 J; `weigh` sets the reward keys. Per slot: the reward parts, the
+/// reward and B_u[t+1].
+fn hover_three_slots(
+    battery_max_j: f64,
+    weigh: impl Fn(&mut Config),
+) -> Vec<(RewardParts, f64, f64)> {
     let mut c = Config::default();
     c.scenario.uavs = 1;
     c.scenario.wns = 1;
@@ -630,45 +631,49 @@ fn battery_penalty_applies_while_a_uav_is_below_its_minimum() {
     c.scenario.subslots = 1;
     c.scenario.wn_positions = Some(vec![[30.0, 30.0]]);
     c.scenario.uav_start = Some(vec![[10.0, 10.0]]);
-    c.uav.battery_max_j = 1500.0;
+    c.uav.battery_max_j = battery_max_j;
     c.uav.battery_min_j = 100.0;
     c.schemes.phase_split_grid = vec![1];
+    weigh(&mut c);
     c.validate().unwrap();
-    let play = |penalty: f64| {
-        let mut c = c.clone();
-        c.reward.battery_penalty = penalty;
-        let mut env = Env::new(&c);
-        env.reset(3);
-        let mut out = Vec::new();
-        for _ in 0..3 {
-            env.begin_slot(&[Tier1Action {
-                heading: 0.0,
-                speed: 0.0,
-                wet: true,
-            }]);
-            env.subslot(&prefs_of(&[&[]], 1));
-            let rec = env.end_slot().clone();
-            out.push((rec.parts[0].b_bat, rec.reward[0], env.uav_batteries_j()[0]));
-        }
-        out
-    };
-    let paper = play(0.0);
-    let penalised = play(7.0);
+    let mut env = Env::new(&c);
+    env.reset(3);
+    let mut out = Vec::new();
+    for _ in 0..3 {
+        env.begin_slot(&[Tier1Action {
+            heading: 0.0,
+            speed: 0.0,
+            wet: true,
+        }]);
+        env.subslot(&prefs_of(&[&[]], 1));
+        let rec = env.end_slot().clone();
+        out.push((rec.parts[0], rec.reward[0], env.uav_batteries_j()[0]));
+    }
+    out
+}
+
+/// b_BAT and ξ_B (`reward.battery_penalty`), [`hover_three_slots`] with B_U^max = 1500 J.
+/// Slot 1 uses P_pro(0)·θ + P_U·θ = 1371.32 + 1 = 1372.32 J → B_u[2] = 127.68 J ≥ 100:
+/// b_BAT = 0. Slot 2: B_u[3] = max(127.68 − 1372.32, 0) = 0 < 100: b_BAT = −1.
+/// Slot 3: grounded at 0 J, still below: −1. With ξ_B = 7 the reward is 7 lower exactly there.
+#[test]
+fn battery_penalty_applies_while_a_uav_is_below_its_minimum() {
+    let paper = hover_three_slots(1500.0, |_| {});
+    let penalised = hover_three_slots(1500.0, |c| c.reward.battery_penalty = 7.0);
     near(paper[0].2, 127.68);
     assert_eq!(paper[1].2, 0.0);
     let want_bat = [0.0, -1.0, -1.0];
     for t in 0..3 {
-        assert_eq!(paper[t].0, want_bat[t], "b_BAT of slot {}", t + 1);
-        assert_eq!(penalised[t].0, want_bat[t]);
+        assert_eq!(paper[t].0.b_bat, want_bat[t], "b_BAT of slot {}", t + 1);
+        assert_eq!(penalised[t].0.b_bat, want_bat[t]);
         close(penalised[t].1, paper[t].1 + 7.0 * want_bat[t], 0.0, 1e-12);
     }
     assert_eq!(penalised[0].1, paper[0].1);
 }
 
-/// b_CMIN, b_RES and their weights (`reward.cmin_penalty`, `reward.reserve_penalty`): one UAV
-/// hovering with WET on over a WN that never transmits (no tier-2 preference), T = 3,
-/// C_min = 100, B_U^max = 3000 J, B_U^min = 100 J. Each slot costs 1371.32 + 1 = 1372.32 J:
-/// B_u[2] = 1627.68, B_u[3] = 255.36, B_u[4] = 0 (grounded).
+/// b_CMIN, b_RES and their weights (`reward.cmin_penalty`, `reward.reserve_penalty`),
+/// [`hover_three_slots`] with B_U^max = 3000 J: the WN never transmits, C_min = 100. Each
+/// slot costs 1371.32 + 1 = 1372.32 J: B_u[2] = 1627.68, B_u[3] = 255.36, B_u[4] = 0.
 /// b_CMIN = −((t/3)·100 − 0)/100 = −1/3, −2/3, −1.
 /// P_min = P_pro(21.5 m/s) = 936.0674 W (the 100 N airframe's cheapest speed), θ = 1 s:
 /// b_RES = min(0, B_u[t+1] − 100 − (3 − t)·936.0674)/2900 =
@@ -678,44 +683,17 @@ fn battery_penalty_applies_while_a_uav_is_below_its_minimum() {
 /// default) is the paper's reward to the bit.
 #[test]
 fn cmin_and_reserve_penalties_weigh_the_shortfalls() {
-    let mut c = Config::default();
-    c.scenario.uavs = 1;
-    c.scenario.wns = 1;
-    c.scenario.area_m = [40.0, 40.0];
-    c.scenario.slots = 3;
-    c.scenario.subslots = 1;
-    c.scenario.wn_positions = Some(vec![[30.0, 30.0]]);
-    c.scenario.uav_start = Some(vec![[10.0, 10.0]]);
-    c.uav.battery_max_j = 3000.0;
-    c.uav.battery_min_j = 100.0;
-    c.schemes.phase_split_grid = vec![1];
-    c.validate().unwrap();
-    let play = |cmin: f64, reserve: f64| {
-        let mut c = c.clone();
-        c.reward.cmin_penalty = cmin;
-        c.reward.reserve_penalty = reserve;
-        let mut env = Env::new(&c);
-        env.reset(3);
-        let mut out = Vec::new();
-        for _ in 0..3 {
-            env.begin_slot(&[Tier1Action {
-                heading: 0.0,
-                speed: 0.0,
-                wet: true,
-            }]);
-            env.subslot(&prefs_of(&[&[]], 1));
-            let rec = env.end_slot().clone();
-            out.push((rec.parts[0], rec.reward[0], env.uav_batteries_j()[0]));
-        }
-        out
-    };
-    let paper = play(0.0, 0.0);
-    let weighed = play(2.0, 3.0);
+    let paper = hover_three_slots(3000.0, |_| {});
+    let weighed = hover_three_slots(3000.0, |c| {
+        c.reward.cmin_penalty = 2.0;
+        c.reward.reserve_penalty = 3.0;
+    });
     near(paper[0].2, 1627.68);
     near(paper[1].2, 255.36);
     assert_eq!(paper[2].2, 0.0);
     let want_cmin = [-1.0 / 3.0, -2.0 / 3.0, -1.0];
     let want_res = [-0.118778, -0.269209, -0.034483];
+    let xi = Config::default().reward.xi;
     for t in 0..3 {
         let parts = paper[t].0;
         close(parts.b_cmin, want_cmin[t], 0.0, 1e-12);
@@ -726,7 +704,7 @@ fn cmin_and_reserve_penalties_weigh_the_shortfalls() {
         );
         assert_eq!(
             paper[t].1,
-            parts.weighted(&c.reward.xi),
+            parts.weighted(&xi),
             "slot {}: weights 0 give the paper's reward",
             t + 1
         );
