@@ -4,7 +4,7 @@
 //! arithmetic is written next to it (evaluated with python3 in double precision).
 
 use mahdrl::config::{
-    ChannelConfig, Config, HarvesterConfig, HarvesterModel, TxEnergy, UavConfig, WetRatio,
+    ChannelConfig, Config, HarvesterConfig, HarvesterModel, TxEnergy, UavConfig, WdcForm, WetRatio,
 };
 use mahdrl::env::channel::{dbm_to_w, w_to_dbm, Channel};
 use mahdrl::env::harvester::Harvester;
@@ -750,6 +750,54 @@ fn prefs_of(orders: &[&[usize]], wns: usize) -> PreferenceOrders {
         p.set(u, o);
     }
     p
+}
+
+/// `reward.wdc_form = "slot"`: slot 1 of [`end_to_end_hand_built_slots`] with b_WDC the
+/// slot's data, C_1[1] + C_2[1] = 9.915102215810105 + 0.01988034988457988 =
+/// 9.934982565694686 instead of the paper's −10.065017434305314, so each UAV's reward is
+/// 0.01·(9.934982565694686 + 10.065017434305314) = 0.01·20 = 0.2 higher; over an episode the
+/// b_WDC of every slot sums to C_total.
+#[test]
+fn slot_form_of_b_wdc_is_the_slots_data() {
+    let mut c = e2e_config();
+    let paper_r = [-0.09321414635660816, -0.09768535845477958];
+    c.reward.wdc_form = WdcForm::Slot;
+    let mut env = Env::new(&c);
+    env.reset(12345);
+    let actions = [
+        Tier1Action {
+            heading: 0.0,
+            speed: 30.0,
+            wet: true,
+        },
+        Tier1Action {
+            heading: std::f64::consts::FRAC_PI_2,
+            speed: 25.0,
+            wet: true,
+        },
+    ];
+    let mut wdc_sum = 0.0;
+    for t in 1..=10 {
+        env.begin_slot(&actions);
+        env.subslot(&prefs_of(&[&[0, 1], &[1, 2]], 3));
+        env.subslot(&prefs_of(&[&[], &[0, 1]], 3));
+        let rec = env.end_slot();
+        let slot_data: f64 = rec.wn_data.iter().sum();
+        for u in 0..2 {
+            assert_eq!(rec.parts[u].b_wdc, slot_data, "slot {t}, UAV {u}");
+        }
+        if t == 1 {
+            near(rec.parts[0].b_wdc, 9.934982565694686);
+            for u in 0..2 {
+                close(rec.reward[u], paper_r[u] + 0.2, 0.0, 1e-12);
+            }
+        }
+        wdc_sum += rec.parts[0].b_wdc;
+        if t == 10 {
+            near(wdc_sum, rec.c_total_cum);
+        }
+    }
+    assert!(wdc_sum > 9.9, "data flowed after slot 1 too: {wdc_sum}");
 }
 
 #[test]

@@ -21,7 +21,7 @@ pub use errors::ConfigError;
 pub use sections::{
     Airframe, Backend, ChannelConfig, DqnConfig, HarvesterConfig, HarvesterModel, NextObs,
     ObserveConfig, PowerConfig, RewardConfig, SacConfig, ScenarioConfig, SchemesConfig, SpeedMap,
-    TargetActions, TestTier1, TrainConfig, TxEnergy, UavConfig, WetRatio, WnConfig,
+    TargetActions, TestTier1, TrainConfig, TxEnergy, UavConfig, WdcForm, WetRatio, WnConfig,
     DEFAULT_EFFICIENCY_CURVE,
 };
 pub use validate::{check_run_seeds, MAX_SEED};

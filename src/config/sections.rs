@@ -254,6 +254,16 @@ pub enum WetRatio {
     BatteryIncrease,
 }
 
+/// Which form tier 1's data term b_WDC takes (`reward.wdc_form`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum WdcForm {
+    /// `Σ_{w∈I[t]} (Σ_{t'≤t} C_w[t'] − (t/T)·C_min)` (`equ: reward for information`).
+    Cumulative,
+    /// Our addition: `Σ_w C_w[t]`, the data of slot t, so the return is ξ2·C_total.
+    Slot,
+}
+
 /// `[reward]` (MODEL.md §8).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -273,6 +283,8 @@ pub struct RewardConfig {
     pub hoe: bool,
     /// Our addition (MODEL.md §12's last row): which denominator the WET share uses.
     pub wet_ratio: WetRatio,
+    /// Our addition: the form of b_WDC (default the paper's cumulative one).
+    pub wdc_form: WdcForm,
 }
 
 impl Default for RewardConfig {
@@ -284,6 +296,7 @@ impl Default for RewardConfig {
             reserve_penalty: 0.0,
             hoe: true,
             wet_ratio: WetRatio::Harvested,
+            wdc_form: WdcForm::Cumulative,
         }
     }
 }

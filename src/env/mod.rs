@@ -14,7 +14,7 @@ pub mod reward;
 pub mod schedule;
 pub mod uav;
 
-use crate::config::{Config, TxEnergy, WetRatio};
+use crate::config::{Config, TxEnergy, WdcForm, WetRatio};
 use channel::Channel;
 use harvester::Harvester;
 use observe::InputScale;
@@ -66,6 +66,7 @@ pub struct Params {
     pub reserve_per_slot_j: f64,
     pub hoe: bool,
     pub wet_ratio: WetRatio,
+    pub wdc_form: WdcForm,
     pub uav_start: Option<Vec<[f64; 2]>>,
     pub wn_battery0_j: Option<Vec<f64>>,
     /// Extras appended to the tier-1 observation.
@@ -119,6 +120,7 @@ impl Params {
             },
             hoe: c.reward.hoe,
             wet_ratio: c.reward.wet_ratio,
+            wdc_form: c.reward.wdc_form,
             uav_start: s.uav_start.clone(),
             wn_battery0_j: s.wn_battery0_j.clone(),
             observe: c.observe,
@@ -562,7 +564,12 @@ impl Env {
             );
             let parts = RewardParts {
                 b_wet,
-                b_wdc: reward::b_wdc(&rec.wn_is_inode, &self.data_acc, t, p.slots, p.c_min),
+                b_wdc: match p.wdc_form {
+                    WdcForm::Cumulative => {
+                        reward::b_wdc(&rec.wn_is_inode, &self.data_acc, t, p.slots, p.c_min)
+                    }
+                    WdcForm::Slot => reward::b_wdc_slot(&rec.wn_data),
+                },
                 b_es: self.uav_battery_j[u] - p.uav_battery_min_j,
                 b_sd: if uav::too_close(&self.uav_xy, u, p.safe_distance_m) {
                     -1.0

@@ -135,6 +135,12 @@ pub fn b_wdc(is_inode: &[bool], data_acc: &[f64], slot: usize, slots: usize, c_m
         .sum()
 }
 
+/// `b_WDC` of [`WdcForm::Slot`](crate::config::WdcForm::Slot): `Σ_w C_w[t]`, the data all
+/// WNs sent in slot t (only I-nodes send), so its sum over an episode is C_total.
+pub fn b_wdc_slot(slot_data: &[f64]) -> f64 {
+    slot_data.iter().sum()
+}
+
 /// Tier-2 reward: `Σ_{w∈I[t]} M_{u,w}[k] + Σ_{w∈I[t]} (C_w^u[t] − ((t−1)/T)·C_min)`.
 pub fn tier2(
     own_data: f64,
