@@ -788,8 +788,8 @@ fn slot_form_of_b_wdc_is_the_slots_data() {
         }
         if t == 1 {
             near(rec.parts[0].b_wdc, 9.934982565694686);
-            for u in 0..2 {
-                close(rec.reward[u], paper_r[u] + 0.2, 0.0, 1e-12);
+            for (r, paper) in rec.reward.iter().zip(paper_r) {
+                close(*r, paper + 0.2, 0.0, 1e-12);
             }
         }
         wdc_sum += rec.parts[0].b_wdc;
