@@ -21,6 +21,8 @@
 #   wdcslot_rect_cmin5_res50_slot  xi1_2e3_rect_cmin5_res50_slot with reward.wdc_form = "slot"
 #                      and ξ2 = 0.2 (b_WDC the slot's data: the return is ξ2·C_total, and only
 #                      b_CMIN and b_RES weigh the constraints)
+#   xi1_2e3_rect_cmin20_res50_slot_offsets  xi1_2e3_rect_cmin5_res50_slot with ξ_C = 20 and
+#                      observe.wn_offsets = true (the vector to every WN observed)
 # Evaluation (10 test episodes, the seeds of §4):
 #   mahdrl eval --config runs/study_var/V/seed1/config.toml --checkpoint runs/study_var/V \
 #     --seed 77 --episodes 10 --out runs/study_var/V_eval
@@ -36,6 +38,7 @@ case $variant in
   xi1_2e3_rect_bat100_slot) SETS=(--set 'reward.xi=[2000,0.01,1e-6,1]' --set 'sac.speed_map="rectified"' --set reward.battery_penalty=100 --set observe.slot_index=true) ;;
   xi1_2e3_rect_cmin5_res50_slot) SETS=(--set 'reward.xi=[2000,0.01,1e-6,1]' --set 'sac.speed_map="rectified"' --set reward.cmin_penalty=5 --set reward.reserve_penalty=50 --set observe.slot_index=true) ;;
   wdcslot_rect_cmin5_res50_slot) SETS=(--set 'reward.xi=[2000,0.2,1e-6,1]' --set 'reward.wdc_form="slot"' --set 'sac.speed_map="rectified"' --set reward.cmin_penalty=5 --set reward.reserve_penalty=50 --set observe.slot_index=true) ;;
+  xi1_2e3_rect_cmin20_res50_slot_offsets) SETS=(--set 'reward.xi=[2000,0.01,1e-6,1]' --set 'sac.speed_map="rectified"' --set reward.cmin_penalty=20 --set reward.reserve_penalty=50 --set observe.slot_index=true --set observe.wn_offsets=true) ;;
   xi1_2e3_nstep3) SETS=(--set 'reward.xi=[2000,0.01,1e-6,1]' --set sac.n_step=3) ;;
   battery20_xi1_2e3) SETS=(--set reward.battery_penalty=20 --set 'reward.xi=[2000,0.01,1e-6,1]') ;;
   *) echo "unknown variant $variant" >&2; exit 2 ;;
