@@ -4,13 +4,16 @@
 //! arithmetic is written next to it (evaluated with python3 in double precision).
 
 use mahdrl::config::{
-    ChannelConfig, Config, HarvesterConfig, HarvesterModel, TxEnergy, UavConfig, WdcForm, WetRatio,
+    ChannelConfig, CminForm, Config, HarvesterConfig, HarvesterModel, TxEnergy, UavConfig, WdcForm,
+    WetRatio,
 };
 use mahdrl::env::channel::{dbm_to_w, w_to_dbm, Channel};
 use mahdrl::env::harvester::Harvester;
 use mahdrl::env::node::{enode_battery, inode_battery, next_hoe, next_type};
 use mahdrl::env::propulsion::Propulsion;
-use mahdrl::env::reward::{b_cmin, b_res, b_wdc, b_wet, tier2, ConstraintWeights, RewardParts};
+use mahdrl::env::reward::{
+    b_cmin, b_cmin_credit, b_res, b_wdc, b_wet, tier2, ConstraintWeights, RewardParts,
+};
 use mahdrl::env::schedule::{associate, data_bits_per_hz, sinr, PreferenceOrders};
 use mahdrl::env::{Env, Tier1Action};
 
@@ -603,6 +606,12 @@ fn constraint_terms_by_hand() {
     near(b_cmin(&acc, 10, 10, 100.0), -2.5);
     assert_eq!(b_cmin(&acc, 0, 10, 100.0), 0.0);
     assert_eq!(b_cmin(&acc, 5, 10, 0.0), 0.0, "C_min = 0: nothing is due");
+    // The credit form: min(80, 50) + 20 + 50 + 0 = 120 → 1.2 = −0.8 + W·t/T = −0.8 + 4·0.5;
+    // at t = T: 80 + 20 + 50 + 0 = 150 → 1.5 = −2.5 + 4.
+    near(b_cmin_credit(&acc, 5, 10, 100.0), 1.2);
+    near(b_cmin_credit(&acc, 10, 10, 100.0), 1.5);
+    assert_eq!(b_cmin_credit(&acc, 0, 10, 100.0), 0.0);
+    assert_eq!(b_cmin_credit(&acc, 5, 10, 0.0), 0.0);
     // B = 2e5 J, B_min = 3e4, B_max = 4e5, 200 slots left at 936 J: margin 1.7e5 − 187200 =
     // −17200 → −17200/3.7e5 = −0.0464865; 100 slots left: margin 76400 > 0 → 0.
     close(
@@ -692,6 +701,17 @@ fn cmin_and_reserve_penalties_weigh_the_shortfalls() {
     near(paper[1].2, 255.36);
     assert_eq!(paper[2].2, 0.0);
     let want_cmin = [-1.0 / 3.0, -2.0 / 3.0, -1.0];
+    // The credit form: nothing sent, nothing credited: 0 = b_CMIN + W·t/T in every slot.
+    let credit = hover_three_slots(3000.0, |c| c.reward.cmin_form = CminForm::Credit);
+    for (t, slot) in credit.iter().enumerate() {
+        assert_eq!(slot.0.b_cmin, 0.0, "slot {}", t + 1);
+        close(
+            slot.0.b_cmin,
+            want_cmin[t] + (t + 1) as f64 / 3.0,
+            0.0,
+            1e-15,
+        );
+    }
     let want_res = [-0.118778, -0.269209, -0.034483];
     let xi = Config::default().reward.xi;
     for t in 0..3 {

@@ -264,6 +264,18 @@ pub enum WdcForm {
     Slot,
 }
 
+/// Which form b_CMIN takes (`reward.cmin_form`); both have the same optimal policies, as they
+/// differ by W·t/T, which no action changes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum CminForm {
+    /// `−Σ_w max(0, (t/T)·C_min − C_w^cum)/C_min`: minus the shortfalls (≤ 0).
+    Shortfall,
+    /// `Σ_w min(C_w^cum, (t/T)·C_min)/C_min`: the data credited up to the schedule (≥ 0), so
+    /// nothing collected earns 0 instead of −W·t/T.
+    Credit,
+}
+
 /// `[reward]` (MODEL.md §8).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -280,6 +292,8 @@ pub struct RewardConfig {
     /// Our addition: ξ_R, the per-slot weight of b_RES, the UAV's shortfall below the energy
     /// that ends it above B_U^min at its most economical speed (0: none, the paper's reward).
     pub reserve_penalty: f64,
+    /// The form of b_CMIN (default the shortfall).
+    pub cmin_form: CminForm,
     pub hoe: bool,
     /// Our addition (MODEL.md §12's last row): which denominator the WET share uses.
     pub wet_ratio: WetRatio,
@@ -294,6 +308,7 @@ impl Default for RewardConfig {
             battery_penalty: 0.0,
             cmin_penalty: 0.0,
             reserve_penalty: 0.0,
+            cmin_form: CminForm::Shortfall,
             hoe: true,
             wet_ratio: WetRatio::Harvested,
             wdc_form: WdcForm::Cumulative,

@@ -14,7 +14,7 @@ pub mod reward;
 pub mod schedule;
 pub mod uav;
 
-use crate::config::{Config, TxEnergy, WdcForm, WetRatio};
+use crate::config::{CminForm, Config, TxEnergy, WdcForm, WetRatio};
 use channel::Channel;
 use harvester::Harvester;
 use observe::InputScale;
@@ -67,6 +67,7 @@ pub struct Params {
     pub hoe: bool,
     pub wet_ratio: WetRatio,
     pub wdc_form: WdcForm,
+    pub cmin_form: CminForm,
     pub uav_start: Option<Vec<[f64; 2]>>,
     pub wn_battery0_j: Option<Vec<f64>>,
     /// Extras appended to the tier-1 observation.
@@ -121,6 +122,7 @@ impl Params {
             hoe: c.reward.hoe,
             wet_ratio: c.reward.wet_ratio,
             wdc_form: c.reward.wdc_form,
+            cmin_form: c.reward.cmin_form,
             uav_start: s.uav_start.clone(),
             wn_battery0_j: s.wn_battery0_j.clone(),
             observe: c.observe,
@@ -548,7 +550,10 @@ impl Env {
         let rec = &mut self.record;
         let wns = p.wns;
         let delta = &mut self.delta_scratch;
-        let b_cmin = reward::b_cmin(&self.data_acc, t, p.slots, p.c_min);
+        let b_cmin = match p.cmin_form {
+            CminForm::Shortfall => reward::b_cmin(&self.data_acc, t, p.slots, p.c_min),
+            CminForm::Credit => reward::b_cmin_credit(&self.data_acc, t, p.slots, p.c_min),
+        };
         for u in 0..p.uavs {
             let row = u * wns..(u + 1) * wns;
             for (w, d) in delta.iter_mut().enumerate() {

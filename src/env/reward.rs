@@ -14,7 +14,7 @@ pub struct RewardParts {
     /// states but b_ES only weighs linearly).
     pub b_bat: f64,
     /// Our addition: `b_CMIN`, minus the WNs' summed shortfall below the pro-rata C_min,
-    /// in units of C_min ([`b_cmin`]).
+    /// in units of C_min ([`b_cmin`]), or the data credited up to it ([`b_cmin_credit`]).
     pub b_cmin: f64,
     /// Our addition: `b_RES`, minus the UAV's shortfall below the energy it needs to end above
     /// B_U^min at its most economical speed, in units of B_U^max − B_U^min ([`b_res`]).
@@ -69,6 +69,16 @@ pub fn b_cmin(data_acc: &[f64], slot: usize, slots: usize, c_min: f64) -> f64 {
         .map(|c| (expected - c).max(0.0))
         .sum::<f64>()
         / c_min
+}
+
+/// b_CMIN of [`CminForm::Credit`](crate::config::CminForm::Credit):
+/// `Σ_w min(Σ_{t'≤t} C_w[t'], (t/T)·C_min)/C_min`, i.e. [`b_cmin`] + W·t/T. 0 when C_min = 0.
+pub fn b_cmin_credit(data_acc: &[f64], slot: usize, slots: usize, c_min: f64) -> f64 {
+    if c_min <= 0.0 {
+        return 0.0;
+    }
+    let expected = slot as f64 / slots as f64 * c_min;
+    data_acc.iter().map(|c| c.min(expected)).sum::<f64>() / c_min
 }
 
 /// `b_RES = min(0, B_u[t+1] − B_U^min − (T − t)·θ·P_min) / (B_U^max − B_U^min)` with

@@ -23,6 +23,10 @@
 #                      b_CMIN and b_RES weigh the constraints)
 #   xi1_2e3_rect_cmin20_res50_slot_offsets  xi1_2e3_rect_cmin5_res50_slot with ξ_C = 20 and
 #                      observe.wn_offsets = true (the vector to every WN observed)
+#   xi1_2e3_rect_cmin20_res50_slot_offsets_autoalpha  the previous with the temperature tuned
+#                      (sac.alpha_lr = 2e-4 from α0 = 0.2) towards sac.target_entropy = -1
+#   credit20_rect_res50_slot_offsets_autoalpha  the previous with reward.cmin_form = "credit"
+#                      (the data credited up to the schedule: the same optimum, no offset)
 # Evaluation (10 test episodes, the seeds of §4):
 #   mahdrl eval --config runs/study_var/V/seed1/config.toml --checkpoint runs/study_var/V \
 #     --seed 77 --episodes 10 --out runs/study_var/V_eval
@@ -39,6 +43,8 @@ case $variant in
   xi1_2e3_rect_cmin5_res50_slot) SETS=(--set 'reward.xi=[2000,0.01,1e-6,1]' --set 'sac.speed_map="rectified"' --set reward.cmin_penalty=5 --set reward.reserve_penalty=50 --set observe.slot_index=true) ;;
   wdcslot_rect_cmin5_res50_slot) SETS=(--set 'reward.xi=[2000,0.2,1e-6,1]' --set 'reward.wdc_form="slot"' --set 'sac.speed_map="rectified"' --set reward.cmin_penalty=5 --set reward.reserve_penalty=50 --set observe.slot_index=true) ;;
   xi1_2e3_rect_cmin20_res50_slot_offsets) SETS=(--set 'reward.xi=[2000,0.01,1e-6,1]' --set 'sac.speed_map="rectified"' --set reward.cmin_penalty=20 --set reward.reserve_penalty=50 --set observe.slot_index=true --set observe.wn_offsets=true) ;;
+  xi1_2e3_rect_cmin20_res50_slot_offsets_autoalpha) SETS=(--set 'reward.xi=[2000,0.01,1e-6,1]' --set 'sac.speed_map="rectified"' --set reward.cmin_penalty=20 --set reward.reserve_penalty=50 --set observe.slot_index=true --set observe.wn_offsets=true --set sac.alpha_lr=2e-4 --set sac.target_entropy=-1) ;;
+  credit20_rect_res50_slot_offsets_autoalpha) SETS=(--set 'reward.xi=[2000,0.01,1e-6,1]' --set 'sac.speed_map="rectified"' --set reward.cmin_penalty=20 --set 'reward.cmin_form="credit"' --set reward.reserve_penalty=50 --set observe.slot_index=true --set observe.wn_offsets=true --set sac.alpha_lr=2e-4 --set sac.target_entropy=-1) ;;
   xi1_2e3_nstep3) SETS=(--set 'reward.xi=[2000,0.01,1e-6,1]' --set sac.n_step=3) ;;
   battery20_xi1_2e3) SETS=(--set reward.battery_penalty=20 --set 'reward.xi=[2000,0.01,1e-6,1]') ;;
   *) echo "unknown variant $variant" >&2; exit 2 ;;
