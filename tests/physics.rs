@@ -764,6 +764,23 @@ fn e2e_config() -> Config {
     c
 }
 
+/// Slot 1's actions in the end-to-end scenario: u0 heading 0 at 30 m/s, u1 heading π/2 at
+/// 25 m/s, both radiating.
+fn e2e_slot1_actions() -> [Tier1Action; 2] {
+    [
+        Tier1Action {
+            heading: 0.0,
+            speed: 30.0,
+            wet: true,
+        },
+        Tier1Action {
+            heading: std::f64::consts::FRAC_PI_2,
+            speed: 25.0,
+            wet: true,
+        },
+    ]
+}
+
 fn prefs_of(orders: &[&[usize]], wns: usize) -> PreferenceOrders {
     let mut p = PreferenceOrders::new(orders.len(), wns);
     for (u, o) in orders.iter().enumerate() {
@@ -784,18 +801,7 @@ fn slot_form_of_b_wdc_is_the_slots_data() {
     c.reward.wdc_form = WdcForm::Slot;
     let mut env = Env::new(&c);
     env.reset(12345);
-    let actions = [
-        Tier1Action {
-            heading: 0.0,
-            speed: 30.0,
-            wet: true,
-        },
-        Tier1Action {
-            heading: std::f64::consts::FRAC_PI_2,
-            speed: 25.0,
-            wet: true,
-        },
-    ];
+    let actions = e2e_slot1_actions();
     let mut wdc_sum = 0.0;
     for t in 1..=10 {
         env.begin_slot(&actions);
@@ -857,18 +863,7 @@ fn end_to_end_hand_built_slots() {
     // ---- slot 1 -------------------------------------------------------------------
     // u0: heading 0, 30 m/s, WET → q = (46, 10), V_eff = 30.
     // u1: heading π/2, 25 m/s, WET → (10, 43) clipped to (10, 40), V_eff = 22.
-    let actions = [
-        Tier1Action {
-            heading: 0.0,
-            speed: 30.0,
-            wet: true,
-        },
-        Tier1Action {
-            heading: std::f64::consts::FRAC_PI_2,
-            speed: 25.0,
-            wet: true,
-        },
-    ];
+    let actions = e2e_slot1_actions();
     env.begin_slot(&actions);
     // k = 1: u0 [w0, w1] → w0 E-node skipped → w1; u1 [w1, w2] → w1 taken → w2.
     assert_eq!(env.subslot(&prefs_of(&[&[0, 1], &[1, 2]], 3)), 1);
