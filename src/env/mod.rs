@@ -77,6 +77,7 @@ pub struct Params {
 impl Params {
     pub fn from_config(c: &Config) -> Self {
         let s = &c.scenario;
+        let propulsion = Propulsion::from_config(&c.uav);
         let tau_tx = match c.power.tx_energy {
             TxEnergy::Slot => s.slot_s,
             TxEnergy::Subslot => s.slot_s / s.subslots as f64,
@@ -91,7 +92,7 @@ impl Params {
             area_m: s.area_m,
             channel: Channel::from_config(&c.channel),
             harvester: Harvester::from_config(&c.harvester),
-            propulsion: Propulsion::from_config(&c.uav),
+            propulsion,
             uav_wet_w: c.power.uav_wet_w,
             wn_tx_w: c.power.wn_tx_w,
             uav_rx_w: c.power.uav_rx_w,
@@ -115,10 +116,8 @@ impl Params {
                 cmin: c.reward.cmin_penalty,
                 reserve: c.reward.reserve_penalty,
             },
-            reserve_per_slot_j: {
-                let prop = Propulsion::from_config(&c.uav);
-                s.slot_s * prop.power_w(prop.min_power_speed(c.uav.v_max))
-            },
+            reserve_per_slot_j: s.slot_s
+                * propulsion.power_w(propulsion.min_power_speed(c.uav.v_max)),
             hoe: c.reward.hoe,
             wet_ratio: c.reward.wet_ratio,
             wdc_form: c.reward.wdc_form,

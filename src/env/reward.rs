@@ -43,17 +43,42 @@ impl RewardParts {
     /// when its weight is non-zero (all 0: the paper's reward, unchanged to the bit).
     pub fn total(&self, xi: &[f64; 4], w: &ConstraintWeights) -> f64 {
         let mut r = self.weighted(xi);
-        for (weight, b) in [
-            (w.battery, self.b_bat),
-            (w.cmin, self.b_cmin),
-            (w.reserve, self.b_res),
-        ] {
+        for (weight, b) in self.constraint_terms(w) {
             if weight != 0.0 {
                 r += weight * b;
             }
         }
         r
     }
+
+    /// (weight, part) of our constraint terms: b_BAT, b_CMIN, b_RES.
+    fn constraint_terms(&self, w: &ConstraintWeights) -> [(f64, f64); 3] {
+        [
+            (w.battery, self.b_bat),
+            (w.cmin, self.b_cmin),
+            (w.reserve, self.b_res),
+        ]
+    }
+
+    /// Each weighted term, in `train.csv`'s order: ξ1·b_WET, ξ2·b_WDC, ξ3·b_ES, ξ4·b_SD,
+    /// ξ_B·b_BAT, ξ_C·b_CMIN, ξ_R·b_RES.
+    pub fn weighted_terms(&self, xi: &[f64; 4], w: &ConstraintWeights) -> [f64; 7] {
+        let [(wb, bat), (wc, cmin), (wr, res)] = self.constraint_terms(w);
+        [
+            xi[0] * self.b_wet,
+            xi[1] * self.b_wdc,
+            xi[2] * self.b_es,
+            xi[3] * self.b_sd,
+            wb * bat,
+            wc * cmin,
+            wr * res,
+        ]
+    }
+}
+
+/// `(t/T)·C_min`, the data a WN is due by the end of slot t on the pro-rata schedule.
+fn pro_rata_c_min(slot: usize, slots: usize, c_min: f64) -> f64 {
+    slot as f64 / slots as f64 * c_min
 }
 
 /// `b_CMIN = −Σ_w max(0, (t/T)·C_min − Σ_{t'≤t} C_w[t']) / C_min` over every WN (E- and
@@ -63,7 +88,7 @@ pub fn b_cmin(data_acc: &[f64], slot: usize, slots: usize, c_min: f64) -> f64 {
     if c_min <= 0.0 {
         return 0.0;
     }
-    let expected = slot as f64 / slots as f64 * c_min;
+    let expected = pro_rata_c_min(slot, slots, c_min);
     -data_acc
         .iter()
         .map(|c| (expected - c).max(0.0))
@@ -77,7 +102,7 @@ pub fn b_cmin_credit(data_acc: &[f64], slot: usize, slots: usize, c_min: f64) ->
     if c_min <= 0.0 {
         return 0.0;
     }
-    let expected = slot as f64 / slots as f64 * c_min;
+    let expected = pro_rata_c_min(slot, slots, c_min);
     data_acc.iter().map(|c| c.min(expected)).sum::<f64>() / c_min
 }
 
@@ -136,7 +161,7 @@ pub fn b_wet(
 
 /// `b_WDC = Σ_{w∈I[t]} (Σ_{t'≤t} C_w[t'] − (t/T)·C_min)`.
 pub fn b_wdc(is_inode: &[bool], data_acc: &[f64], slot: usize, slots: usize, c_min: f64) -> f64 {
-    let expected = slot as f64 / slots as f64 * c_min;
+    let expected = pro_rata_c_min(slot, slots, c_min);
     is_inode
         .iter()
         .zip(data_acc)
@@ -160,7 +185,7 @@ pub fn tier2(
     slots: usize,
     c_min: f64,
 ) -> f64 {
-    let expected = (slot - 1) as f64 / slots as f64 * c_min;
+    let expected = pro_rata_c_min(slot - 1, slots, c_min);
     let backlog: f64 = is_inode
         .iter()
         .zip(seen_data)

@@ -524,23 +524,9 @@ impl Controller for Learning {
             }
             sc.ret_sac += r;
             let parts = env.record().parts[u];
-            let xi = &self.cfg.reward.xi;
-            for (i, b) in [parts.b_wet, parts.b_wdc, parts.b_es, parts.b_sd]
-                .into_iter()
-                .enumerate()
-            {
-                sc.diag.reward_terms[i] += xi[i] * b;
-            }
-            let weights = &env.p.constraints;
-            for (i, (weight, b)) in [
-                (weights.battery, parts.b_bat),
-                (weights.cmin, parts.b_cmin),
-                (weights.reserve, parts.b_res),
-            ]
-            .into_iter()
-            .enumerate()
-            {
-                sc.diag.reward_terms[4 + i] += weight * b;
+            let terms = parts.weighted_terms(&self.cfg.reward.xi, &env.p.constraints);
+            for (sum, term) in sc.diag.reward_terms.iter_mut().zip(terms) {
+                *sum += term;
             }
             sc.diag.uav_slots += 1;
             self.sac_nstep[u].push(
