@@ -12,7 +12,7 @@ use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
 mod common;
-use common::{bytes, mahdrl, ok, p, read, stderr};
+use common::{bytes, col, csv, mahdrl, ok, p, read, stderr};
 
 /// common::TINY without the T̄ grid.
 const TINY: &[&str] = common::TINY.split_at(9).0;
@@ -544,8 +544,8 @@ fn a_signal_stops_simulate_and_eval_leaving_only_partial_files() {
     }
 }
 
-/// The DQN stabilisers, the masked target (its replay stores next_valid), the tier-1 warm-up
-/// and the temperature floor resume exactly:
+/// The DQN stabilisers, the masked target (its replay stores next_valid), the tier-1 warm-up,
+/// the temperature floor and the constraint weights' dual ascent resume exactly:
 /// an interrupted run continued with --resume equals the uninterrupted one.
 #[test]
 fn a_run_with_every_dqn_stabiliser_resumes_exactly() {
@@ -564,12 +564,22 @@ fn a_run_with_every_dqn_stabiliser_resumes_exactly() {
             // run continues it from its own slot count
             "train.random_steps=500",
             "sac.alpha_min=0.5",
+            "reward.cmin_penalty=1",
+            "reward.cmin_dual_lr=2",
+            "reward.reserve_penalty=3",
+            "reward.reserve_dual_lr=0.5",
         ])
         .collect();
     let n = 12;
     let a = tmp.path().join("a");
     ok(&train(&sets, n, &a, &[]));
     let want = without_elapsed(&a.join("train.csv"));
+    // The weights move, so the resumed run must restore them, not restart from the config's.
+    let (h, rows) = csv(&a.join("train.csv"));
+    for name in ["xi_cmin", "xi_res"] {
+        let xs: Vec<&str> = rows.iter().map(|r| r[col(&h, name)].as_str()).collect();
+        assert!(xs.windows(2).any(|w| w[0] != w[1]), "{name} fixed: {xs:?}");
+    }
     let b = tmp.path().join("b");
     let mut child = spawn(&train(&sets, n, &b, &[]));
     let lines = stderr_lines(&mut child);

@@ -218,7 +218,7 @@ fn train_all_writes_every_learning_scheme_with_its_columns() {
         let mut last_elapsed = 0.0;
         for (i, r) in rows.iter().enumerate() {
             let what = format!("{folder} episode {}", i + 1);
-            assert_eq!(r.len(), 28, "{what}: {r:?}");
+            assert_eq!(r.len(), 32, "{what}: {r:?}");
             assert_eq!(r[c("scheme")], scheme, "{what}");
             assert_eq!(r[c("episode")], (i + 1).to_string(), "{what}");
             assert!(finite(&what, &r[c("c_total")]) >= 0.0, "{what}: c_total");
@@ -251,9 +251,16 @@ fn train_all_writes_every_learning_scheme_with_its_columns() {
             last_elapsed = el;
             // The weighted reward terms are per-slot means over the T slots and U UAVs, and
             // return_sac is the UAVs' mean return: return_sac = T·(r_wet + … + r_res).
-            for t in ["r_bat", "r_cmin", "r_res"] {
+            for t in ["r_bat", "r_cmin", "r_res", "xi_cmin", "xi_res"] {
                 assert_eq!(r[c(t)], "0", "{what}: no {t} penalty by default");
             }
+            let min_data = finite(&what, &r[c("wn_min_data")]);
+            assert!(
+                min_data >= 0.0 && min_data <= num(&r[c("c_total")]),
+                "{what}"
+            );
+            let end = finite(&what, &r[c("uav_min_end_battery_j")]);
+            assert!((0.0..=4e5).contains(&end), "{what}: B_u[T+1] = {end}");
             let terms: f64 = TERMS.iter().map(|t| finite(&what, &r[c(t)])).sum();
             assert_close(&what, TINY_T as f64 * terms, num(&r[c("return_sac")]), 1e-9);
             // ξ3·b_ES = 1e-6·(B_u[t+1] − B_U^min) > 0 while the UAVs fly above B_U^min.
@@ -473,6 +480,71 @@ fn cmin_and_reserve_penalties_show_in_train_csv() {
             "{msg}"
         );
     }
+}
+
+/// `reward.cmin_dual_lr = 2`, `reward.reserve_dual_lr = 0.5` from ξ_C = 1, ξ_R = 3: episode 1
+/// is rewarded with the configured weights, and each later episode's with
+/// `ξ ← max(0, ξ + lr·violation)` of the one before, computed from the row's own
+/// `wn_min_data` (C_min = 100) and `uav_min_end_battery_j` (B_U^min = 3e4 J, B_U^max =
+/// 3.3e4 J, so every UAV ends below B_U^min and ξ_R rises). Without the steps the weights
+/// stay as configured.
+#[test]
+fn dual_ascent_moves_the_constraint_weights_by_each_episodes_violation() {
+    let tmp = tempfile::tempdir().unwrap();
+    let base = [
+        "reward.cmin_penalty=1",
+        "reward.reserve_penalty=3",
+        "uav.battery_max_j=3.3e4",
+        "uav.battery_min_j=3e4",
+    ];
+    let out = tmp.path().join("dual");
+    let sets: Vec<&str> = base
+        .iter()
+        .copied()
+        .chain(["reward.cmin_dual_lr=2", "reward.reserve_dual_lr=0.5"])
+        .collect();
+    train_tiny(&out, &sets, &["--episodes", "4"]);
+    let (h, rows) = csv(&out.join("train.csv"));
+    let get = |r: &Vec<String>, name: &str| num(&r[col(&h, name)]);
+    assert_eq!(
+        (get(&rows[0], "xi_cmin"), get(&rows[0], "xi_res")),
+        (1.0, 3.0)
+    );
+    let (c_min, b_min, b_max) = (100.0, 3e4, 3.3e4);
+    for w in rows.windows(2) {
+        let (before, after) = (&w[0], &w[1]);
+        let min_data = get(before, "wn_min_data");
+        let end = get(before, "uav_min_end_battery_j");
+        assert!(min_data >= 0.0 && end < b_min, "{min_data} {end}");
+        let xi_c = (get(before, "xi_cmin") + 2.0 * ((c_min - min_data) / c_min)).max(0.0);
+        let xi_r = (get(before, "xi_res") + 0.5 * ((b_min - end) / (b_max - b_min))).max(0.0);
+        assert_eq!(get(after, "xi_cmin"), xi_c, "episode {}", after[1]);
+        assert_eq!(get(after, "xi_res"), xi_r, "episode {}", after[1]);
+        assert!(xi_r > get(before, "xi_res"), "ξ_R rises while UAVs end low");
+    }
+    // Fixed weights: the columns repeat the configuration.
+    let fixed = tmp.path().join("fixed");
+    train_tiny(&fixed, &base, &["--episodes", "2"]);
+    let (h, rows) = csv(&fixed.join("train.csv"));
+    for r in &rows {
+        assert_eq!(num(&r[col(&h, "xi_cmin")]), 1.0);
+        assert_eq!(num(&r[col(&h, "xi_res")]), 3.0);
+    }
+    let msg = fails(&args(
+        None,
+        "train",
+        &TINY,
+        &[
+            "--set",
+            "reward.cmin_dual_lr=-1",
+            "--out",
+            &p(&tmp.path().join("neg")),
+        ],
+    ));
+    assert!(
+        msg.contains("reward.cmin_dual_lr = -1 must be finite and >= 0"),
+        "{msg}"
+    );
 }
 
 /// The default temperature is fixed (`sac.alpha_lr = 0`): every episode reports α = 0.2 on

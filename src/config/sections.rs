@@ -294,6 +294,13 @@ pub struct RewardConfig {
     pub reserve_penalty: f64,
     /// The form of b_CMIN (default the shortfall).
     pub cmin_form: CminForm,
+    /// Our addition: the step of ξ_C's dual ascent after each training episode,
+    /// `ξ_C ← max(0, ξ_C + lr·(C_min − min_w C_w)/C_min)` from `cmin_penalty` (0: ξ_C fixed).
+    pub cmin_dual_lr: f64,
+    /// Our addition: the step of ξ_R's dual ascent after each training episode,
+    /// `ξ_R ← max(0, ξ_R + lr·(B_U^min − min_u B_u[T+1])/(B_U^max − B_U^min))` from
+    /// `reserve_penalty` (0: ξ_R fixed).
+    pub reserve_dual_lr: f64,
     pub hoe: bool,
     /// Our addition (MODEL.md §12's last row): which denominator the WET share uses.
     pub wet_ratio: WetRatio,
@@ -309,6 +316,8 @@ impl Default for RewardConfig {
             cmin_penalty: 0.0,
             reserve_penalty: 0.0,
             cmin_form: CminForm::Shortfall,
+            cmin_dual_lr: 0.0,
+            reserve_dual_lr: 0.0,
             hoe: true,
             wet_ratio: WetRatio::Harvested,
             wdc_form: WdcForm::Cumulative,

@@ -356,6 +356,12 @@ impl Config {
         ] {
             finite_non_negative(key, v, "none")?;
         }
+        for (key, v) in [
+            ("reward.cmin_dual_lr", self.reward.cmin_dual_lr),
+            ("reward.reserve_dual_lr", self.reward.reserve_dual_lr),
+        ] {
+            finite_non_negative(key, v, "the weight fixed")?;
+        }
         for (i, &x) in self.reward.xi.iter().enumerate() {
             ensure(x >= 0.0, &["reward.xi"], || {
                 format!("reward.xi[{i}] = {x} must be >= 0")

@@ -112,6 +112,10 @@ pub(crate) struct TrainState {
     elapsed_s: f64,
     shape: Shape,
     rng: ChaCha8Rng,
+    /// ξ_C and ξ_R for the next episode (they move under `reward.*_dual_lr`); absent in
+    /// checkpoints of earlier versions, whose weights were fixed.
+    #[serde(default)]
+    constraint_weights: Option<[f64; 2]>,
     /// SHA-256 (hex) of every other file of the checkpoint folder, by file name.
     #[serde(default)]
     sha256: BTreeMap<String, String>,
@@ -167,6 +171,7 @@ impl Trainer {
             elapsed_s,
             shape: Shape::of(self.cfg()),
             rng: self.learning.rng.clone(),
+            constraint_weights: Some(self.constraint_weights()),
             sha256,
         };
         write_atomic(
@@ -241,6 +246,10 @@ impl Trainer {
         }
         l.rng = state.rng;
         l.episodes_done = state.episodes_done;
+        if let Some([cmin, reserve]) = state.constraint_weights {
+            t.env.p.constraints.cmin = cmin;
+            t.env.p.constraints.reserve = reserve;
+        }
         l.elapsed_before_s = state.elapsed_s;
         Ok(t)
     }

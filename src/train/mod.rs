@@ -5,6 +5,7 @@
 //! controller whose hooks explore, collect the associations, store transitions and learn.
 
 pub mod checkpoint;
+pub mod dual;
 pub mod learners;
 pub mod row;
 
@@ -19,6 +20,7 @@ use crate::schemes::kind::{Mask, Tier2Kind};
 use crate::schemes::learned::{learned_tier1, learned_tier2};
 use crate::schemes::{episode_seed, play_slot, Controller};
 use anyhow::{bail, Context, Result};
+use dual::DualAscent;
 use learners::Learners;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -290,9 +292,15 @@ impl Trainer {
         let u_n = self.env.p.uavs as f64;
         let alpha = l.learners.tier1.iter().map(|a| a.alpha()).sum::<f64>() / u_n;
         l.episodes_done += 1;
+        let summary = self.env.summary();
+        // The weights this episode was rewarded with, then the dual step for the next one.
+        let weights = self.env.p.constraints;
+        let mut next = weights;
+        DualAscent::of(&l.cfg.reward).step(&mut next, &summary, &self.env.p);
+        self.env.p.constraints = next;
         TrainRow {
             episode: l.episodes_done,
-            c_total: self.env.summary().c_total,
+            c_total: summary.c_total,
             return_sac: sc.ret_sac / u_n,
             return_dqn: sc.ret_dqn / u_n,
             alpha,
@@ -320,7 +328,17 @@ impl Trainer {
             grad_norm_v: sc.diag.grad_norm_v.get(),
             grad_norm_actor: sc.diag.grad_norm_actor.get(),
             grad_norm_dqn: sc.diag.grad_norm_dqn.get(),
+            wn_min_data: summary.wn_min_data,
+            uav_min_end_battery_j: summary.uav_min_end_battery_j,
+            xi_cmin: weights.cmin,
+            xi_res: weights.reserve,
         }
+    }
+
+    /// ξ_C and ξ_R for the next training episode (moved by `reward.*_dual_lr`).
+    pub fn constraint_weights(&self) -> [f64; 2] {
+        let w = &self.env.p.constraints;
+        [w.cmin, w.reserve]
     }
 }
 

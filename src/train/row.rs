@@ -39,6 +39,12 @@ pub struct TrainRow {
     pub grad_norm_v: f64,
     pub grad_norm_actor: f64,
     pub grad_norm_dqn: f64,
+    /// The episode's min_w C_w and min_u B_u[T+1] (its constraints, as `episodes.csv`).
+    pub wn_min_data: f64,
+    pub uav_min_end_battery_j: f64,
+    /// ξ_C and ξ_R the episode was rewarded with (fixed, or moved by the dual ascent).
+    pub xi_cmin: f64,
+    pub xi_res: f64,
 }
 
 /// Running mean (and max) that reports NaN when empty.

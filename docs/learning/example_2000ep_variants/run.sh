@@ -27,6 +27,11 @@
 #                      (sac.alpha_lr = 2e-4 from α0 = 0.2) towards sac.target_entropy = -1
 #   credit20_rect_res50_slot_offsets_autoalpha  the previous with reward.cmin_form = "credit"
 #                      (the data credited up to the schedule: the same optimum, no offset)
+#   dual_credit_rect_slot_offsets_autoalpha  credit20_rect_res50_slot_offsets_autoalpha with
+#                      ξ_C and ξ_R from 0, moved by dual ascent after each episode
+#                      (reward.cmin_dual_lr = 0.1, reward.reserve_dual_lr = 20)
+#   dual_credit_slot_offsets  today's defaults (affine map, α fixed) with the same ascent, the
+#                      credit form, observe.slot_index and observe.wn_offsets
 # Evaluation (10 test episodes, the seeds of §4):
 #   mahdrl eval --config runs/study_var/V/seed1/config.toml --checkpoint runs/study_var/V \
 #     --seed 77 --episodes 10 --out runs/study_var/V_eval
@@ -45,6 +50,8 @@ case $variant in
   xi1_2e3_rect_cmin20_res50_slot_offsets) SETS=(--set 'reward.xi=[2000,0.01,1e-6,1]' --set 'sac.speed_map="rectified"' --set reward.cmin_penalty=20 --set reward.reserve_penalty=50 --set observe.slot_index=true --set observe.wn_offsets=true) ;;
   xi1_2e3_rect_cmin20_res50_slot_offsets_autoalpha) SETS=(--set 'reward.xi=[2000,0.01,1e-6,1]' --set 'sac.speed_map="rectified"' --set reward.cmin_penalty=20 --set reward.reserve_penalty=50 --set observe.slot_index=true --set observe.wn_offsets=true --set sac.alpha_lr=2e-4 --set sac.target_entropy=-1) ;;
   credit20_rect_res50_slot_offsets_autoalpha) SETS=(--set 'reward.xi=[2000,0.01,1e-6,1]' --set 'sac.speed_map="rectified"' --set reward.cmin_penalty=20 --set 'reward.cmin_form="credit"' --set reward.reserve_penalty=50 --set observe.slot_index=true --set observe.wn_offsets=true --set sac.alpha_lr=2e-4 --set sac.target_entropy=-1) ;;
+  dual_credit_rect_slot_offsets_autoalpha) SETS=(--set 'reward.xi=[2000,0.01,1e-6,1]' --set 'sac.speed_map="rectified"' --set 'reward.cmin_form="credit"' --set reward.cmin_dual_lr=0.1 --set reward.reserve_dual_lr=20 --set observe.slot_index=true --set observe.wn_offsets=true --set sac.alpha_lr=2e-4 --set sac.target_entropy=-1) ;;
+  dual_credit_slot_offsets) SETS=(--set 'reward.cmin_form="credit"' --set reward.cmin_dual_lr=0.1 --set reward.reserve_dual_lr=20 --set observe.slot_index=true --set observe.wn_offsets=true) ;;
   xi1_2e3_nstep3) SETS=(--set 'reward.xi=[2000,0.01,1e-6,1]' --set sac.n_step=3) ;;
   battery20_xi1_2e3) SETS=(--set reward.battery_penalty=20 --set 'reward.xi=[2000,0.01,1e-6,1]') ;;
   *) echo "unknown variant $variant" >&2; exit 2 ;;
