@@ -484,10 +484,11 @@ fn cmin_and_reserve_penalties_show_in_train_csv() {
 
 /// `reward.cmin_dual_lr = 2`, `reward.reserve_dual_lr = 0.5` from ξ_C = 1, ξ_R = 3: episode 1
 /// is rewarded with the configured weights, and each later episode's with
-/// `ξ ← max(0, ξ + lr·violation)` of the one before, computed from the row's own
-/// `wn_min_data` (C_min = 100) and `uav_min_end_battery_j` (B_U^min = 3e4 J, B_U^max =
-/// 3.3e4 J, so every UAV ends below B_U^min and ξ_R rises). Without the steps the weights
-/// stay as configured.
+/// `ξ ← min(max(0, ξ + lr·violation), reward.dual_max)` of the one before, computed from the
+/// row's own `wn_min_data` (C_min = 100) and `uav_min_end_battery_j` (B_U^min = 3e4 J,
+/// B_U^max = 3.3e4 J, so every UAV ends below B_U^min and ξ_R rises: with a ceiling of 3.2
+/// it stops there). Without the steps the weights stay as configured; a start above the
+/// ceiling is refused.
 #[test]
 fn dual_ascent_moves_the_constraint_weights_by_each_episodes_violation() {
     let tmp = tempfile::tempdir().unwrap();
@@ -497,30 +498,49 @@ fn dual_ascent_moves_the_constraint_weights_by_each_episodes_violation() {
         "uav.battery_max_j=3.3e4",
         "uav.battery_min_j=3e4",
     ];
-    let out = tmp.path().join("dual");
-    let sets: Vec<&str> = base
-        .iter()
-        .copied()
-        .chain(["reward.cmin_dual_lr=2", "reward.reserve_dual_lr=0.5"])
-        .collect();
-    train_tiny(&out, &sets, &["--episodes", "4"]);
-    let (h, rows) = csv(&out.join("train.csv"));
-    let get = |r: &Vec<String>, name: &str| num(&r[col(&h, name)]);
-    assert_eq!(
-        (get(&rows[0], "xi_cmin"), get(&rows[0], "xi_res")),
-        (1.0, 3.0)
-    );
     let (c_min, b_min, b_max) = (100.0, 3e4, 3.3e4);
-    for w in rows.windows(2) {
-        let (before, after) = (&w[0], &w[1]);
-        let min_data = get(before, "wn_min_data");
-        let end = get(before, "uav_min_end_battery_j");
-        assert!(min_data >= 0.0 && end < b_min, "{min_data} {end}");
-        let xi_c = (get(before, "xi_cmin") + 2.0 * ((c_min - min_data) / c_min)).max(0.0);
-        let xi_r = (get(before, "xi_res") + 0.5 * ((b_min - end) / (b_max - b_min))).max(0.0);
-        assert_eq!(get(after, "xi_cmin"), xi_c, "episode {}", after[1]);
-        assert_eq!(get(after, "xi_res"), xi_r, "episode {}", after[1]);
-        assert!(xi_r > get(before, "xi_res"), "ξ_R rises while UAVs end low");
+    // Without a ceiling, then with `reward.dual_max = 3.2`.
+    for (name, cap) in [("dual", f64::INFINITY), ("capped", 3.2)] {
+        let out = tmp.path().join(name);
+        let cap_set = format!(
+            "reward.dual_max={}",
+            if cap.is_finite() { cap } else { 0.0 }
+        );
+        let sets: Vec<&str> = base
+            .iter()
+            .copied()
+            .chain([
+                "reward.cmin_dual_lr=2",
+                "reward.reserve_dual_lr=0.5",
+                &cap_set,
+            ])
+            .collect();
+        train_tiny(&out, &sets, &["--episodes", "4"]);
+        let (h, rows) = csv(&out.join("train.csv"));
+        let get = |r: &Vec<String>, name: &str| num(&r[col(&h, name)]);
+        assert_eq!(
+            (get(&rows[0], "xi_cmin"), get(&rows[0], "xi_res")),
+            (1.0, 3.0)
+        );
+        for w in rows.windows(2) {
+            let (before, after) = (&w[0], &w[1]);
+            let what = format!("{name}, episode {}", after[1]);
+            let min_data = get(before, "wn_min_data");
+            let end = get(before, "uav_min_end_battery_j");
+            assert!(min_data >= 0.0 && end < b_min, "{what}: {min_data} {end}");
+            let xi_c = get(before, "xi_cmin") + 2.0 * ((c_min - min_data) / c_min);
+            let xi_r = get(before, "xi_res") + 0.5 * ((b_min - end) / (b_max - b_min));
+            assert_eq!(get(after, "xi_cmin"), xi_c.max(0.0).min(cap), "{what}");
+            assert_eq!(get(after, "xi_res"), xi_r.max(0.0).min(cap), "{what}");
+            assert!(
+                xi_r > get(before, "xi_res"),
+                "{what}: ξ_R rises while UAVs end low"
+            );
+        }
+        if cap.is_finite() {
+            let last = rows.last().unwrap();
+            assert_eq!(get(last, "xi_res"), cap, "ξ_R stops at the ceiling");
+        }
     }
     // Fixed weights: the columns repeat the configuration.
     let fixed = tmp.path().join("fixed");
@@ -543,6 +563,25 @@ fn dual_ascent_moves_the_constraint_weights_by_each_episodes_violation() {
     ));
     assert!(
         msg.contains("reward.cmin_dual_lr = -1 must be finite and >= 0"),
+        "{msg}"
+    );
+    let msg = fails(&args(
+        None,
+        "train",
+        &TINY,
+        &[
+            "--set",
+            "reward.reserve_penalty=5",
+            "--set",
+            "reward.reserve_dual_lr=1",
+            "--set",
+            "reward.dual_max=4",
+            "--out",
+            &p(&tmp.path().join("above")),
+        ],
+    ));
+    assert!(
+        msg.contains("reward.reserve_penalty = 5, where the dual ascent starts, is above reward.dual_max = 4"),
         "{msg}"
     );
 }

@@ -301,6 +301,9 @@ pub struct RewardConfig {
     /// `ξ_R ← max(0, ξ_R + lr·(B_U^min − min_u B_u[T+1])/(B_U^max − B_U^min))` from
     /// `reserve_penalty` (0: ξ_R fixed).
     pub reserve_dual_lr: f64,
+    /// Our addition: the ceiling of both ascents (0: none), so that a multiplier does not
+    /// wind up while the learners cannot yet meet its constraint.
+    pub dual_max: f64,
     pub hoe: bool,
     /// Our addition (MODEL.md §12's last row): which denominator the WET share uses.
     pub wet_ratio: WetRatio,
@@ -318,6 +321,7 @@ impl Default for RewardConfig {
             cmin_form: CminForm::Shortfall,
             cmin_dual_lr: 0.0,
             reserve_dual_lr: 0.0,
+            dual_max: 0.0,
             hoe: true,
             wet_ratio: WetRatio::Harvested,
             wdc_form: WdcForm::Cumulative,

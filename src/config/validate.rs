@@ -362,6 +362,27 @@ impl Config {
         ] {
             finite_non_negative(key, v, "the weight fixed")?;
         }
+        finite_non_negative("reward.dual_max", self.reward.dual_max, "no ceiling")?;
+        let r = &self.reward;
+        for (key, start, lr) in [
+            ("reward.cmin_penalty", r.cmin_penalty, r.cmin_dual_lr),
+            (
+                "reward.reserve_penalty",
+                r.reserve_penalty,
+                r.reserve_dual_lr,
+            ),
+        ] {
+            ensure(
+                lr == 0.0 || r.dual_max == 0.0 || start <= r.dual_max,
+                &[key, "reward.dual_max"],
+                || {
+                    format!(
+                        "{key} = {start}, where the dual ascent starts, is above reward.dual_max = {}",
+                        r.dual_max
+                    )
+                },
+            )?;
+        }
         for (i, &x) in self.reward.xi.iter().enumerate() {
             ensure(x >= 0.0, &["reward.xi"], || {
                 format!("reward.xi[{i}] = {x} must be >= 0")

@@ -7,11 +7,13 @@ use crate::config::RewardConfig;
 use crate::env::reward::ConstraintWeights;
 use crate::env::{EpisodeSummary, Params};
 
-/// The two steps of the ascent; both 0 keeps the weights fixed.
+/// The two steps of the ascent (both 0 keeps the weights fixed) and its ceiling.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct DualAscent {
     pub cmin_lr: f64,
     pub reserve_lr: f64,
+    /// Upper end of the projection, `f64::INFINITY` for none (`reward.dual_max = 0`).
+    pub max: f64,
 }
 
 /// `(C_min − min_w C_w)/C_min`: > 0 while some WN is short of C_min, in units of C_min.
@@ -29,19 +31,28 @@ impl DualAscent {
         Self {
             cmin_lr: r.cmin_dual_lr,
             reserve_lr: r.reserve_dual_lr,
+            max: if r.dual_max > 0.0 {
+                r.dual_max
+            } else {
+                f64::INFINITY
+            },
         }
     }
 
-    /// One projected step after an episode: `ξ ← max(0, ξ + lr·violation)` for each
+    /// One projected step after an episode: `ξ ← clamp(ξ + lr·violation, 0, max)` for each
     /// weight whose step is non-zero (the others are left to the bit).
     pub fn step(&self, w: &mut ConstraintWeights, s: &EpisodeSummary, p: &Params) {
         if self.cmin_lr != 0.0 {
-            w.cmin = (w.cmin + self.cmin_lr * cmin_violation(s, p.c_min)).max(0.0);
+            w.cmin = self.project(w.cmin + self.cmin_lr * cmin_violation(s, p.c_min));
         }
         if self.reserve_lr != 0.0 {
             let v = reserve_violation(s, p.uav_battery_min_j, p.uav_battery_max_j);
-            w.reserve = (w.reserve + self.reserve_lr * v).max(0.0);
+            w.reserve = self.project(w.reserve + self.reserve_lr * v);
         }
+    }
+
+    fn project(&self, xi: f64) -> f64 {
+        xi.max(0.0).min(self.max)
     }
 }
 
@@ -69,6 +80,7 @@ mod tests {
         let ascent = DualAscent {
             cmin_lr: 2.0,
             reserve_lr: 0.5,
+            max: f64::INFINITY,
         };
         let mut w = ConstraintWeights {
             battery: 7.0,
@@ -99,8 +111,26 @@ mod tests {
         DualAscent {
             cmin_lr: 0.0,
             reserve_lr: 0.0,
+            max: 1.0,
         }
         .step(&mut fixed, &summary(0.0, 0.0), &p);
-        assert_eq!(fixed, before);
+        assert_eq!(fixed, before, "not even clamped");
+        // A ceiling of 3.
+        let capped = DualAscent { max: 3.0, ..ascent };
+        let mut w = ConstraintWeights {
+            battery: 0.0,
+            cmin: 2.5,
+            reserve: 2.99,
+        };
+        // Nothing collected (violation 1) and a UAV at 0 J (violation 3e4/370 000 ≈ 0.081):
+        // 2.5 + 2 = 4.5 → 3; 2.99 + 0.5·0.081 ≈ 3.03 → 3.
+        capped.step(&mut w, &summary(0.0, 0.0), &p);
+        assert_eq!((w.cmin, w.reserve), (3.0, 3.0));
+        // `reward.dual_max = 0` is no ceiling.
+        let mut r = c.reward.clone();
+        r.dual_max = 0.0;
+        assert_eq!(DualAscent::of(&r).max, f64::INFINITY);
+        r.dual_max = 40.0;
+        assert_eq!(DualAscent::of(&r).max, 40.0);
     }
 }

@@ -11,6 +11,7 @@
 #                      how many slots the battery must last)
 #   xi1_2e3_tau995     xi1_2e3 with sac.tau = 0.995 (targets follow 5x faster, CleanRL's 0.005)
 #   xi1_2e3_nstep3     xi1_2e3 with sac.n_step = 3 (three-step returns for tier 1)
+#   xi1_2e3_nstep10    xi1_2e3 with sac.n_step = 10
 #   xi1_2e3_rect       xi1_2e3 with sac.speed_map = "rectified" (V = V_max·max(a1, 0): hovering is
 #                      half the speed output's range, not its edge)
 #   xi1_2e3_rect_bat100_slot  xi1_2e3_rect with reward.battery_penalty = 100 and
@@ -52,6 +53,7 @@ case $variant in
   credit20_rect_res50_slot_offsets_autoalpha) SETS=(--set 'reward.xi=[2000,0.01,1e-6,1]' --set 'sac.speed_map="rectified"' --set reward.cmin_penalty=20 --set 'reward.cmin_form="credit"' --set reward.reserve_penalty=50 --set observe.slot_index=true --set observe.wn_offsets=true --set sac.alpha_lr=2e-4 --set sac.target_entropy=-1) ;;
   dual_credit_rect_slot_offsets_autoalpha) SETS=(--set 'reward.xi=[2000,0.01,1e-6,1]' --set 'sac.speed_map="rectified"' --set 'reward.cmin_form="credit"' --set reward.cmin_dual_lr=0.1 --set reward.reserve_dual_lr=20 --set observe.slot_index=true --set observe.wn_offsets=true --set sac.alpha_lr=2e-4 --set sac.target_entropy=-1) ;;
   dual_credit_slot_offsets) SETS=(--set 'reward.cmin_form="credit"' --set reward.cmin_dual_lr=0.1 --set reward.reserve_dual_lr=20 --set observe.slot_index=true --set observe.wn_offsets=true) ;;
+  xi1_2e3_nstep10) SETS=(--set 'reward.xi=[2000,0.01,1e-6,1]' --set sac.n_step=10) ;;
   xi1_2e3_nstep3) SETS=(--set 'reward.xi=[2000,0.01,1e-6,1]' --set sac.n_step=3) ;;
   battery20_xi1_2e3) SETS=(--set reward.battery_penalty=20 --set 'reward.xi=[2000,0.01,1e-6,1]') ;;
   *) echo "unknown variant $variant" >&2; exit 2 ;;
