@@ -709,6 +709,7 @@ fn departures(c: &Config) -> Vec<(&'static str, String)> {
         ("sac.hidden", format!("{:?}", c.sac.hidden)),
         ("sac.alpha_lr", format!("{:?}", c.sac.alpha_lr)),
         ("sac.alpha0", format!("{:?}", c.sac.alpha0)),
+        ("sac.n_step", format!("{:?}", c.sac.n_step)),
         ("dqn.hidden", format!("{:?}", c.dqn.hidden)),
         ("dqn.huber_delta", format!("{:?}", c.dqn.huber_delta)),
         ("dqn.grad_clip_norm", format!("{:?}", c.dqn.grad_clip_norm)),
@@ -721,12 +722,14 @@ fn departures(c: &Config) -> Vec<(&'static str, String)> {
 fn paper_literal_restores_every_departure_and_nothing_else() {
     let literal = Config::load(Some(&config_file("paper_literal.toml")), &[]).unwrap();
     // MODEL.md §8: ξ = (20, 0.01, 1e-6, 1); §9: 3 × 256 hidden units, α auto-tuned from 1 at
-    // lr 2e-4, ½·MSE, no clipping, no double DQN, the target's max over all W actions.
+    // lr 2e-4, the one-step target, ½·MSE, no clipping, no double DQN, the target's max over
+    // all W actions.
     let want = [
         "[20.0, 0.01, 1e-6, 1.0]",
         "[256, 256, 256]",
         "0.0002",
         "1.0",
+        "1",
         "[256, 256, 256]",
         "0.0",
         "0.0",
@@ -751,6 +754,7 @@ fn paper_literal_restores_every_departure_and_nothing_else() {
     back.sac.hidden = d.sac.hidden.clone();
     back.sac.alpha_lr = d.sac.alpha_lr;
     back.sac.alpha0 = d.sac.alpha0;
+    back.sac.n_step = d.sac.n_step;
     back.dqn.hidden = d.dqn.hidden.clone();
     back.dqn.huber_delta = d.dqn.huber_delta;
     back.dqn.grad_clip_norm = d.dqn.grad_clip_norm;

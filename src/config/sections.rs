@@ -372,6 +372,7 @@ pub struct SacConfig {
     pub ddpg_noise_std: f64,
     /// Steps of the tier-1 return before the bootstrap (1: the one-step target of the
     /// paper; n > 1: Σ γ^i r_{t+i} over n steps, bootstrapped with γ^n; SAC and DDPG).
+    /// Default 3, a departure (README "Departures from the paper").
     pub n_step: usize,
     /// Tier 1's speed mapping (SAC and DDPG); default affine, the paper's.
     pub speed_map: SpeedMap,
@@ -391,7 +392,7 @@ impl Default for SacConfig {
             batch: 128,
             alpha_min: 0.0,
             ddpg_noise_std: 0.1,
-            n_step: 1,
+            n_step: 3,
             speed_map: SpeedMap::Affine,
         }
     }

@@ -1,6 +1,7 @@
 #!/bin/bash
 # Network example, 2000 episodes, docs/learning.md §4's settings (the defaults then; today's
-# defaults differ only in ξ1 = 2e3, so §4's ξ1 = 2e4 is set where a variant keeps it) plus one
+# defaults differ in ξ1 = 2e3, so §4's ξ1 = 2e4 is set where a variant keeps it, and in
+# sac.n_step = 3, so every variant sets sac.n_step = 1 unless it sets its own) plus one
 # change per variant. Usage: run.sh VARIANT SEED... (one --threads 1 run per seed, nice 19).
 # Re-run to resume. Binary: $MAHDRL, default runs/study_var/mahdrl (a copy, so rebuilding does
 # not disturb it).
@@ -33,6 +34,10 @@
 #                      (reward.cmin_dual_lr = 0.1, reward.reserve_dual_lr = 20)
 #   dual_credit_slot_offsets  today's defaults (affine map, α fixed) with the same ascent, the
 #                      credit form, observe.slot_index and observe.wn_offsets
+#   nstep3_dualcap_credit_slot_offsets  xi1_2e3_nstep3 with the credit form from ξ_C = 5 and
+#                      ξ_R = 10, moved by small dual steps (reward.cmin_dual_lr = 0.02,
+#                      reward.reserve_dual_lr = 2) under reward.dual_max = 50, and
+#                      observe.slot_index, observe.wn_offsets
 # Evaluation (10 test episodes, the seeds of §4):
 #   mahdrl eval --config runs/study_var/V/seed1/config.toml --checkpoint runs/study_var/V \
 #     --seed 77 --episodes 10 --out runs/study_var/V_eval
@@ -54,10 +59,13 @@ case $variant in
   dual_credit_rect_slot_offsets_autoalpha) SETS=(--set 'reward.xi=[2000,0.01,1e-6,1]' --set 'sac.speed_map="rectified"' --set 'reward.cmin_form="credit"' --set reward.cmin_dual_lr=0.1 --set reward.reserve_dual_lr=20 --set observe.slot_index=true --set observe.wn_offsets=true --set sac.alpha_lr=2e-4 --set sac.target_entropy=-1) ;;
   dual_credit_slot_offsets) SETS=(--set 'reward.cmin_form="credit"' --set reward.cmin_dual_lr=0.1 --set reward.reserve_dual_lr=20 --set observe.slot_index=true --set observe.wn_offsets=true) ;;
   xi1_2e3_nstep10) SETS=(--set 'reward.xi=[2000,0.01,1e-6,1]' --set sac.n_step=10) ;;
+  nstep3_dualcap_credit_slot_offsets) SETS=(--set 'reward.xi=[2000,0.01,1e-6,1]' --set sac.n_step=3 --set 'reward.cmin_form="credit"' --set reward.cmin_penalty=5 --set reward.cmin_dual_lr=0.02 --set reward.reserve_penalty=10 --set reward.reserve_dual_lr=2 --set reward.dual_max=50 --set observe.slot_index=true --set observe.wn_offsets=true) ;;
   xi1_2e3_nstep3) SETS=(--set 'reward.xi=[2000,0.01,1e-6,1]' --set sac.n_step=3) ;;
   battery20_xi1_2e3) SETS=(--set reward.battery_penalty=20 --set 'reward.xi=[2000,0.01,1e-6,1]') ;;
   *) echo "unknown variant $variant" >&2; exit 2 ;;
 esac
+# sac.n_step = 1 (the default until §13) unless the variant sets it: a later --set wins.
+SETS=(--set sac.n_step=1 "${SETS[@]}")
 for s in "$@"; do
   out=/work/main/runs/study_var/$variant/seed$s
   if [ -d $out/checkpoints ]; then R=--resume; else R=""; fi
