@@ -13,6 +13,8 @@
 #   xi1_2e3_tau995     xi1_2e3 with sac.tau = 0.995 (targets follow 5x faster, CleanRL's 0.005)
 #   xi1_2e3_nstep3     xi1_2e3 with sac.n_step = 3 (three-step returns for tier 1)
 #   xi1_2e3_nstep10    xi1_2e3 with sac.n_step = 10
+#   layout2, layout3   xi1_2e3_nstep3 (today's defaults) on another WN layout,
+#                      scenario.seed = 2 or 3 (evaluate with the run's own config.toml)
 #   nstep3_rect        xi1_2e3_nstep3 (today's defaults) with sac.speed_map = "rectified"
 #   xi1_2e3_rect       xi1_2e3 with sac.speed_map = "rectified" (V = V_max·max(a1, 0): hovering is
 #                      half the speed output's range, not its edge)
@@ -61,6 +63,8 @@ case $variant in
   dual_credit_slot_offsets) SETS=(--set 'reward.cmin_form="credit"' --set reward.cmin_dual_lr=0.1 --set reward.reserve_dual_lr=20 --set observe.slot_index=true --set observe.wn_offsets=true) ;;
   xi1_2e3_nstep10) SETS=(--set 'reward.xi=[2000,0.01,1e-6,1]' --set sac.n_step=10) ;;
   nstep3_dualcap_credit_slot_offsets) SETS=(--set 'reward.xi=[2000,0.01,1e-6,1]' --set sac.n_step=3 --set 'reward.cmin_form="credit"' --set reward.cmin_penalty=5 --set reward.cmin_dual_lr=0.02 --set reward.reserve_penalty=10 --set reward.reserve_dual_lr=2 --set reward.dual_max=50 --set observe.slot_index=true --set observe.wn_offsets=true) ;;
+  layout2) SETS=(--set 'reward.xi=[2000,0.01,1e-6,1]' --set sac.n_step=3 --set scenario.seed=2) ;;
+  layout3) SETS=(--set 'reward.xi=[2000,0.01,1e-6,1]' --set sac.n_step=3 --set scenario.seed=3) ;;
   nstep3_rect) SETS=(--set 'reward.xi=[2000,0.01,1e-6,1]' --set sac.n_step=3 --set 'sac.speed_map="rectified"') ;;
   xi1_2e3_nstep3) SETS=(--set 'reward.xi=[2000,0.01,1e-6,1]' --set sac.n_step=3) ;;
   battery20_xi1_2e3) SETS=(--set reward.battery_penalty=20 --set 'reward.xi=[2000,0.01,1e-6,1]') ;;
