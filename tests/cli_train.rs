@@ -57,6 +57,12 @@ fn train_tiny(out: &Path, sets: &[&str], extra: &[&str]) -> String {
     ok(&args(None, "train", &all, &x))
 }
 
+/// `train` on TINY with extra sets into `out`; asserts it is refused and returns the error line.
+fn train_tiny_refused(out: &Path, sets: &[&str]) -> String {
+    let all: Vec<&str> = TINY.iter().chain(sets).copied().collect();
+    fails(&args(None, "train", &all, &["--out", &p(out)]))
+}
+
 fn finite(what: &str, s: &str) -> f64 {
     let v = num(s);
     assert!(v.is_finite(), "{what}: {s} is not finite");
@@ -405,17 +411,7 @@ fn battery_penalty_shows_in_r_bat_and_the_return() {
             1e-9,
         );
     }
-    let msg = fails(&args(
-        None,
-        "train",
-        &TINY,
-        &[
-            "--set",
-            "reward.battery_penalty=-1",
-            "--out",
-            &p(&tmp.path().join("neg")),
-        ],
-    ));
+    let msg = train_tiny_refused(&tmp.path().join("neg"), &["reward.battery_penalty=-1"]);
     assert!(
         msg.contains("reward.battery_penalty = -1 must be finite and >= 0"),
         "{msg}"
@@ -464,17 +460,7 @@ fn cmin_and_reserve_penalties_show_in_train_csv() {
         );
     }
     for key in ["reward.cmin_penalty", "reward.reserve_penalty"] {
-        let msg = fails(&args(
-            None,
-            "train",
-            &TINY,
-            &[
-                "--set",
-                &format!("{key}=-2"),
-                "--out",
-                &p(&tmp.path().join("neg")),
-            ],
-        ));
+        let msg = train_tiny_refused(&tmp.path().join("neg"), &[&format!("{key}=-2")]);
         assert!(
             msg.contains(&format!("{key} = -2 must be finite and >= 0")),
             "{msg}"
@@ -550,36 +536,19 @@ fn dual_ascent_moves_the_constraint_weights_by_each_episodes_violation() {
         assert_eq!(num(&r[col(&h, "xi_cmin")]), 1.0);
         assert_eq!(num(&r[col(&h, "xi_res")]), 3.0);
     }
-    let msg = fails(&args(
-        None,
-        "train",
-        &TINY,
-        &[
-            "--set",
-            "reward.cmin_dual_lr=-1",
-            "--out",
-            &p(&tmp.path().join("neg")),
-        ],
-    ));
+    let msg = train_tiny_refused(&tmp.path().join("neg"), &["reward.cmin_dual_lr=-1"]);
     assert!(
         msg.contains("reward.cmin_dual_lr = -1 must be finite and >= 0"),
         "{msg}"
     );
-    let msg = fails(&args(
-        None,
-        "train",
-        &TINY,
+    let msg = train_tiny_refused(
+        &tmp.path().join("above"),
         &[
-            "--set",
             "reward.reserve_penalty=5",
-            "--set",
             "reward.reserve_dual_lr=1",
-            "--set",
             "reward.dual_max=4",
-            "--out",
-            &p(&tmp.path().join("above")),
         ],
-    ));
+    );
     assert!(
         msg.contains("reward.reserve_penalty = 5, where the dual ascent starts, is above reward.dual_max = 4"),
         "{msg}"
