@@ -28,7 +28,9 @@ const ALL_RUNS: [(&str, &str); 7] = [
 ];
 
 /// The weighted tier-1 reward terms of `train.csv`: their per-slot means sum to return_sac / T.
-const TERMS: [&str; 7] = ["r_wet", "r_wdc", "r_es", "r_sd", "r_bat", "r_cmin", "r_res"];
+const TERMS: [&str; 8] = [
+    "r_wet", "r_wdc", "r_es", "r_sd", "r_bat", "r_cmin", "r_res", "r_pot",
+];
 
 // ---------------------------------------------------------------- helpers
 
@@ -224,7 +226,7 @@ fn train_all_writes_every_learning_scheme_with_its_columns() {
         let mut last_elapsed = 0.0;
         for (i, r) in rows.iter().enumerate() {
             let what = format!("{folder} episode {}", i + 1);
-            assert_eq!(r.len(), 32, "{what}: {r:?}");
+            assert_eq!(r.len(), 33, "{what}: {r:?}");
             assert_eq!(r[c("scheme")], scheme, "{what}");
             assert_eq!(r[c("episode")], (i + 1).to_string(), "{what}");
             assert!(finite(&what, &r[c("c_total")]) >= 0.0, "{what}: c_total");
@@ -256,8 +258,8 @@ fn train_all_writes_every_learning_scheme_with_its_columns() {
             assert!(el >= last_elapsed, "{what}: elapsed_s decreases");
             last_elapsed = el;
             // The weighted reward terms are per-slot means over the T slots and U UAVs, and
-            // return_sac is the UAVs' mean return: return_sac = T·(r_wet + … + r_res).
-            for t in ["r_bat", "r_cmin", "r_res", "xi_cmin", "xi_res"] {
+            // return_sac is the UAVs' mean return: return_sac = T·(r_wet + … + r_pot).
+            for t in ["r_bat", "r_cmin", "r_res", "xi_cmin", "xi_res", "r_pot"] {
                 assert_eq!(r[c(t)], "0", "{what}: no {t} penalty by default");
             }
             let min_data = finite(&what, &r[c("wn_min_data")]);
@@ -466,6 +468,41 @@ fn cmin_and_reserve_penalties_show_in_train_csv() {
             "{msg}"
         );
     }
+}
+
+/// `reward.potential_weight = κ = 5`: each slot's b_POT = γ·Φ' − Φ with −W ≤ Φ ≤ 0 (every WN
+/// owes at most all of C_min, at most the area's diagonal away), so r_pot lies in
+/// [−5·γ·W, 5·W]; the UAVs move, so it is not 0. The shaping is part of the reward that
+/// SAC learns from: return_sac = T·Σ r, r_pot included. A negative κ is refused.
+#[test]
+fn potential_shaping_shows_in_train_csv() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("shaped");
+    train_tiny(&out, &["reward.potential_weight=5"], &["--episodes", "2"]);
+    let (h, rows) = csv(&out.join("train.csv"));
+    let t = TINY_T as f64;
+    let w = TINY_W as f64;
+    for r in &rows {
+        let r_pot = num(&r[col(&h, "r_pot")]);
+        assert!(
+            r_pot != 0.0 && (-5.0 * 0.99 * w..=5.0 * w).contains(&r_pot),
+            "r_pot {r_pot}"
+        );
+        let terms: f64 = TERMS.iter().map(|n| num(&r[col(&h, n)])).sum();
+        assert_close(
+            "return_sac",
+            t * terms,
+            num(&r[col(&h, "return_sac")]),
+            1e-9,
+        );
+    }
+    let cfg = std::fs::read_to_string(out.join("config.toml")).unwrap();
+    assert!(cfg.contains("potential_weight = 5.0"), "{cfg}");
+    let msg = train_tiny_refused(&tmp.path().join("neg"), &["reward.potential_weight=-1"]);
+    assert!(
+        msg.contains("reward.potential_weight = -1 must be finite and >= 0"),
+        "{msg}"
+    );
 }
 
 /// `reward.cmin_dual_lr = 2`, `reward.reserve_dual_lr = 0.5` from ξ_C = 1, ξ_R = 3: episode 1

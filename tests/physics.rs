@@ -12,7 +12,8 @@ use mahdrl::env::harvester::Harvester;
 use mahdrl::env::node::{enode_battery, inode_battery, next_hoe, next_type};
 use mahdrl::env::propulsion::Propulsion;
 use mahdrl::env::reward::{
-    b_cmin, b_cmin_credit, b_res, b_wdc, b_wet, tier2, ConstraintWeights, RewardParts,
+    b_cmin, b_cmin_credit, b_pot, b_res, b_wdc, b_wet, coverage_potential, tier2,
+    ConstraintWeights, RewardParts,
 };
 use mahdrl::env::schedule::{associate, data_bits_per_hz, sinr, PreferenceOrders};
 use mahdrl::env::{Env, Tier1Action};
@@ -570,6 +571,7 @@ fn weighted_reward() {
         b_bat: -1.0,
         b_cmin: -0.5,
         b_res: -0.25,
+        b_pot: 0.125,
     };
     let xi = [20.0, 0.01, 1e-6, 1.0];
     close(parts.weighted(&xi), -0.81, 0.0, 1e-12);
@@ -585,13 +587,61 @@ fn weighted_reward() {
         parts.total(&xi, &ConstraintWeights::default()),
         parts.weighted(&xi)
     );
-    // ξ_B = 5, ξ_C = 2, ξ_R = 4: −0.81 − 5 + 2·(−0.5) + 4·(−0.25) = −7.81
-    let all = ConstraintWeights {
+    // ξ_B = 5, ξ_C = 2, ξ_R = 4: −0.81 − 5 + 2·(−0.5) + 4·(−0.25) = −7.81; κ = 8 adds
+    // 8·0.125 = 1 → −6.81.
+    let mut all = ConstraintWeights {
         battery: 5.0,
         cmin: 2.0,
         reserve: 4.0,
+        potential: 0.0,
     };
     close(parts.total(&xi, &all), -7.81, 0.0, 1e-12);
+    all.potential = 8.0;
+    close(parts.total(&xi, &all), -6.81, 0.0, 1e-12);
+    assert_eq!(parts.weighted_terms(&xi, &all)[7], 1.0);
+}
+
+/// Φ = −Σ_w max(0, 1 − C_w/C_min)·min_u d(u, w)/D and b_POT = γ·Φ' − Φ by hand.
+#[test]
+fn coverage_potential_by_hand() {
+    // Area 60 × 80: D = 100. WNs (0, 0), (30, 40), (60, 0) with 0, 50, 100 of C_min = 100
+    // sent: owed 1, 0.5, 0. UAVs (0, 0), (60, 40). WN 1's nearest UAV is at 0 m; WN 2's at
+    // min(50, 30) = 30 m; WN 3 owes nothing. Φ = −(1·0 + 0.5·30)/100 = −0.15.
+    let wns = [[0.0, 0.0], [30.0, 40.0], [60.0, 0.0]];
+    let uavs = [[0.0, 0.0], [60.0, 40.0]];
+    let sent = [0.0, 50.0, 100.0];
+    near(
+        coverage_potential(&uavs, &wns, &sent, 100.0, [60.0, 80.0]),
+        -0.15,
+    );
+    // UAV 2 moved to (60, 0): WN 2's nearest is min(50, √(30² + 40²) = 50) = 50 → −0.25.
+    near(
+        coverage_potential(&[[0.0, 0.0], [60.0, 0.0]], &wns, &sent, 100.0, [60.0, 80.0]),
+        -0.25,
+    );
+    // More than C_min sent owes nothing (not a negative debt); C_min = 0: nothing is owed.
+    let surplus = [0.0, 150.0, 400.0];
+    near(
+        coverage_potential(&uavs, &wns, &surplus, 100.0, [60.0, 80.0]),
+        0.0,
+    );
+    assert_eq!(
+        coverage_potential(&uavs, &wns, &sent, 0.0, [60.0, 80.0]),
+        0.0
+    );
+    // One UAV at the far corner (60, 80): WN 1 owes 1 at the full diagonal, 100 m; WN 2
+    // owes 0.5 at √(30² + 40²) = 50 m: Φ = −1 − 0.5·50/100 = −1.25.
+    near(
+        coverage_potential(&[[60.0, 80.0]], &wns, &sent, 100.0, [60.0, 80.0]),
+        -1.25,
+    );
+    // b_POT = 0.99·(−0.15) − (−0.3) = 0.1515; the shaping telescopes: over Φ0 → Φ1 → Φ2,
+    // b(Φ0, Φ1) + γ·b(Φ1, Φ2) = γ²·Φ2 − Φ0 = 0.9801·(−0.15) + 0.3 = 0.152985.
+    near(b_pot(-0.3, -0.15, 0.99), 0.1515);
+    near(
+        b_pot(-0.3, -0.2, 0.99) + 0.99 * b_pot(-0.2, -0.15, 0.99),
+        0.152985,
+    );
 }
 
 /// b_CMIN counts every WN's shortfall below (t/T)·C_min and no surplus; b_RES the UAV's
@@ -734,6 +784,57 @@ fn cmin_and_reserve_penalties_weigh_the_shortfalls() {
             0.0,
             1e-12,
         );
+    }
+}
+
+/// b_POT through Env: [`hover_three_slots`] (40 × 40 m, D = 40√2 = 56.5685 m; the WN at
+/// (30, 30) never transmits, so it owes all of C_min). Hovering at (10, 10), 28.2843 m away:
+/// Φ = −0.5 in every slot, so b_POT = 0.99·(−0.5) + 0.5 = 0.005 (γ = `sac.gamma` = 0.99), and
+/// with κ = 4 the reward is 0.02 above the paper's. κ = 0 (the default) leaves b_POT at 0.
+#[test]
+fn potential_shaping_through_env() {
+    let paper = hover_three_slots(3000.0, |_| {});
+    let shaped = hover_three_slots(3000.0, |c| c.reward.potential_weight = 4.0);
+    for t in 0..3 {
+        assert_eq!(paper[t].0.b_pot, 0.0, "κ = 0: b_POT not computed");
+        close(shaped[t].0.b_pot, 0.005, 0.0, 1e-12);
+        close(shaped[t].1, paper[t].1 + 4.0 * 0.005, 0.0, 1e-12);
+    }
+    // γ is the tier-1 discount: with sac.gamma = 0.9, b_POT = 0.9·(−0.5) + 0.5 = 0.05.
+    let gamma = hover_three_slots(3000.0, |c| {
+        c.reward.potential_weight = 1.0;
+        c.sac.gamma = 0.9;
+    });
+    close(gamma[0].0.b_pot, 0.05, 0.0, 1e-12);
+
+    // Flying east at 10 m/s from (10, 30) towards the WN at (30, 30): q = (20, 30), (30, 30),
+    // (40, 30) after slots 1–3, distances 20, 10, 0, 10 → Φ = −d/D = −0.353553, −0.176777,
+    // 0, −0.176777. b_POT = 0.99·(−0.176777) + 0.353553 = 0.178544; 0 + 0.176777 = 0.176777;
+    // 0.99·(−0.176777) − 0 = −0.175009: towards the WN pays, away from it costs.
+    let mut c = Config::default();
+    c.scenario.uavs = 1;
+    c.scenario.wns = 1;
+    c.scenario.area_m = [40.0, 40.0];
+    c.scenario.slots = 3;
+    c.scenario.subslots = 1;
+    c.scenario.wn_positions = Some(vec![[30.0, 30.0]]);
+    c.scenario.uav_start = Some(vec![[10.0, 30.0]]);
+    c.schemes.phase_split_grid = vec![1];
+    c.reward.potential_weight = 1.0;
+    c.validate().unwrap();
+    let mut env = Env::new(&c);
+    env.reset(3);
+    let want = [0.178544, 0.176777, -0.175009];
+    for (t, want) in want.iter().enumerate() {
+        env.begin_slot(&[Tier1Action {
+            heading: 0.0,
+            speed: 10.0,
+            wet: false,
+        }]);
+        env.subslot(&prefs_of(&[&[]], 1));
+        let rec = env.end_slot();
+        close(rec.parts[0].b_pot, *want, 0.0, 1e-6);
+        assert_eq!(env.uav_positions()[0], [20.0 + 10.0 * t as f64, 30.0]);
     }
 }
 

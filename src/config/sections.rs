@@ -304,6 +304,9 @@ pub struct RewardConfig {
     /// Our addition: the ceiling of both ascents (0: none), so that a multiplier does not
     /// wind up while the learners cannot yet meet its constraint.
     pub dual_max: f64,
+    /// Our addition: κ, the per-slot weight of b_POT, potential-based shaping towards the WNs
+    /// still short of C_min (0: none, the paper's reward).
+    pub potential_weight: f64,
     pub hoe: bool,
     /// Our addition (MODEL.md §12's last row): which denominator the WET share uses.
     pub wet_ratio: WetRatio,
@@ -322,6 +325,7 @@ impl Default for RewardConfig {
             cmin_dual_lr: 0.0,
             reserve_dual_lr: 0.0,
             dual_max: 0.0,
+            potential_weight: 0.0,
             hoe: true,
             wet_ratio: WetRatio::Harvested,
             wdc_form: WdcForm::Cumulative,

@@ -353,6 +353,7 @@ impl Config {
             ("reward.battery_penalty", self.reward.battery_penalty),
             ("reward.cmin_penalty", self.reward.cmin_penalty),
             ("reward.reserve_penalty", self.reward.reserve_penalty),
+            ("reward.potential_weight", self.reward.potential_weight),
         ] {
             finite_non_negative(key, v, "none")?;
         }

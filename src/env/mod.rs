@@ -62,6 +62,8 @@ pub struct Params {
     pub xi: [f64; 4],
     /// ξ_B, ξ_C, ξ_R: the weights of b_BAT, b_CMIN, b_RES (`reward.*_penalty`).
     pub constraints: ConstraintWeights,
+    /// γ of b_POT: the tier-1 learner's discount (`sac.gamma`).
+    pub potential_gamma: f64,
     /// `θ·min_V P_pro(V)`: the least propulsion energy of a slot, b_RES's reserve per slot.
     pub reserve_per_slot_j: f64,
     pub hoe: bool,
@@ -115,7 +117,9 @@ impl Params {
                 battery: c.reward.battery_penalty,
                 cmin: c.reward.cmin_penalty,
                 reserve: c.reward.reserve_penalty,
+                potential: c.reward.potential_weight,
             },
+            potential_gamma: c.sac.gamma,
             reserve_per_slot_j: s.slot_s
                 * propulsion.power_w(propulsion.min_power_speed(c.uav.v_max)),
             hoe: c.reward.hoe,
@@ -238,6 +242,8 @@ pub struct Env {
     assoc: Vec<Option<usize>>,
     next_xy: Vec<[f64; 2]>,
     delta_scratch: Vec<f64>,
+    /// Φ(s[t]) of b_POT at the current slot (0 while `reward.potential_weight` = 0).
+    potential: f64,
     record: SlotRecord,
     c_total: f64,
     safety_violations: usize,
@@ -293,6 +299,7 @@ impl Env {
             assoc: vec![None; u],
             next_xy: vec![[0.0; 2]; u],
             delta_scratch: vec![0.0; w],
+            potential: 0.0,
             record,
             c_total: 0.0,
             safety_violations: 0,
@@ -329,7 +336,22 @@ impl Env {
         self.c_total = 0.0;
         self.safety_violations = 0;
         self.slot = 1;
+        self.potential = self.coverage_potential();
         self.start_slot(true);
+    }
+
+    /// Φ(s) of b_POT at the current positions and data, or 0 when its weight is 0.
+    fn coverage_potential(&self) -> f64 {
+        if self.p.constraints.potential == 0.0 {
+            return 0.0;
+        }
+        reward::coverage_potential(
+            &self.uav_xy,
+            &self.wn_xy,
+            &self.data_acc,
+            self.p.c_min,
+            self.p.area_m,
+        )
     }
 
     /// Steps 1–3 of §11 for the current slot, plus the channel gains at q[t].
@@ -543,6 +565,9 @@ impl Env {
             .copy_from_slice(&self.seen_battery_j);
         self.slot = t + 1;
         self.start_slot(false);
+        let potential_after = self.coverage_potential();
+        let b_pot = reward::b_pot(self.potential, potential_after, self.p.potential_gamma);
+        self.potential = potential_after;
 
         // 10. tier-1 rewards of slot t
         let p = &self.p;
@@ -589,6 +614,7 @@ impl Env {
                     p.slots - t,
                     p.reserve_per_slot_j,
                 ),
+                b_pot,
             };
             rec.parts[u] = parts;
             rec.reward[u] = parts.total(&p.xi, &p.constraints);

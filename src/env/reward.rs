@@ -19,10 +19,13 @@ pub struct RewardParts {
     /// Our addition: `b_RES`, minus the UAV's shortfall below the energy it needs to end above
     /// B_U^min at its most economical speed, in units of B_U^max − B_U^min ([`b_res`]).
     pub b_res: f64,
+    /// Our addition: `b_POT = γ·Φ(s[t+1]) − Φ(s[t])`, potential-based shaping towards the WNs
+    /// still short of C_min ([`coverage_potential`]); the same for every UAV.
+    pub b_pot: f64,
 }
 
-/// Weights of our constraint terms (`reward.battery_penalty`, `reward.cmin_penalty`,
-/// `reward.reserve_penalty`); all 0 is the paper's reward.
+/// Weights of our terms (`reward.battery_penalty`, `reward.cmin_penalty`,
+/// `reward.reserve_penalty`, `reward.potential_weight`); all 0 is the paper's reward.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct ConstraintWeights {
     /// ξ_B, weight of b_BAT.
@@ -31,6 +34,8 @@ pub struct ConstraintWeights {
     pub cmin: f64,
     /// ξ_R, weight of b_RES.
     pub reserve: f64,
+    /// κ, weight of b_POT.
+    pub potential: f64,
 }
 
 impl RewardParts {
@@ -39,7 +44,7 @@ impl RewardParts {
         xi[0] * self.b_wet + xi[1] * self.b_wdc + xi[2] * self.b_es + xi[3] * self.b_sd
     }
 
-    /// The paper's weighted sum plus `ξ_B·b_BAT + ξ_C·b_CMIN + ξ_R·b_RES`, each added only
+    /// The paper's weighted sum plus `ξ_B·b_BAT + ξ_C·b_CMIN + ξ_R·b_RES + κ·b_POT`, each added only
     /// when its weight is non-zero (all 0: the paper's reward, unchanged to the bit).
     pub fn total(&self, xi: &[f64; 4], w: &ConstraintWeights) -> f64 {
         let mut r = self.weighted(xi);
@@ -51,19 +56,20 @@ impl RewardParts {
         r
     }
 
-    /// (weight, part) of our constraint terms: b_BAT, b_CMIN, b_RES.
-    fn constraint_terms(&self, w: &ConstraintWeights) -> [(f64, f64); 3] {
+    /// (weight, part) of our terms: b_BAT, b_CMIN, b_RES, b_POT.
+    fn constraint_terms(&self, w: &ConstraintWeights) -> [(f64, f64); 4] {
         [
             (w.battery, self.b_bat),
             (w.cmin, self.b_cmin),
             (w.reserve, self.b_res),
+            (w.potential, self.b_pot),
         ]
     }
 
     /// Each weighted term, in `train.csv`'s order: ξ1·b_WET, ξ2·b_WDC, ξ3·b_ES, ξ4·b_SD,
-    /// ξ_B·b_BAT, ξ_C·b_CMIN, ξ_R·b_RES.
-    pub fn weighted_terms(&self, xi: &[f64; 4], w: &ConstraintWeights) -> [f64; 7] {
-        let [(wb, bat), (wc, cmin), (wr, res)] = self.constraint_terms(w);
+    /// ξ_B·b_BAT, ξ_C·b_CMIN, ξ_R·b_RES, κ·b_POT.
+    pub fn weighted_terms(&self, xi: &[f64; 4], w: &ConstraintWeights) -> [f64; 8] {
+        let [(wb, bat), (wc, cmin), (wr, res), (wp, pot)] = self.constraint_terms(w);
         [
             xi[0] * self.b_wet,
             xi[1] * self.b_wdc,
@@ -72,6 +78,7 @@ impl RewardParts {
             wb * bat,
             wc * cmin,
             wr * res,
+            wp * pot,
         ]
     }
 }
@@ -118,6 +125,43 @@ pub fn b_res(
 ) -> f64 {
     let margin = battery_after_j - battery_min_j - slots_left as f64 * reserve_per_slot_j;
     margin.min(0.0) / (battery_max_j - battery_min_j)
+}
+
+/// `Φ(s) = −Σ_w max(0, 1 − C_w^cum/C_min) · min_u ‖q_u − w_w‖ / D`, with D the area's
+/// diagonal: each WN still short of C_min, weighted by the share of C_min it still owes, at
+/// its distance (horizontal) from the nearest UAV. −W ≤ Φ ≤ 0; 0 when C_min = 0.
+pub fn coverage_potential(
+    uav_xy: &[[f64; 2]],
+    wn_xy: &[[f64; 2]],
+    data_acc: &[f64],
+    c_min: f64,
+    area_m: [f64; 2],
+) -> f64 {
+    if c_min <= 0.0 {
+        return 0.0;
+    }
+    let diagonal_m = area_m[0].hypot(area_m[1]);
+    let mut phi = 0.0;
+    for (w, p) in wn_xy.iter().enumerate() {
+        let owed = (1.0 - data_acc[w] / c_min).max(0.0);
+        if owed > 0.0 {
+            let nearest_m = uav_xy
+                .iter()
+                .map(|q| (q[0] - p[0]).hypot(q[1] - p[1]))
+                .fold(f64::INFINITY, f64::min);
+            phi -= owed * nearest_m / diagonal_m;
+        }
+    }
+    phi
+}
+
+/// `b_POT = γ·Φ(s[t+1]) − Φ(s[t])`, potential-based shaping (Ng, Harada & Russell 1999):
+/// with γ the tier-1 learner's discount it leaves the optimal policies unchanged, and with
+/// one potential for all UAVs it leaves their equilibria unchanged (Devlin & Kudenko 2011).
+/// Φ(s[T+1]) is the final state's potential, not 0, so the return gains γ^T·Φ(s[T+1]): a
+/// bonus for ending near the WNs still short of C_min.
+pub fn b_pot(phi_before: f64, phi_after: f64, gamma: f64) -> f64 {
+    gamma * phi_after - phi_before
 }
 
 /// `b_BAT`: −1 when the UAV's battery after the slot is below `B_U^min`, else 0.

@@ -86,6 +86,7 @@ mod tests {
             battery: 7.0,
             cmin: 1.0,
             reserve: 0.25,
+            potential: 0.0,
         };
         // The poorest WN sent 50 of 200: ξ_C = 1 + 2·(150/200) = 2.5. The emptiest UAV
         // ended 37 000 J below B_U^min: ξ_R = 0.25 + 0.5·(37 000/370 000) = 0.3.
@@ -106,6 +107,7 @@ mod tests {
             battery: 0.0,
             cmin: 5.0,
             reserve: 50.0,
+            potential: 0.0,
         };
         let before = fixed;
         DualAscent {
@@ -121,6 +123,7 @@ mod tests {
             battery: 0.0,
             cmin: 2.5,
             reserve: 2.99,
+            potential: 0.0,
         };
         // Nothing collected (violation 1) and a UAV at 0 J (violation 3e4/370 000 ≈ 0.081):
         // 2.5 + 2 = 4.5 → 3; 2.99 + 0.5·0.081 ≈ 3.03 → 3.

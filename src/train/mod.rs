@@ -332,6 +332,7 @@ impl Trainer {
             uav_min_end_battery_j: summary.uav_min_end_battery_j,
             xi_cmin: weights.cmin,
             xi_res: weights.reserve,
+            r_pot: sc.diag.reward_term(7),
         }
     }
 

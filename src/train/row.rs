@@ -45,6 +45,8 @@ pub struct TrainRow {
     /// ξ_C and ξ_R the episode was rewarded with (fixed, or moved by the dual ascent).
     pub xi_cmin: f64,
     pub xi_res: f64,
+    /// κ·b_POT, the potential-based shaping term, mean as `r_wet`.
+    pub r_pot: f64,
 }
 
 /// Running mean (and max) that reports NaN when empty.
@@ -81,8 +83,9 @@ impl Mean {
 #[derive(Default, Clone, Copy)]
 pub struct Diagnostics {
     /// Weighted reward terms ξ_i·b_i, summed over slots and UAVs.
-    /// Sums of ξ1·b_WET, ξ2·b_WDC, ξ3·b_ES, ξ4·b_SD, ξ_B·b_BAT, ξ_C·b_CMIN and ξ_R·b_RES.
-    pub reward_terms: [f64; 7],
+    /// Sums of ξ1·b_WET, ξ2·b_WDC, ξ3·b_ES, ξ4·b_SD, ξ_B·b_BAT, ξ_C·b_CMIN, ξ_R·b_RES and
+    /// κ·b_POT.
+    pub reward_terms: [f64; 8],
     pub uav_slots: usize,
     pub entropy: Mean,
     pub q_abs_mean: Mean,

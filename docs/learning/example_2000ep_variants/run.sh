@@ -41,6 +41,8 @@
 #                      ξ_R = 10, moved by small dual steps (reward.cmin_dual_lr = 0.02,
 #                      reward.reserve_dual_lr = 2) under reward.dual_max = 50, and
 #                      observe.slot_index, observe.wn_offsets
+#   pot100             xi1_2e3_nstep3 (today's defaults) with reward.potential_weight = 100
+#                      (potential-based shaping towards the WNs still short of C_min)
 # Evaluation (10 test episodes, the seeds of §4):
 #   mahdrl eval --config runs/study_var/V/seed1/config.toml --checkpoint runs/study_var/V \
 #     --seed 77 --episodes 10 --out runs/study_var/V_eval
@@ -66,6 +68,7 @@ case $variant in
   layout2) SETS=(--set 'reward.xi=[2000,0.01,1e-6,1]' --set sac.n_step=3 --set scenario.seed=2) ;;
   layout3) SETS=(--set 'reward.xi=[2000,0.01,1e-6,1]' --set sac.n_step=3 --set scenario.seed=3) ;;
   nstep3_rect) SETS=(--set 'reward.xi=[2000,0.01,1e-6,1]' --set sac.n_step=3 --set 'sac.speed_map="rectified"') ;;
+  pot100) SETS=(--set 'reward.xi=[2000,0.01,1e-6,1]' --set sac.n_step=3 --set reward.potential_weight=100) ;;
   xi1_2e3_nstep3) SETS=(--set 'reward.xi=[2000,0.01,1e-6,1]' --set sac.n_step=3) ;;
   battery20_xi1_2e3) SETS=(--set reward.battery_penalty=20 --set 'reward.xi=[2000,0.01,1e-6,1]') ;;
   *) echo "unknown variant $variant" >&2; exit 2 ;;
