@@ -216,6 +216,35 @@ impl Svg {
     }
 }
 
+/// How many polylines episode 1 of UAV `uav` in a `uav_trace.csv` is drawn as: its positions
+/// without repeats, broken where the direction turns by more than 120° (cos < −0.5).
+fn polyline_runs(trace: &str, uav: usize) -> usize {
+    let mut points: Vec<(f64, f64)> = Vec::new();
+    for f in trace
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').collect::<Vec<_>>())
+    {
+        if f[1] == "1" && f[3] == uav.to_string() {
+            let p = (f[4].parse().unwrap(), f[5].parse().unwrap());
+            if points.last() != Some(&p) {
+                points.push(p);
+            }
+        }
+    }
+    let sharp = points
+        .windows(3)
+        .filter(|w| {
+            let (d1, d2) = (
+                (w[1].0 - w[0].0, w[1].1 - w[0].1),
+                (w[2].0 - w[1].0, w[2].1 - w[1].1),
+            );
+            d1.0 * d2.0 + d1.1 * d2.1 < -0.5 * d1.0.hypot(d1.1) * d2.0.hypot(d2.1)
+        })
+        .count();
+    1 + sharp
+}
+
 /// Nothing named `*.partial*` is left in `dir`.
 fn no_partial(dir: &Path) {
     for e in std::fs::read_dir(dir).unwrap() {
@@ -321,7 +350,11 @@ fn simulated_run_draws_slots_trajectories_and_nodes() {
         "svg",
     ]);
     let svg = Svg::read(&traj, (1200, 800));
-    assert_eq!(svg.series_lines(), 2 * 2);
+    // Each UAV's path is one polyline, broken at every turn sharper than 120° (a mitred join
+    // there would spike), plus its legend sample.
+    let runs: usize = (1..=2).map(|u| polyline_runs(&trace, u)).sum();
+    assert!(runs >= 2);
+    assert_eq!(svg.series_lines(), runs + 2);
     assert_eq!(svg.count("polygon"), 4 + 1);
     assert_eq!(svg.count("circle"), wet_slots + wet_uavs);
     assert_eq!(svg.count("rect"), 1 + 2 + 2);

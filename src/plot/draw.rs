@@ -473,6 +473,32 @@ pub fn draw_bars(bars: &Bars, fig: &Figure) -> Result<()> {
     })
 }
 
+/// A path as polylines that break at every turn sharper than 120°. plotters strokes a wide
+/// polyline with mitred joins, and at a turn near 180° (a UAV shuttling between two WNs) the
+/// miter runs far beyond the path, drawn as a spike across the chart; at 120° it reaches
+/// twice the half-width. Repeated points (hovering slots) are dropped.
+fn path_runs(points: &[(f64, f64)]) -> Vec<Vec<(f64, f64)>> {
+    let mut runs: Vec<Vec<(f64, f64)>> = Vec::new();
+    let mut run: Vec<(f64, f64)> = Vec::new();
+    for &p in points {
+        if run.last() == Some(&p) {
+            continue;
+        }
+        if let [.., a, b] = run[..] {
+            let (d1, d2) = ((b.0 - a.0, b.1 - a.1), (p.0 - b.0, p.1 - b.1));
+            let dot = d1.0 * d2.0 + d1.1 * d2.1;
+            if dot < -0.5 * d1.0.hypot(d1.1) * d2.0.hypot(d2.1) {
+                runs.push(std::mem::replace(&mut run, vec![b]));
+            }
+        }
+        run.push(p);
+    }
+    if run.len() > 1 || runs.is_empty() {
+        runs.push(run);
+    }
+    runs
+}
+
 /// UAV trajectories with their WET slots and the WN positions (Fig. 8).
 pub fn draw_trajectories(t: &Trajectories, fig: &Figure) -> Result<()> {
     let caption = format!(
@@ -494,11 +520,15 @@ pub fn draw_trajectories(t: &Trajectories, fig: &Figure) -> Result<()> {
         draw_mesh(&mut chart, "x (m)", "y (m)")?;
         for (i, u) in t.uavs.iter().enumerate() {
             let c = color(i);
-            drawn(chart.draw_series(LineSeries::new(u.points.iter().copied(), c.stroke_width(2))))?
-                .label(format!("UAV {}", u.uav))
-                .legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 24, y)], c.stroke_width(2))
-                });
+            drawn(
+                chart.draw_series(
+                    path_runs(&u.points)
+                        .into_iter()
+                        .map(|run| PathElement::new(run, c.stroke_width(2))),
+                ),
+            )?
+            .label(format!("UAV {}", u.uav))
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], c.stroke_width(2)));
             if let Some(&start) = u.points.first() {
                 drawn(chart.draw_series(std::iter::once(Cross::new(start, 0, c))))?;
                 drawn(chart.draw_series(std::iter::once(
@@ -628,4 +658,86 @@ pub fn draw_nodes(n: &NodeTraces, fig: &Figure) -> Result<()> {
         }
         draw_legend(&mut battery, SeriesLabelPosition::UpperRight, TICK_PX)
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Draws `runs` 2 px wide on a 300 m × 300 m chart of 600 × 600 px (as `plot
+    /// trajectories` does) and returns how many drawn pixels lie more than 3 m outside the
+    /// points' bounding box.
+    fn pixels_off_the_path(runs: Vec<Vec<(f64, f64)>>) -> usize {
+        let points: Vec<(f64, f64)> = runs.iter().flatten().copied().collect();
+        let (w, h) = (600usize, 600usize);
+        let mut buf = vec![255u8; w * h * 3];
+        {
+            let root =
+                BitMapBackend::with_buffer(&mut buf, (w as u32, h as u32)).into_drawing_area();
+            let mut chart = ChartBuilder::on(&root)
+                .build_cartesian_2d(0.0..300.0, 0.0..300.0)
+                .unwrap();
+            let style = RED.stroke_width(2);
+            chart
+                .draw_series(runs.into_iter().map(|r| PathElement::new(r, style)))
+                .unwrap();
+            root.present().unwrap();
+        }
+        let lo = |f: fn(&(f64, f64)) -> f64| points.iter().map(f).fold(f64::INFINITY, f64::min);
+        let hi = |f: fn(&(f64, f64)) -> f64| points.iter().map(f).fold(f64::NEG_INFINITY, f64::max);
+        let (x0, x1, y0, y1) = (lo(|p| p.0), hi(|p| p.0), lo(|p| p.1), hi(|p| p.1));
+        let mut off = 0;
+        for py in 0..h {
+            for px in 0..w {
+                if buf[(py * w + px) * 3..(py * w + px) * 3 + 3] != [255, 255, 255] {
+                    let (x, y) = (px as f64 / 2.0, 300.0 - py as f64 / 2.0);
+                    if x < x0 - 3.0 || x > x1 + 3.0 || y < y0 - 3.0 || y > y1 + 3.0 {
+                        off += 1;
+                    }
+                }
+            }
+        }
+        off
+    }
+
+    /// Three slots of `greedy` on the network example (`simulate --seed 77`, episode 1, UAV 1):
+    /// 4.1 m out, then 30 m back at 179.6° to the way out. As one polyline (plotters 0.3.7)
+    /// the turn drew 99 pixels beyond the path here, and a spike across the whole chart in the
+    /// figure; broken at the turn, nothing lies beyond the stroke.
+    #[test]
+    fn a_sharp_turn_stays_within_its_stroke() {
+        let (a, b, c) = (
+            (176.86320965806425, 69.2813499757221),
+            (180.34718548864632, 71.38619459811429),
+            (154.7246276130999, 55.782203829266905),
+        );
+        assert_eq!(path_runs(&[a, b, c]), vec![vec![a, b], vec![b, c]]);
+        assert_eq!(pixels_off_the_path(path_runs(&[a, b, c])), 0);
+        // A hovering slot (b repeated) changes nothing.
+        assert_eq!(path_runs(&[a, b, b, c]), path_runs(&[a, b, c]));
+    }
+
+    /// Turns of 90° and of exactly 120° keep one polyline; 120.1° breaks it; a straight
+    /// double-back breaks it; a hover-only path is one point.
+    #[test]
+    fn runs_break_only_at_turns_sharper_than_120_degrees() {
+        let square = [(0.0, 0.0), (10.0, 0.0), (10.0, 10.0), (0.0, 10.0)];
+        assert_eq!(path_runs(&square), vec![square.to_vec()]);
+        // 120°: from +x to the direction (cos 120°, sin 120°) = (−0.5, 0.866…): dot = −0.5·|d1||d2|.
+        let at_120 = [(0.0, 0.0), (2.0, 0.0), (1.0, 3f64.sqrt())];
+        assert_eq!(path_runs(&at_120).len(), 1);
+        let t = 120.1f64.to_radians();
+        let past = [(0.0, 0.0), (2.0, 0.0), (2.0 + 2.0 * t.cos(), 2.0 * t.sin())];
+        assert_eq!(path_runs(&past).len(), 2);
+        let back = [(0.0, 0.0), (5.0, 0.0), (1.0, 0.0), (4.0, 0.0)];
+        assert_eq!(
+            path_runs(&back),
+            vec![
+                vec![(0.0, 0.0), (5.0, 0.0)],
+                vec![(5.0, 0.0), (1.0, 0.0)],
+                vec![(1.0, 0.0), (4.0, 0.0)]
+            ]
+        );
+        assert_eq!(path_runs(&[(3.0, 3.0), (3.0, 3.0)]), vec![vec![(3.0, 3.0)]]);
+    }
 }
