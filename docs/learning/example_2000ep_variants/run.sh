@@ -43,6 +43,10 @@
 #                      observe.slot_index, observe.wn_offsets
 #   pot100             xi1_2e3_nstep3 (today's defaults) with reward.potential_weight = 100
 #                      (potential-based shaping towards the WNs still short of C_min)
+#   pot100_credit20    pot100 with reward.cmin_form = "credit" and reward.cmin_penalty = 20
+#                      (every WN's data credited up to the pro-rata C_min: spreading outbids the hog)
+#   pot100_credit20_autoalpha  the previous with the temperature tuned (sac.alpha_lr = 2e-4
+#                      from α0 = 0.2) towards sac.target_entropy = -1
 # Evaluation (10 test episodes, the seeds of §4):
 #   mahdrl eval --config runs/study_var/V/seed1/config.toml --checkpoint runs/study_var/V \
 #     --seed 77 --episodes 10 --out runs/study_var/V_eval
@@ -69,6 +73,8 @@ case $variant in
   layout3) SETS=(--set 'reward.xi=[2000,0.01,1e-6,1]' --set sac.n_step=3 --set scenario.seed=3) ;;
   nstep3_rect) SETS=(--set 'reward.xi=[2000,0.01,1e-6,1]' --set sac.n_step=3 --set 'sac.speed_map="rectified"') ;;
   pot100) SETS=(--set 'reward.xi=[2000,0.01,1e-6,1]' --set sac.n_step=3 --set reward.potential_weight=100) ;;
+  pot100_credit20) SETS=(--set 'reward.xi=[2000,0.01,1e-6,1]' --set sac.n_step=3 --set reward.potential_weight=100 --set 'reward.cmin_form="credit"' --set reward.cmin_penalty=20) ;;
+  pot100_credit20_autoalpha) SETS=(--set 'reward.xi=[2000,0.01,1e-6,1]' --set sac.n_step=3 --set reward.potential_weight=100 --set 'reward.cmin_form="credit"' --set reward.cmin_penalty=20 --set sac.alpha_lr=2e-4 --set sac.target_entropy=-1) ;;
   xi1_2e3_nstep3) SETS=(--set 'reward.xi=[2000,0.01,1e-6,1]' --set sac.n_step=3) ;;
   battery20_xi1_2e3) SETS=(--set reward.battery_penalty=20 --set 'reward.xi=[2000,0.01,1e-6,1]') ;;
   *) echo "unknown variant $variant" >&2; exit 2 ;;
