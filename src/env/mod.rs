@@ -60,7 +60,8 @@ pub struct Params {
     pub speed_map: crate::config::SpeedMap,
     pub safe_distance_m: f64,
     pub xi: [f64; 4],
-    /// ξ_B, ξ_C, ξ_R: the weights of b_BAT, b_CMIN, b_RES (`reward.*_penalty`).
+    /// ξ_B, ξ_C, ξ_R, κ: the weights of b_BAT, b_CMIN, b_RES (`reward.*_penalty`) and b_POT
+    /// (`reward.potential_weight`).
     pub constraints: ConstraintWeights,
     /// γ of b_POT: the tier-1 learner's discount (`sac.gamma`).
     pub potential_gamma: f64,
