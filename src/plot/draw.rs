@@ -558,8 +558,37 @@ pub fn draw_trajectories(t: &Trajectories, fig: &Figure) -> Result<()> {
                     + Text::new(format!("WN {}", w + 1), (8, -18), text.clone()),
             )))?;
         }
-        draw_legend(&mut chart, SeriesLabelPosition::UpperRight, LABEL_PX)
+        draw_legend(&mut chart, emptiest_corner(t), LABEL_PX)
     })
+}
+
+/// The chart corner whose box (a third of the width, a quarter of the height, about the
+/// legend's size) holds the fewest UAV positions and WNs, so the legend hides least; ties go
+/// to the upper right, then upper left, lower right, lower left.
+fn emptiest_corner(t: &Trajectories) -> SeriesLabelPosition {
+    let [x, y] = t.area_m;
+    let points = t
+        .uavs
+        .iter()
+        .flat_map(|u| u.points.iter().copied())
+        .chain(t.wn_positions.iter().map(|&[px, py]| (px, py)));
+    let mut counts = [0usize; 4];
+    for (px, py) in points {
+        let (left, right) = (px <= x / 3.0, px >= x * 2.0 / 3.0);
+        let (low, high) = (py <= y / 4.0, py >= y * 3.0 / 4.0);
+        for (i, inside) in [high && right, high && left, low && right, low && left]
+            .into_iter()
+            .enumerate()
+        {
+            counts[i] += inside as usize;
+        }
+    }
+    match (0..4).min_by_key(|&i| counts[i]) {
+        Some(1) => SeriesLabelPosition::UpperLeft,
+        Some(2) => SeriesLabelPosition::LowerRight,
+        Some(3) => SeriesLabelPosition::LowerLeft,
+        _ => SeriesLabelPosition::UpperRight,
+    }
 }
 
 /// WN types (top) and batteries (bottom) over one episode (Fig. 7).
@@ -715,6 +744,43 @@ mod tests {
         assert_eq!(pixels_off_the_path(path_runs(&[a, b, c])), 0);
         // A hovering slot (b repeated) changes nothing.
         assert_eq!(path_runs(&[a, b, b, c]), path_runs(&[a, b, c]));
+    }
+
+    /// The legend goes to the corner box (x beyond a third of 300 m from the edge, y beyond a
+    /// quarter) with the fewest points: a path along the top edge and the right edge leaves
+    /// the lower left free; nothing anywhere keeps the upper right; a tie between the lower
+    /// corners goes to the lower right.
+    #[test]
+    fn the_legend_goes_to_the_emptiest_corner() {
+        let path = |points: Vec<(f64, f64)>| super::super::read::UavPath {
+            uav: 1,
+            points,
+            wet: Vec::new(),
+        };
+        let t = |points: Vec<(f64, f64)>, wns: Vec<[f64; 2]>| Trajectories {
+            scheme: "greedy".into(),
+            episode: 1,
+            area_m: [300.0, 300.0],
+            wn_positions: wns,
+            uavs: vec![path(points)],
+        };
+        let corner = |t: &Trajectories| format!("{:?}", emptiest_corner(t));
+        // Upper left (20, 280), upper right (280, 280), lower right (280, 20): 1 point each.
+        let edge = t(vec![(20.0, 280.0), (280.0, 280.0), (280.0, 20.0)], vec![]);
+        assert_eq!(corner(&edge), "LowerLeft");
+        assert_eq!(corner(&t(vec![], vec![])), "UpperRight");
+        // Two points upper right, one upper left, a WN in each lower corner: upper left.
+        let top = t(
+            vec![(250.0, 250.0), (260.0, 290.0), (10.0, 290.0)],
+            vec![[10.0, 10.0], [290.0, 10.0]],
+        );
+        assert_eq!(corner(&top), "UpperLeft");
+        // Upper corners taken twice each, lower ones once: the lower right wins the tie.
+        let both = t(
+            vec![(250.0, 250.0), (260.0, 290.0), (10.0, 290.0), (20.0, 280.0)],
+            vec![[10.0, 10.0], [290.0, 10.0]],
+        );
+        assert_eq!(corner(&both), "LowerRight");
     }
 
     /// Turns of 90° and of exactly 120° keep one polyline; 120.1° breaks it; a straight
