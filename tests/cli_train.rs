@@ -34,6 +34,17 @@ const TERMS: [&str; 8] = [
 
 // ---------------------------------------------------------------- helpers
 
+/// A `train.csv` row's `return_sac` is T times the sum of its per-slot reward terms.
+fn assert_return_is_the_sum_of_the_terms(header: &str, row: &[String]) {
+    let terms: f64 = TERMS.iter().map(|n| num(&row[col(header, n)])).sum();
+    assert_close(
+        "return_sac",
+        TINY_T as f64 * terms,
+        num(&row[col(header, "return_sac")]),
+        1e-9,
+    );
+}
+
 /// Runs and asserts success and an escape-free stderr; returns stderr.
 fn ok(args: &[String]) -> String {
     let e = common::ok(args);
@@ -405,13 +416,7 @@ fn battery_penalty_shows_in_r_bat_and_the_return() {
         let r_bat = num(&r[col(&h, "r_bat")]);
         // at least slots 4..=12 of 12 below: r_bat ≤ −2·9/12 = −1.5; at most all: −2.
         assert!((-2.0..=-1.5).contains(&r_bat), "r_bat {r_bat}");
-        let terms: f64 = TERMS.iter().map(|t| num(&r[col(&h, t)])).sum();
-        assert_close(
-            "return_sac",
-            TINY_T as f64 * terms,
-            num(&r[col(&h, "return_sac")]),
-            1e-9,
-        );
+        assert_return_is_the_sum_of_the_terms(&h, r);
     }
     let msg = train_tiny_refused(&tmp.path().join("neg"), &["reward.battery_penalty=-1"]);
     assert!(
@@ -453,13 +458,7 @@ fn cmin_and_reserve_penalties_show_in_train_csv() {
         let r_res = num(&r[col(&h, "r_res")]);
         let most = 3.0 * (3e4 + 11.0 * 936.07) / 3000.0;
         assert!(r_res < 0.0 && r_res >= -most, "r_res {r_res}");
-        let terms: f64 = TERMS.iter().map(|n| num(&r[col(&h, n)])).sum();
-        assert_close(
-            "return_sac",
-            t * terms,
-            num(&r[col(&h, "return_sac")]),
-            1e-9,
-        );
+        assert_return_is_the_sum_of_the_terms(&h, r);
     }
     for key in ["reward.cmin_penalty", "reward.reserve_penalty"] {
         let msg = train_tiny_refused(&tmp.path().join("neg"), &[&format!("{key}=-2")]);
@@ -480,7 +479,6 @@ fn potential_shaping_shows_in_train_csv() {
     let out = tmp.path().join("shaped");
     train_tiny(&out, &["reward.potential_weight=5"], &["--episodes", "2"]);
     let (h, rows) = csv(&out.join("train.csv"));
-    let t = TINY_T as f64;
     let w = TINY_W as f64;
     for r in &rows {
         let r_pot = num(&r[col(&h, "r_pot")]);
@@ -488,13 +486,7 @@ fn potential_shaping_shows_in_train_csv() {
             r_pot != 0.0 && (-5.0 * 0.99 * w..=5.0 * w).contains(&r_pot),
             "r_pot {r_pot}"
         );
-        let terms: f64 = TERMS.iter().map(|n| num(&r[col(&h, n)])).sum();
-        assert_close(
-            "return_sac",
-            t * terms,
-            num(&r[col(&h, "return_sac")]),
-            1e-9,
-        );
+        assert_return_is_the_sum_of_the_terms(&h, r);
     }
     let cfg = std::fs::read_to_string(out.join("config.toml")).unwrap();
     assert!(cfg.contains("potential_weight = 5.0"), "{cfg}");

@@ -682,14 +682,7 @@ fn hover_three_slots(
     battery_max_j: f64,
     weigh: impl Fn(&mut Config),
 ) -> Vec<(RewardParts, f64, f64)> {
-    let mut c = Config::default();
-    c.scenario.uavs = 1;
-    c.scenario.wns = 1;
-    c.scenario.area_m = [40.0, 40.0];
-    c.scenario.slots = 3;
-    c.scenario.subslots = 1;
-    c.scenario.wn_positions = Some(vec![[30.0, 30.0]]);
-    c.scenario.uav_start = Some(vec![[10.0, 10.0]]);
+    let mut c = one_uav_one_wn([10.0, 10.0]);
     c.uav.battery_max_j = battery_max_j;
     c.uav.battery_min_j = 100.0;
     c.schemes.phase_split_grid = vec![1];
@@ -709,6 +702,19 @@ fn hover_three_slots(
         out.push((rec.parts[0], rec.reward[0], env.uav_batteries_j()[0]));
     }
     out
+}
+
+/// 1 UAV starting at `uav_start`, 1 WN at (30, 30) in a 40 × 40 m area, T = 3, K = 1.
+fn one_uav_one_wn(uav_start: [f64; 2]) -> Config {
+    let mut c = Config::default();
+    c.scenario.uavs = 1;
+    c.scenario.wns = 1;
+    c.scenario.area_m = [40.0, 40.0];
+    c.scenario.slots = 3;
+    c.scenario.subslots = 1;
+    c.scenario.wn_positions = Some(vec![[30.0, 30.0]]);
+    c.scenario.uav_start = Some(vec![uav_start]);
+    c
 }
 
 /// b_BAT and ξ_B (`reward.battery_penalty`), [`hover_three_slots`] with B_U^max = 1500 J.
@@ -811,14 +817,7 @@ fn potential_shaping_through_env() {
     // (40, 30) after slots 1–3, distances 20, 10, 0, 10 → Φ = −d/D = −0.353553, −0.176777,
     // 0, −0.176777. b_POT = 0.99·(−0.176777) + 0.353553 = 0.178544; 0 + 0.176777 = 0.176777;
     // 0.99·(−0.176777) − 0 = −0.175009: towards the WN pays, away from it costs.
-    let mut c = Config::default();
-    c.scenario.uavs = 1;
-    c.scenario.wns = 1;
-    c.scenario.area_m = [40.0, 40.0];
-    c.scenario.slots = 3;
-    c.scenario.subslots = 1;
-    c.scenario.wn_positions = Some(vec![[30.0, 30.0]]);
-    c.scenario.uav_start = Some(vec![[10.0, 30.0]]);
+    let mut c = one_uav_one_wn([10.0, 30.0]);
     c.schemes.phase_split_grid = vec![1];
     c.reward.potential_weight = 1.0;
     c.validate().unwrap();
