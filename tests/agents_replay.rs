@@ -117,6 +117,35 @@ fn continuous_ring_wraps_and_batches_match_pushed_data() {
         .is_err());
 }
 
+/// `sample_slices_scaled` draws the same rows as `sample_slices` from the same RNG state and
+/// multiplies only their rewards (transition k's reward is 10k; a factor of 0.5 gives 5k,
+/// exactly, being a power of two); the stored rewards stay as they were.
+#[test]
+fn scaled_slices_multiply_only_the_rewards_of_the_same_rows() {
+    let mut buf = ContinuousReplay::new(5, S, O, A).unwrap();
+    for k in 0..7 {
+        push_k(&mut buf, k);
+    }
+    let plain = {
+        let s = buf
+            .sample_slices(16, &mut ChaCha8Rng::seed_from_u64(9))
+            .unwrap();
+        (s.state.to_vec(), s.reward.to_vec(), s.done.to_vec())
+    };
+    let s = (buf.sample_slices_scaled(16, &mut ChaCha8Rng::seed_from_u64(9), 0.5)).unwrap();
+    assert_eq!(s.state, plain.0.as_slice());
+    assert_eq!(s.done, plain.2.as_slice());
+    for (i, (&r, &r0)) in s.reward.iter().zip(&plain.1).enumerate() {
+        let k = (s.state[i * S]).round();
+        assert_eq!(r0, 10.0 * k, "row {i}");
+        assert_eq!(r, 5.0 * k, "row {i}");
+    }
+    let again = buf
+        .sample_slices(16, &mut ChaCha8Rng::seed_from_u64(9))
+        .unwrap();
+    assert_eq!(again.reward, plain.1.as_slice(), "stored rewards unchanged");
+}
+
 #[test]
 fn continuous_save_load_round_trip() {
     let dir = tempfile::tempdir().unwrap();

@@ -162,7 +162,7 @@ fn learning_check_runs_are_bit_identical_across_backends() {
                 .lines()
                 .map(|l| {
                     let mut fields: Vec<&str> = l.split(',').collect();
-                    assert_eq!(fields.len(), 33, "{l}");
+                    assert_eq!(fields.len(), 34, "{l}");
                     fields.remove(11);
                     fields.join(",")
                 })

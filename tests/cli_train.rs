@@ -237,7 +237,7 @@ fn train_all_writes_every_learning_scheme_with_its_columns() {
         let mut last_elapsed = 0.0;
         for (i, r) in rows.iter().enumerate() {
             let what = format!("{folder} episode {}", i + 1);
-            assert_eq!(r.len(), 33, "{what}: {r:?}");
+            assert_eq!(r.len(), 34, "{what}: {r:?}");
             assert_eq!(r[c("scheme")], scheme, "{what}");
             assert_eq!(r[c("episode")], (i + 1).to_string(), "{what}");
             assert!(finite(&what, &r[c("c_total")]) >= 0.0, "{what}: c_total");
@@ -280,6 +280,11 @@ fn train_all_writes_every_learning_scheme_with_its_columns() {
             );
             let end = finite(&what, &r[c("uav_min_end_battery_j")]);
             assert!((0.0..=4e5).contains(&end), "{what}: B_u[T+1] = {end}");
+            // σ of the discounted return is measured whether or not it scales the batches.
+            assert!(
+                finite(&what, &r[c("return_std")]) > 0.0,
+                "{what}: return_std"
+            );
             let terms: f64 = TERMS.iter().map(|t| finite(&what, &r[c(t)])).sum();
             assert_close(&what, TINY_T as f64 * terms, num(&r[c("return_sac")]), 1e-9);
             // ξ3·b_ES = 1e-6·(B_u[t+1] − B_U^min) > 0 while the UAVs fly above B_U^min.
@@ -650,11 +655,16 @@ fn resume_after_sigkill_reproduces_the_uninterrupted_run_exactly() {
             tmp.path().join(format!("a-{scheme}")),
             tmp.path().join(format!("b-{scheme}")),
         );
+        // MAHDRL with the tier-1 reward normalisation, whose statistics must resume too.
+        let mut sets = SLOW.to_vec();
+        if scheme == "mahdrl" {
+            sets.extend(["sac.reward_norm=\"return_std\"", "sac.reward_scale=0.5"]);
+        }
         let cmd = |out: &Path, extra: &[&str]| {
             let o = p(out);
             let mut x = vec!["--scheme", scheme, "--episodes", "6", "--out", o.as_str()];
             x.extend(extra);
-            args(Some(1), "train", &SLOW, &x)
+            args(Some(1), "train", &sets, &x)
         };
         // Uninterrupted run (lasts over a second: the progress bar would have shown).
         ok(&cmd(&a, &[]));
@@ -691,6 +701,10 @@ fn resume_after_sigkill_reproduces_the_uninterrupted_run_exactly() {
         assert_eq!(ca.file_name().unwrap(), "ep000006");
         assert_eq!(cb.file_name().unwrap(), "ep000006");
         assert_same_checkpoint(&ca, &cb);
+        // Each UAV's return statistics count its 6 episodes × 200 slots.
+        let stats = state(&cb)["return_stats"].clone();
+        assert_eq!(stats[0]["count"], 1200, "{scheme}: {stats}");
+        assert_eq!(stats[1]["count"], 1200, "{scheme}: {stats}");
         assert!(
             safetensors(&ca.join("uav1_tier1.safetensors"))
                 == safetensors(&cb.join("uav1_tier1.safetensors")),
@@ -713,7 +727,7 @@ fn resume_after_sigkill_reproduces_the_uninterrupted_run_exactly() {
         let err = fails(&args(
             Some(1),
             "train",
-            &SLOW,
+            &sets,
             &[
                 "--scheme",
                 scheme,

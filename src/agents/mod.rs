@@ -74,6 +74,7 @@ pub mod fused;
 pub mod learner;
 pub mod mlp;
 pub mod replay;
+pub mod reward_norm;
 pub mod sac;
 
 /// Result type of the learners (errors carry context via `anyhow`).

@@ -19,7 +19,7 @@ pub const TRAIN_HEADER: &str = concat!(
     "scheme,episode,c_total,return_sac,return_dqn,alpha,loss_q,loss_v,loss_actor,loss_dqn,epsilon,elapsed_s",
     ",r_wet,r_wdc,r_es,r_sd,entropy,q_abs_mean,q_abs_max,dqn_q_abs_mean,dqn_q_abs_max",
     ",grad_norm_q,grad_norm_v,grad_norm_actor,grad_norm_dqn,r_bat,r_cmin,r_res",
-    ",wn_min_data,uav_min_end_battery_j,xi_cmin,xi_res,r_pot"
+    ",wn_min_data,uav_min_end_battery_j,xi_cmin,xi_res,r_pot,return_std"
 );
 
 /// What `--scheme` names: one scheme or `all` learning schemes.
@@ -120,6 +120,7 @@ fn fmt_row(scheme: &str, r: &TrainRow, elapsed_s: f64) -> String {
         r.xi_cmin,
         r.xi_res,
         r.r_pot,
+        r.return_std,
     ];
     let mut row = format!(
         "{scheme},{},{},{},{},{},{},{},{},{},{},{}",
@@ -427,10 +428,10 @@ mod tests {
         let lines: Vec<&str> = text.lines().collect();
         assert_eq!(lines.len(), 3, "{text}");
         assert_eq!(lines[0], TRAIN_HEADER);
-        // 33 columns: the 12 old ones, then 21 NaN diagnostics.
-        let nan21 = [",NaN"; 21].concat();
-        assert_eq!(lines[1], format!("{}{nan21}", row(1)));
-        assert_eq!(lines[2], format!("{}{nan21}", row(2)));
-        assert_eq!(TRAIN_HEADER.split(',').count(), 33);
+        // 34 columns: the 12 old ones, then 22 NaN diagnostics.
+        let nan22 = [",NaN"; 22].concat();
+        assert_eq!(lines[1], format!("{}{nan22}", row(1)));
+        assert_eq!(lines[2], format!("{}{nan22}", row(2)));
+        assert_eq!(TRAIN_HEADER.split(',').count(), 34);
     }
 }

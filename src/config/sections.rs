@@ -353,6 +353,17 @@ impl SpeedMap {
     }
 }
 
+/// How tier 1's rewards are scaled when a batch is drawn (`sac.reward_norm`; SAC and DDPG).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RewardNorm {
+    /// Only by `sac.reward_scale` (MODEL.md §9 with the scale 1).
+    None,
+    /// Divided by the running std of each UAV's discounted return, then multiplied by
+    /// `sac.reward_scale` (`agents::reward_norm`; our addition).
+    ReturnStd,
+}
+
 /// `[sac]` (MODEL.md §9).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -380,6 +391,11 @@ pub struct SacConfig {
     pub n_step: usize,
     /// Tier 1's speed mapping (SAC and DDPG); default affine, the paper's.
     pub speed_map: SpeedMap,
+    /// Tier-1 reward normalisation (SAC and DDPG); default none, the paper's.
+    pub reward_norm: RewardNorm,
+    /// c, the factor of every tier-1 reward a batch carries (after `reward_norm`); default
+    /// 1, the paper's.
+    pub reward_scale: f64,
 }
 
 impl Default for SacConfig {
@@ -398,6 +414,8 @@ impl Default for SacConfig {
             ddpg_noise_std: 0.1,
             n_step: 3,
             speed_map: SpeedMap::Affine,
+            reward_norm: RewardNorm::None,
+            reward_scale: 1.0,
         }
     }
 }

@@ -407,6 +407,7 @@ impl Config {
         })?;
         check_replay("sac", q.buffer, q.batch)?;
         at_least_one("sac.n_step", q.n_step)?;
+        positive("sac.reward_scale", q.reward_scale)?;
 
         let d = &self.dqn;
         check_network("dqn.hidden", &d.hidden)?;

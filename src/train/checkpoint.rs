@@ -4,6 +4,7 @@
 use super::learners::{tier1_file, tier2_file, Learners};
 use super::Trainer;
 use crate::agents::ckpt::Checkpoint;
+use crate::agents::reward_norm::{ReturnNormalizer, ReturnStats};
 use crate::config::Config;
 use crate::output::write_atomic;
 use crate::schemes::kind::{Mask, Scheme};
@@ -116,6 +117,10 @@ pub(crate) struct TrainState {
     /// checkpoints of earlier versions, whose weights were fixed.
     #[serde(default)]
     constraint_weights: Option<[f64; 2]>,
+    /// Each UAV's statistics of its discounted tier-1 return (`agents::reward_norm`); absent
+    /// in checkpoints of earlier versions, which then start them afresh.
+    #[serde(default)]
+    return_stats: Option<Vec<ReturnStats>>,
     /// SHA-256 (hex) of every other file of the checkpoint folder, by file name.
     #[serde(default)]
     sha256: BTreeMap<String, String>,
@@ -172,6 +177,13 @@ impl Trainer {
             shape: Shape::of(self.cfg()),
             rng: self.learning.rng.clone(),
             constraint_weights: Some(self.constraint_weights()),
+            return_stats: Some(
+                self.learning
+                    .reward_norm
+                    .iter()
+                    .map(|n| n.stats())
+                    .collect(),
+            ),
             sha256,
         };
         write_atomic(
@@ -246,6 +258,19 @@ impl Trainer {
         }
         l.rng = state.rng;
         l.episodes_done = state.episodes_done;
+        if let Some(stats) = state.return_stats {
+            if stats.len() != l.reward_norm.len() {
+                bail!(
+                    "{}: state.json holds return statistics for {} UAVs, not {}",
+                    dir.display(),
+                    stats.len(),
+                    l.reward_norm.len()
+                );
+            }
+            l.reward_norm = (stats.into_iter())
+                .map(|s| ReturnNormalizer::resumed(l.cfg.sac.gamma, s))
+                .collect();
+        }
         if let Some([cmin, reserve]) = state.constraint_weights {
             t.env.p.constraints.cmin = cmin;
             t.env.p.constraints.reserve = reserve;

@@ -14,7 +14,8 @@ use crate::agents::exp_decay;
 use crate::agents::fused::ContinuousSlices;
 use crate::agents::learner::{Mode, Tier1Learner, Tier1Losses, Tier2Learner, ACTION_DIM};
 use crate::agents::replay::{ContinuousReplay, ContinuousTransition, DqnReplay, DqnSlices, NStep};
-use crate::config::{Config, NextObs, TargetActions};
+use crate::agents::reward_norm::ReturnNormalizer;
+use crate::config::{Config, NextObs, RewardNorm, TargetActions};
 use crate::env::{Env, PreferenceOrders, Tier1Action};
 use crate::schemes::kind::{Mask, Tier2Kind};
 use crate::schemes::learned::{learned_tier1, learned_tier2};
@@ -46,6 +47,8 @@ pub(crate) struct Learning {
     /// Each UAV's tier-1 steps not yet stored (`sac.n_step`; empty between episodes).
     sac_nstep: Vec<NStep>,
     pub(crate) dqn_replay: Vec<DqnReplay>,
+    /// Each UAV's discounted tier-1 return and its statistics (`sac.reward_norm`).
+    pub(crate) reward_norm: Vec<ReturnNormalizer>,
     /// Warm-up actions, ε-greedy exploration, the random tier-2 rule and batch sampling.
     pub(crate) rng: ChaCha8Rng,
     pub(crate) episodes_done: usize,
@@ -182,6 +185,7 @@ impl Trainer {
                 )?);
             }
         }
+        let reward_norm = vec![ReturnNormalizer::new(cfg.sac.gamma); u_n];
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         rng.set_stream(3);
         let env = Env::new(&cfg);
@@ -197,6 +201,7 @@ impl Trainer {
                 sac_replay,
                 sac_nstep,
                 dqn_replay,
+                reward_norm,
                 rng,
                 episodes_done: 0,
                 total_episodes,
@@ -261,6 +266,9 @@ impl Trainer {
         }
         l.scratch.epsilon = l.epsilon();
         l.scratch.reset_accumulators();
+        for n in &mut l.reward_norm {
+            n.end_episode();
+        }
         self.env.reset(episode_seed(l.seed, l.episodes_done + 1));
     }
 
@@ -333,6 +341,7 @@ impl Trainer {
             xi_cmin: weights.cmin,
             xi_res: weights.reserve,
             r_pot: sc.diag.reward_term(7),
+            return_std: l.reward_norm.iter().map(|n| n.std()).sum::<f64>() / u_n,
         }
     }
 
@@ -403,16 +412,23 @@ impl Learning {
         let (e, t) = (self.episodes_done + 1, sc.slot);
         let (sac_batch, dqn_batch) = (self.cfg.sac.batch, self.cfg.dqn.batch);
         let u_n = self.sac_replay.len();
+        let scale = self.cfg.sac.reward_scale;
+        let reward_factor = |norm: &ReturnNormalizer| match self.cfg.sac.reward_norm {
+            RewardNorm::None => scale as f32,
+            RewardNorm::ReturnStd => norm.factor(scale),
+        };
         for _ in 0..self.cfg.train.updates_per_slot {
             // Batches are drawn in UAV order from the one trainer RNG, then the U
             // independent updates run in parallel: results do not depend on the thread count.
             let mut work: Vec<UpdateWork<'_>> = Vec::with_capacity(u_n);
             let rng = &mut self.rng;
             let mut dqn_agents = (self.learners.tier2.iter_mut()).zip(self.dqn_replay.iter_mut());
-            for (tier1, replay) in (self.learners.tier1.iter_mut()).zip(self.sac_replay.iter_mut())
-            {
+            let tier1_replays = (self.sac_replay.iter_mut()).zip(&self.reward_norm);
+            for (tier1, (replay, norm)) in (self.learners.tier1.iter_mut()).zip(tier1_replays) {
                 let sac = match !sc.warm_up && replay.len() >= sac_batch {
-                    true => Some(replay.sample_slices(sac_batch, rng)?),
+                    true => {
+                        Some(replay.sample_slices_scaled(sac_batch, rng, reward_factor(norm))?)
+                    }
                     false => None,
                 };
                 let dqn = match dqn_agents.next() {
@@ -542,6 +558,7 @@ impl Controller for Learning {
                 );
             }
             sc.ret_sac += r;
+            self.reward_norm[u].push(r);
             let parts = env.record().parts[u];
             let terms = parts.weighted_terms(&self.cfg.reward.xi, &env.p.constraints);
             for (sum, term) in sc.diag.reward_terms.iter_mut().zip(terms) {
@@ -764,6 +781,98 @@ mod tests {
         );
         let err = Config::load(None, &["sac.n_step=0".to_string()]).unwrap_err();
         assert!(format!("{err:#}").contains("sac.n_step"), "{err:#}");
+    }
+
+    /// The return statistics are those of the stored rewards (n = 1): per UAV, G = r + γ·G
+    /// over each episode's slots, restarted with every episode, then the population variance
+    /// of all 2·T returns; `return_std` is the UAVs' mean σ.
+    #[test]
+    fn return_statistics_follow_the_stored_rewards_restarted_each_episode() {
+        let cfg = tiny(&["sac.n_step=1"]);
+        let mut t = Trainer::new(&cfg, Mask::new(Scheme::Mahdrl, None), 2, 3).unwrap();
+        t.train_episode().unwrap();
+        let row = t.train_episode().unwrap();
+        let mut sigma_sum = 0.0;
+        for u in 0..2 {
+            let rewards: Vec<f64> = stored_tier1(&mut t, u)
+                .iter()
+                .map(|r| f64::from(r.1))
+                .collect();
+            assert_eq!(rewards.len(), 12, "UAV {u}: two episodes of T = 6");
+            let mut returns = Vec::new();
+            for episode in rewards.chunks(6) {
+                let mut g = 0.0;
+                for r in episode {
+                    g = r + 0.99 * g;
+                    returns.push(g);
+                }
+            }
+            let mean = returns.iter().sum::<f64>() / 12.0;
+            let var = returns.iter().map(|g| (g - mean).powi(2)).sum::<f64>() / 12.0;
+            let stats = t.learning.reward_norm[u].stats();
+            assert_eq!(stats.count, 12);
+            // The stored rewards are f32; the statistics saw the f64 rewards.
+            assert!(
+                (stats.mean - mean).abs() <= 1e-6 * mean.abs(),
+                "UAV {u}: {stats:?} vs {mean}"
+            );
+            assert!(
+                (stats.variance() - var).abs() <= 1e-5 * var,
+                "UAV {u}: {stats:?} vs {var}"
+            );
+            assert!(var > 0.0, "UAV {u}");
+            sigma_sum += stats.variance().sqrt();
+        }
+        assert_eq!(row.return_std, sigma_sum / 2.0);
+    }
+
+    /// Doubling every reward weight doubles each tier-1 reward exactly (a power of two), and
+    /// `sac.reward_scale = 2` doubles each batch's rewards: the learners see the same
+    /// batches, so every loss, the flights and C_total agree to the bit, while the return
+    /// and its σ are doubled in the first run only. Both keys change the losses.
+    #[test]
+    fn reward_scale_multiplies_the_batches_like_doubled_weights() {
+        let run = |extra: &[&str]| {
+            let cfg = tiny(extra);
+            let mut t = Trainer::new(&cfg, Mask::new(Scheme::Mahdrl, None), 2, 3).unwrap();
+            [t.train_episode().unwrap(), t.train_episode().unwrap()]
+        };
+        let doubled = run(&["reward.xi=[4e3,0.02,2e-6,2.0]"]);
+        let scaled = run(&["sac.reward_scale=2"]);
+        let plain = run(&[]);
+        for ((d, s), p) in doubled.iter().zip(&scaled).zip(&plain) {
+            assert!(d.loss_q.is_finite() && d.loss_actor.is_finite(), "{d:?}");
+            let same = |r: &TrainRow| {
+                [
+                    r.loss_q,
+                    r.loss_v,
+                    r.loss_actor,
+                    r.q_abs_mean,
+                    r.entropy,
+                    r.loss_dqn,
+                    r.c_total,
+                ]
+            };
+            assert_eq!(same(d), same(s), "episode {}", d.episode);
+            assert_eq!(d.return_sac, 2.0 * s.return_sac);
+            // σ is of the raw rewards: with σ of the batches' the two would be equal.
+            assert_eq!(d.return_std, 2.0 * s.return_std);
+            assert!(s.return_std.is_finite() && p.return_std.is_finite());
+        }
+        assert_ne!(
+            scaled[1].loss_q, plain[1].loss_q,
+            "the scale reaches the batches"
+        );
+        let normed = run(&["sac.reward_norm=\"return_std\""]);
+        assert_ne!(
+            normed[1].loss_q, plain[1].loss_q,
+            "the normalisation reaches the batches"
+        );
+        let err = Config::load(None, &["sac.reward_scale=0".to_string()]).unwrap_err();
+        assert!(
+            format!("{err:#}").contains("sac.reward_scale = 0 must be > 0"),
+            "{err:#}"
+        );
     }
 
     #[test]

@@ -47,6 +47,9 @@ pub struct TrainRow {
     pub xi_res: f64,
     /// κ·b_POT, the potential-based shaping term, mean as `r_wet`.
     pub r_pot: f64,
+    /// The std of the discounted tier-1 return at the episode's end, mean over the UAVs
+    /// (`agents::reward_norm`; measured whatever `sac.reward_norm`).
+    pub return_std: f64,
 }
 
 /// Running mean (and max) that reports NaN when empty.

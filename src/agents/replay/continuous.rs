@@ -193,11 +193,25 @@ impl ContinuousReplay {
         batch: usize,
         rng: &mut R,
     ) -> Result<ContinuousSlices<'_>> {
+        self.sample_slices_scaled(batch, rng, 1.0)
+    }
+
+    /// [`Self::sample_slices`] with every reward of the batch multiplied by `reward_factor`
+    /// (`agents::reward_norm`); the stored rewards are left as they are.
+    pub fn sample_slices_scaled<R: Rng + ?Sized>(
+        &mut self,
+        batch: usize,
+        rng: &mut R,
+        reward_factor: f32,
+    ) -> Result<ContinuousSlices<'_>> {
         let mut idx = std::mem::take(&mut self.idx);
         draw_indices(self.ring.len, batch, rng, &mut idx)?;
         let filled = self.fill_scratch(&idx);
         self.idx = idx;
         filled?;
+        if reward_factor != 1.0 {
+            self.scratch[3].iter_mut().for_each(|r| *r *= reward_factor);
+        }
         Ok(self.scratch_slices())
     }
 
