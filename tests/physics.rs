@@ -926,6 +926,43 @@ fn slot_form_of_b_wdc_is_the_slots_data() {
     assert!(wdc_sum > 9.9, "data flowed after slot 1 too: {wdc_sum}");
 }
 
+/// `reward.wdc_form = "log"`: slot 1 of [`end_to_end_hand_built_slots`] (C_min = 100, no
+/// data before it) with b_WDC = 100·ln(1 + 9.915102215810105/100) +
+/// 100·ln(1 + 0.01988034988457988/100) = 9.453808377679412 + 0.019878374004892403 =
+/// 9.473686751684305, so each UAV's reward is 0.01·(9.473686751684305 + 10.065017434305314)
+/// = 0.1953870418598962 above the paper's. Over the episode the terms telescope to the
+/// utility 100·Σ_w ln(1 + C_w^cum[T]/100), and a slot without data adds nothing.
+#[test]
+fn log_form_of_b_wdc_is_the_rise_of_the_proportional_fair_utility() {
+    let mut c = e2e_config();
+    let paper_r = [-0.09321414635660816, -0.09768535845477958];
+    c.reward.wdc_form = WdcForm::Log;
+    let mut env = Env::new(&c);
+    env.reset(12345);
+    let actions = e2e_slot1_actions();
+    let mut wdc_sum = 0.0;
+    for t in 1..=10 {
+        env.begin_slot(&actions);
+        env.subslot(&prefs_of(&[&[0, 1], &[1, 2]], 3));
+        env.subslot(&prefs_of(&[&[], &[0, 1]], 3));
+        let rec = env.end_slot();
+        if t == 1 {
+            near(rec.parts[0].b_wdc, 9.473686751684305);
+            for (r, paper) in rec.reward.iter().zip(paper_r) {
+                close(*r, paper + 0.1953870418598962, 0.0, 1e-12);
+            }
+        }
+        if rec.wn_data.iter().all(|&d| d == 0.0) {
+            assert_eq!(rec.parts[0].b_wdc, 0.0, "slot {t}: no data, no rise");
+        }
+        assert_eq!(rec.parts[0].b_wdc, rec.parts[1].b_wdc, "slot {t}: shared");
+        wdc_sum += rec.parts[0].b_wdc;
+    }
+    let utility: f64 = env.data_accumulated().iter().map(|&c| 100.0 * (c / 100.0).ln_1p()).sum();
+    close(wdc_sum, utility, 0.0, 1e-12);
+    assert!(env.data_accumulated().iter().sum::<f64>() > 9.9, "data flowed");
+}
+
 #[test]
 fn end_to_end_hand_built_slots() {
     let c = e2e_config();

@@ -262,6 +262,10 @@ pub enum WdcForm {
     Cumulative,
     /// Our addition: `Σ_w C_w[t]`, the data of slot t, so the return is ξ2·C_total.
     Slot,
+    /// Our addition: the slot's rise of the proportional-fair utility
+    /// `C_min·Σ_w ln(1 + C_w^cum/C_min)` (Kelly 1998), so the return is ξ2 times that utility
+    /// at T: a bit is worth 1 at a WN that has sent nothing and C_min/(C_min + C_w^cum) after.
+    Log,
 }
 
 /// Which form b_CMIN takes (`reward.cmin_form`); both have the same optimal policies, as they

@@ -599,6 +599,7 @@ impl Env {
                         reward::b_wdc(&rec.wn_is_inode, &self.data_acc, t, p.slots, p.c_min)
                     }
                     WdcForm::Slot => reward::b_wdc_slot(&rec.wn_data),
+                    WdcForm::Log => reward::b_wdc_log(&self.data_acc, &rec.wn_data, p.c_min),
                 },
                 b_es: self.uav_battery_j[u] - p.uav_battery_min_j,
                 b_sd: if uav::too_close(&self.uav_xy, u, p.safe_distance_m) {

@@ -220,6 +220,18 @@ pub fn b_wdc_slot(slot_data: &[f64]) -> f64 {
     slot_data.iter().sum()
 }
 
+/// `b_WDC` of [`WdcForm::Log`](crate::config::WdcForm::Log):
+/// `Σ_w C_min·(ln(1 + C_w^cum[t]/C_min) − ln(1 + C_w^cum[t−1]/C_min))`, written
+/// `C_min·ln(1 + C_w[t]/(C_min + C_w^cum[t−1]))` per WN; `data_acc` is C^cum[t] (this slot
+/// included), `slot_data` C[t]. Needs C_min > 0.
+pub fn b_wdc_log(data_acc: &[f64], slot_data: &[f64], c_min: f64) -> f64 {
+    data_acc
+        .iter()
+        .zip(slot_data)
+        .map(|(&cum, &d)| c_min * (d / (c_min + cum - d)).ln_1p())
+        .sum()
+}
+
 /// Tier-2 reward: `Σ_{w∈I[t]} M_{u,w}[k] + Σ_{w∈I[t]} (C_w^u[t] − ((t−1)/T)·C_min)`.
 pub fn tier2(
     own_data: f64,
