@@ -450,7 +450,7 @@ fn trained_runs_draw_one_line_and_band_per_scheme() {
         "ddpg-dqn (2 seeds)",
         "mahdrl (2 seeds)",
         "training episode",
-        "return_sac (reward units per slot)",
+        "return_sac (reward units per episode)",
         "rolling mean of return_sac over the last 3 episodes",
         "Band: 95 % Student-t interval of that mean across seeds",
     ] {

@@ -229,7 +229,7 @@ fn column_label(column: &str) -> String {
     match column {
         "c_total" => "C_total per episode (bits/Hz)".to_string(),
         "elapsed_s" => "elapsed wall time (s)".to_string(),
-        "return_sac" | "return_dqn" => format!("{column} (reward units per slot)"),
+        "return_sac" | "return_dqn" => format!("{column} (reward units per episode)"),
         "return_std" => "σ of the discounted tier-1 return (reward units)".to_string(),
         other => format!("{other} (dimensionless)"),
     }
