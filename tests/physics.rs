@@ -958,9 +958,16 @@ fn log_form_of_b_wdc_is_the_rise_of_the_proportional_fair_utility() {
         assert_eq!(rec.parts[0].b_wdc, rec.parts[1].b_wdc, "slot {t}: shared");
         wdc_sum += rec.parts[0].b_wdc;
     }
-    let utility: f64 = env.data_accumulated().iter().map(|&c| 100.0 * (c / 100.0).ln_1p()).sum();
+    let utility: f64 = env
+        .data_accumulated()
+        .iter()
+        .map(|&c| 100.0 * (c / 100.0).ln_1p())
+        .sum();
     close(wdc_sum, utility, 0.0, 1e-12);
-    assert!(env.data_accumulated().iter().sum::<f64>() > 9.9, "data flowed");
+    assert!(
+        env.data_accumulated().iter().sum::<f64>() > 9.9,
+        "data flowed"
+    );
 }
 
 #[test]
