@@ -578,8 +578,9 @@ fn bars_from_several_eval_csvs_have_one_bar_per_scheme_and_whiskers() {
     let svg = Svg::read(&out, (1200, 800));
     // Background + legend box (fill, border) + 3 bars + 3 legend samples.
     assert_eq!(svg.count("rect"), 1 + 2 + 3 + 3);
-    // mahdrl: t interval over its 2 rows; greedy: its ci95; random: none.
-    assert_eq!(svg.whiskers(), 2);
+    // mahdrl: t interval over its 2 rows; greedy: its ci95; random: none. Each whisker is
+    // three 2-px paths (cap, stem, cap).
+    assert_eq!(svg.whiskers(), 2 * 3);
     for label in [
         "mahdrl (2 rows)",
         "greedy",

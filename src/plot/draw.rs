@@ -1,6 +1,8 @@
 //! One drawing function per figure, each taking the series of [`super::read`].
 
-use super::read::{BandSeries, Bars, Curves, NodeTraces, SlotCurves, SweepLines, Trajectories};
+use super::read::{
+    BandSeries, Bar, Bars, Curves, NodeTraces, SlotCurves, SweepLines, Trajectories,
+};
 use super::{write_figure, Figure, FAMILY};
 use anyhow::{anyhow, bail, Result};
 use plotters::coord::ranged1d::ValueFormatter;
@@ -406,6 +408,8 @@ pub fn draw_bars(bars: &Bars, fig: &Figure) -> Result<()> {
         .map(|b| b.mean - b.half.unwrap_or(0.0))
         .fold(0.0f64, f64::min);
     let y0 = if y0 < 0.0 { y0 - 0.05 * (y1 - y0) } else { 0.0 };
+    // Headroom for the legend (≈ 6 % of the height a row): it covers no whisker.
+    let y1 = y1 + (0.06 * n as f64 + 0.05) * (y1 - y0);
     let names: Vec<String> = bars.bars.iter().map(|b| b.name.clone()).collect();
     render!(fig, |root| {
         let area = with_caption(root, caption)?;
@@ -456,21 +460,22 @@ pub fn draw_bars(bars: &Bars, fig: &Figure) -> Result<()> {
             if let Some(h) = b.half {
                 let x = i as f64;
                 let (lo, hi) = (b.mean - h, b.mean + h);
-                let whisker = vec![
-                    (x - 0.1, hi),
-                    (x + 0.1, hi),
-                    (x, hi),
-                    (x, lo),
-                    (x - 0.1, lo),
-                    (x + 0.1, lo),
+                // Cap, stem, cap as three paths: one polyline turning by 180° at the caps is
+                // stroked with miter spikes (see `path_runs`).
+                let whisker = [
+                    [(x - 0.1, hi), (x + 0.1, hi)],
+                    [(x, hi), (x, lo)],
+                    [(x - 0.1, lo), (x + 0.1, lo)],
                 ];
-                drawn(chart.draw_series(std::iter::once(PathElement::new(
-                    whisker,
-                    BLACK.stroke_width(2),
-                ))))?;
+                drawn(
+                    chart.draw_series(
+                        (whisker.into_iter())
+                            .map(|s| PathElement::new(s.to_vec(), BLACK.stroke_width(2))),
+                    ),
+                )?;
             }
         }
-        draw_legend(&mut chart, SeriesLabelPosition::UpperRight, LABEL_PX)
+        draw_legend(&mut chart, bars_legend_corner(bars), LABEL_PX)
     })
 }
 
@@ -592,6 +597,16 @@ fn emptiest_corner(t: &Trajectories) -> SeriesLabelPosition {
     }
 }
 
+/// The upper corner above the lower of the first and last bars' tops (whisker included),
+/// so the legend covers no bar or whisker there; the upper right on a tie.
+fn bars_legend_corner(bars: &Bars) -> SeriesLabelPosition {
+    let top = |b: &Bar| b.mean + b.half.unwrap_or(0.0);
+    match (bars.bars.first(), bars.bars.last()) {
+        (Some(first), Some(last)) if top(first) < top(last) => SeriesLabelPosition::UpperLeft,
+        _ => SeriesLabelPosition::UpperRight,
+    }
+}
+
 /// WN types (top) and batteries (bottom) over one episode (Fig. 7).
 pub fn draw_nodes(n: &NodeTraces, fig: &Figure) -> Result<()> {
     if n.wns.iter().all(|w| w.slots.is_empty()) {
@@ -693,6 +708,33 @@ pub fn draw_nodes(n: &NodeTraces, fig: &Figure) -> Result<()> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The legend goes above the lower end: the last bar (10 + 2) is below the first (50);
+    /// a first bar of 5 ± 1 is below the last's 12; equal tops and one bar: upper right.
+    #[test]
+    fn the_bars_legend_goes_above_the_lower_end() {
+        let bar = |mean: f64, half: Option<f64>| Bar {
+            name: "s".into(),
+            mean,
+            half,
+            rows: 1,
+        };
+        let bars = |v: Vec<Bar>| Bars { bars: v };
+        let corner = |v| format!("{:?}", bars_legend_corner(&bars(v)));
+        let right = format!("{:?}", SeriesLabelPosition::UpperRight);
+        let left = format!("{:?}", SeriesLabelPosition::UpperLeft);
+        assert_eq!(corner(vec![bar(50.0, None), bar(10.0, Some(2.0))]), right);
+        assert_eq!(
+            corner(vec![
+                bar(5.0, Some(1.0)),
+                bar(1.0, None),
+                bar(10.0, Some(2.0))
+            ]),
+            left
+        );
+        assert_eq!(corner(vec![bar(4.0, Some(1.0)), bar(5.0, None)]), right);
+        assert_eq!(corner(vec![bar(4.0, None)]), right);
+    }
 
     /// Draws `runs` 2 px wide on a 300 m × 300 m chart of 600 × 600 px (as `plot
     /// trajectories` does) and returns how many drawn pixels lie more than 3 m outside the
