@@ -49,11 +49,7 @@ pub struct ReturnNormalizer {
 
 impl ReturnNormalizer {
     pub fn new(gamma: f64) -> Self {
-        Self {
-            gamma,
-            discounted: 0.0,
-            stats: ReturnStats::default(),
-        }
+        Self::resumed(gamma, ReturnStats::default())
     }
 
     /// A normaliser resumed from saved statistics, between episodes.
