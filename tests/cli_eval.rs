@@ -570,3 +570,112 @@ fn a_rectified_speed_map_hovers_for_every_non_positive_speed_output() {
     ));
     assert!(err.contains("sac.speed_map"), "{err}");
 }
+
+#[test]
+fn a_random_tier_2_at_test_is_random_wdc_flown_by_the_schemes_own_tier_1() {
+    // MAHDRL with schemes.test_tier2 = "random" must play exactly as random-wdc does with
+    // MAHDRL's tier-1 weights: the same checkpoint without its DQNs, its state.json naming
+    // random-wdc (its sha256 list without the DQN files).
+    let tmp = tempfile::tempdir().unwrap();
+    let run = tmp.path().join("mahdrl");
+    train("mahdrl", "3", &run);
+    let latest = read(&run.join("checkpoints/LATEST"));
+    let from = run.join("checkpoints").join(latest.trim());
+    let as_rwdc = tmp.path().join("as_random_wdc");
+    let to = as_rwdc.join("checkpoints").join(latest.trim());
+    std::fs::create_dir_all(&to).unwrap();
+    std::fs::write(as_rwdc.join("checkpoints/LATEST"), &latest).unwrap();
+    let mut copied = 0;
+    for e in std::fs::read_dir(&from).unwrap() {
+        let name = e.unwrap().file_name().into_string().unwrap();
+        if !name.contains("dqn") && name != "state.json" {
+            std::fs::copy(from.join(&name), to.join(&name)).unwrap();
+            copied += 1;
+        }
+    }
+    assert_eq!(copied, 5, "config.toml and two tier-1 files per UAV");
+    let mut state: serde_json::Value =
+        serde_json::from_str(&read(&from.join("state.json"))).unwrap();
+    state["scheme"] = "random-wdc".into();
+    state["sha256"]
+        .as_object_mut()
+        .unwrap()
+        .retain(|k, _| !k.contains("dqn"));
+    std::fs::write(to.join("state.json"), state.to_string()).unwrap();
+
+    let eval_with = |checkpoint: &Path, scheme: &str, tier2: &str, out: &Path| -> String {
+        let set = format!("schemes.test_tier2=\"{tier2}\"");
+        let sets: Vec<&str> = TINY.iter().copied().chain([set.as_str()]).collect();
+        ok(&args(
+            "eval",
+            &sets,
+            &[
+                "--checkpoint",
+                &p(checkpoint),
+                "--schemes",
+                scheme,
+                "--episodes",
+                "3",
+                "--out",
+                &p(out),
+            ],
+        ))
+    };
+    let random_t2 = tmp.path().join("mahdrl_random_t2");
+    let stderr = eval_with(&run, "mahdrl", "random", &random_t2);
+    assert!(
+        stderr.contains("the DQNs of mahdrl are replaced by random orders"),
+        "{stderr}"
+    );
+    let rwdc = tmp.path().join("rwdc");
+    let stderr = eval_with(&as_rwdc, "random-wdc", "learned", &rwdc);
+    assert!(!stderr.contains("replaced by random orders"), "{stderr}");
+    // random-wdc's tier 2 is random already: the key changes nothing for it.
+    let rwdc_again = tmp.path().join("rwdc_again");
+    eval_with(&as_rwdc, "random-wdc", "random", &rwdc_again);
+    let learned_t2 = tmp.path().join("mahdrl_learned_t2");
+    eval_with(&run, "mahdrl", "learned", &learned_t2);
+    let rows = |dir: &Path, file: &str| -> Vec<String> {
+        read(&dir.join(file))
+            .lines()
+            .skip(1)
+            .map(|l| l.split_once(',').unwrap().1.to_string())
+            .collect()
+    };
+    for file in [
+        "episodes.csv",
+        "schedule.csv",
+        "uav_trace.csv",
+        "wn_trace.csv",
+    ] {
+        let a = rows(&random_t2, file);
+        assert!(a.len() >= 3, "{file}: rows");
+        assert_eq!(a, rows(&rwdc, file), "{file}: mahdrl with a random tier 2");
+        assert_eq!(
+            rows(&rwdc, file),
+            rows(&rwdc_again, file),
+            "{file}: random-wdc"
+        );
+    }
+    // The schedules are the random rule's, not the DQN's: somewhere the order differs.
+    assert_ne!(
+        rows(&random_t2, "schedule.csv"),
+        rows(&learned_t2, "schedule.csv"),
+        "the random tier 2 scheduled as the DQN did"
+    );
+    let err = fails(&args(
+        "eval",
+        &TINY
+            .iter()
+            .copied()
+            .chain(["schemes.test_tier2=\"greedy\""])
+            .collect::<Vec<_>>(),
+        &[
+            "--checkpoint",
+            &p(&run),
+            "--out",
+            &p(&tmp.path().join("bad")),
+        ],
+    ));
+    assert!(err.contains("schemes.test_tier2"), "{err}");
+}

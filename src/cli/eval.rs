@@ -223,6 +223,19 @@ pub fn run(
     for r in &learned {
         load_controller(r, cfg)?;
     }
+    if cfg.schemes.test_tier2 == crate::config::TestTier2::Random {
+        let with_dqn: Vec<String> = wanted
+            .iter()
+            .filter(|s| s.uses_dqn())
+            .map(|s| s.to_string())
+            .collect();
+        if !with_dqn.is_empty() {
+            eprintln!(
+                "note: schemes.test_tier2 = \"random\": the DQNs of {} are replaced by random orders in the test stage",
+                with_dqn.join(", ")
+            );
+        }
+    }
     let entries = entries(&wanted, &learned);
     let choose_on_test = validation_episodes == Some(0);
     // The episodes phase-division's T̄ is chosen on: (count, first seed).

@@ -554,12 +554,24 @@ pub enum TestTier1 {
     Sample,
 }
 
+/// How a learned scheme's tier 2 decides in the test stage (`schemes.test_tier2`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TestTier2 {
+    /// The scheme's own rule: its greedy DQN, or random orders for `random-wdc` (MODEL.md §10).
+    Learned,
+    /// Random orders for every learned scheme, as `random-wdc`'s: our addition, to measure
+    /// what a trained DQN adds to its tier 1.
+    Random,
+}
+
 /// `[schemes]` (MODEL.md §10).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SchemesConfig {
     pub phase_split_grid: Vec<usize>,
     pub test_tier1: TestTier1,
+    pub test_tier2: TestTier2,
 }
 
 impl Default for SchemesConfig {
@@ -567,6 +579,7 @@ impl Default for SchemesConfig {
         Self {
             phase_split_grid: vec![50, 100, 150, 200, 250],
             test_tier1: TestTier1::Mean,
+            test_tier2: TestTier2::Learned,
         }
     }
 }

@@ -1,13 +1,14 @@
 //! The test stage of a learned scheme (MODEL.md §10): each UAV's tier-1 learner acts
 //! deterministically (SAC: tanh(mean); DDPG: μ(o); or, with `schemes.test_tier1 =
 //! "sample"`, as in training, from a stream per episode and UAV), tier 2 follows the scheme's rule
-//! (greedy DQN or random orders), and the scheme's masks apply. Training (Algorithm 1)
+//! (greedy DQN or random orders; with `schemes.test_tier2 = "random"` random orders for every
+//! scheme), and the scheme's masks apply. Training (Algorithm 1)
 //! lives in `crate::train`, which builds the learners this controller is given.
 
-use super::kind::{Mask, Tier2Kind};
+use super::kind::{Mask, Tier2Kind, Tier2Rule};
 use super::Controller;
 use crate::agents::learner::{Mode, Tier1Learner, Tier2Learner, ACTION_DIM};
-use crate::config::TestTier1;
+use crate::config::{TestTier1, TestTier2};
 use crate::env::{Env, Params, PreferenceOrders, Tier1Action};
 use anyhow::{bail, Context, Result};
 use rand::{Rng, SeedableRng};
@@ -57,15 +58,21 @@ pub struct LearnedController {
 
 impl LearnedController {
     /// The controller of `mask`'s learned scheme with its learners (one DQN per UAV where
-    /// its tier 2 is one, else none), its tier 1 acting as `test_tier1` says.
+    /// its tier 2 is one, else none), its tier 1 acting as `test_tier1` says and its tier 2
+    /// as `test_tier2` says (a DQN given with [`TestTier2::Random`] is not consulted).
     pub fn new(
         mask: Mask,
         tier1: Vec<Box<dyn Tier1Learner>>,
         tier2: Vec<Box<dyn Tier2Learner>>,
         test_tier1: TestTier1,
+        test_tier2: TestTier2,
     ) -> Result<Self> {
-        let Some(tier2_kind) = mask.scheme.tier2() else {
+        let Some(own_tier2) = mask.scheme.tier2() else {
             bail!("scheme `{}` has no learners", mask.scheme);
+        };
+        let tier2_kind = match test_tier2 {
+            TestTier2::Learned => own_tier2,
+            TestTier2::Random => Tier2Kind::Fixed(Tier2Rule::Random),
         };
         Ok(Self {
             mask,

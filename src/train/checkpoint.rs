@@ -540,5 +540,11 @@ pub fn load_controller(run: &TrainedRun, cfg: &Config) -> Result<LearnedControll
     verify_checkpoint(&dir, Coverage::Agents)?;
     learners.load(&dir)?;
     let mask = Mask::new(run.scheme, run.phase_split);
-    LearnedController::new(mask, learners.tier1, learners.tier2, cfg.schemes.test_tier1)
+    LearnedController::new(
+        mask,
+        learners.tier1,
+        learners.tier2,
+        cfg.schemes.test_tier1,
+        cfg.schemes.test_tier2,
+    )
 }

@@ -59,6 +59,9 @@
 #                      weight against it)
 #   pot300_logwdc3     pot100_logwdc3 with κ = 300 (the shaping three times stronger, to keep the
 #                      isolated WN in play against the larger data term)
+#   pot100_logwdc3_cmin5  pot100_logwdc3 with reward.cmin_penalty = 5 (the pro-rata C_min
+#                      shortfall weighed each slot: a pull towards a neglected WN that lasts until
+#                      it is served, and is 0 once it is, so it cannot reward hogging)
 # Evaluation (10 test episodes, the seeds of §4):
 #   mahdrl eval --config runs/study_var/V/seed1/config.toml --checkpoint runs/study_var/V \
 #     --seed 77 --episodes 10 --out runs/study_var/V_eval
@@ -90,6 +93,7 @@ case $variant in
   pot100_credit20_norm200) SETS=(--set 'reward.xi=[2000,0.01,1e-6,1]' --set sac.n_step=3 --set reward.potential_weight=100 --set 'reward.cmin_form="credit"' --set reward.cmin_penalty=20 --set 'sac.reward_norm="return_std"' --set sac.reward_scale=200) ;;
   pot100_logwdc) SETS=(--set 'reward.xi=[2000,1,1e-6,1]' --set sac.n_step=3 --set reward.potential_weight=100 --set 'reward.wdc_form="log"') ;;
   pot100_logwdc3) SETS=(--set 'reward.xi=[2000,3,1e-6,1]' --set sac.n_step=3 --set reward.potential_weight=100 --set 'reward.wdc_form="log"') ;;
+  pot100_logwdc3_cmin5) SETS=(--set 'reward.xi=[2000,3,1e-6,1]' --set sac.n_step=3 --set reward.potential_weight=100 --set 'reward.wdc_form="log"' --set reward.cmin_penalty=5) ;;
   pot300_logwdc3) SETS=(--set 'reward.xi=[2000,3,1e-6,1]' --set sac.n_step=3 --set reward.potential_weight=300 --set 'reward.wdc_form="log"') ;;
   xi1_2e3_nstep3) SETS=(--set 'reward.xi=[2000,0.01,1e-6,1]' --set sac.n_step=3) ;;
   battery20_xi1_2e3) SETS=(--set reward.battery_penalty=20 --set 'reward.xi=[2000,0.01,1e-6,1]') ;;
