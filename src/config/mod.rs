@@ -22,7 +22,7 @@ pub use sections::{
     Airframe, Backend, ChannelConfig, CminForm, DqnConfig, HarvesterConfig, HarvesterModel,
     NextObs, ObserveConfig, PowerConfig, RewardConfig, RewardNorm, SacConfig, ScenarioConfig,
     SchemesConfig, SpeedMap, TargetActions, TestTier1, TestTier2, TrainConfig, TxEnergy, UavConfig,
-    WdcForm, WetRatio, WnConfig, DEFAULT_EFFICIENCY_CURVE,
+    WarmUpPolicy, WdcForm, WetRatio, WnConfig, DEFAULT_EFFICIENCY_CURVE,
 };
 pub use validate::{check_run_seeds, MAX_SEED};
 

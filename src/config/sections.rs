@@ -515,6 +515,17 @@ pub enum Backend {
     Fused,
 }
 
+/// Who flies tier 1 during the warm-up slots (`train.warm_up_policy`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum WarmUpPolicy {
+    /// Uniform random actions in (−1, 1)³ (SB3's `learning_starts`).
+    Uniform,
+    /// The `greedy` reference, its actions stored as their squashed pre-images: learning
+    /// from demonstrations (our addition; greedy knows the WN positions, the learners do not).
+    Greedy,
+}
+
 /// `[train]`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -525,9 +536,10 @@ pub struct TrainConfig {
     pub checkpoint_every: usize,
     /// Our addition: the training backend.
     pub backend: Backend,
-    /// Warm-up: for the run's first this many slots tier 1 takes uniform random actions and
-    /// makes no gradient step (as SB3's `learning_starts`); 0: none, the paper's.
+    /// Warm-up: for the run's first this many slots tier 1 takes `warm_up_policy`'s actions
+    /// and makes no gradient step (as SB3's `learning_starts`); 0: none, the paper's.
     pub random_steps: usize,
+    pub warm_up_policy: WarmUpPolicy,
 }
 
 impl Default for TrainConfig {
@@ -539,6 +551,7 @@ impl Default for TrainConfig {
             checkpoint_every: 50,
             backend: Backend::Fused,
             random_steps: 0,
+            warm_up_policy: WarmUpPolicy::Uniform,
         }
     }
 }

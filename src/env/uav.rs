@@ -27,6 +27,25 @@ impl Tier1Action {
             wet: a[2] > 0.0,
         }
     }
+
+    /// A squashed output that [`Tier1Action::from_squashed`] maps to this action (up to f32
+    /// rounding): `a0 = φ/π − 1` with φ taken into [0, 2π), `a1 = 2V/V_max − 1`
+    /// (`Rectified`: `V/V_max`), `a2 = ±1/2`; a0 and a1 kept inside (−1, 1).
+    pub fn to_squashed(&self, v_max: f64, speed_map: SpeedMap) -> [f32; 3] {
+        let inside = |x: f64| x.clamp(-1.0 + 1e-6, 1.0 - 1e-6) as f32;
+        let tau = 2.0 * std::f64::consts::PI;
+        let a0 = self.heading.rem_euclid(tau) / std::f64::consts::PI - 1.0;
+        let share = if v_max > 0.0 {
+            (self.speed / v_max).clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
+        let a1 = match speed_map {
+            SpeedMap::Affine => 2.0 * share - 1.0,
+            SpeedMap::Rectified => share,
+        };
+        [inside(a0), inside(a1), if self.wet { 0.5 } else { -0.5 }]
+    }
 }
 
 /// `q[t+1] = clip_area(q[t] + V·θ·(cos φ, sin φ))`.
@@ -78,5 +97,53 @@ mod tests {
         // Heading and WET bit do not depend on the map: φ = π(0.5 + 1), Z = [0.1 > 0].
         let a = Tier1Action::from_squashed([0.5, -1.0, 0.1], 30.0, SpeedMap::Rectified);
         assert_eq!((a.heading, a.wet), (std::f64::consts::PI * 1.5, true));
+    }
+
+    #[test]
+    fn squashed_pre_images_by_hand_and_round_trip() {
+        use std::f64::consts::PI;
+        // φ = 3π/2: a0 = 1.5 − 1 = 0.5; φ = −π/2 is the same heading. V = 15 of 30: affine
+        // a1 = 2·0.5 − 1 = 0, rectified 0.5. Z on: a2 = 0.5.
+        let a = Tier1Action {
+            heading: 1.5 * PI,
+            speed: 15.0,
+            wet: true,
+        };
+        assert_eq!(a.to_squashed(30.0, SpeedMap::Affine), [0.5, 0.0, 0.5]);
+        assert_eq!(a.to_squashed(30.0, SpeedMap::Rectified), [0.5, 0.5, 0.5]);
+        let b = Tier1Action {
+            heading: -0.5 * PI,
+            ..a
+        };
+        assert_eq!(b.to_squashed(30.0, SpeedMap::Affine), [0.5, 0.0, 0.5]);
+        // Hovering and φ = 0 sit at the edge −1, kept inside: −1 + 1e-6 (as f32).
+        let hover = Tier1Action {
+            heading: 0.0,
+            speed: 0.0,
+            wet: false,
+        };
+        let edge = (-1.0f64 + 1e-6) as f32;
+        assert_eq!(
+            hover.to_squashed(30.0, SpeedMap::Affine),
+            [edge, edge, -0.5]
+        );
+        assert_eq!(
+            hover.to_squashed(30.0, SpeedMap::Rectified),
+            [edge, 0.0, -0.5]
+        );
+        for map in [SpeedMap::Affine, SpeedMap::Rectified] {
+            for (k, speed) in [0.0, 0.3, 7.5, 21.5, 29.99, 30.0].into_iter().enumerate() {
+                let act = Tier1Action {
+                    heading: 0.7 * k as f64 - 1.0,
+                    speed,
+                    wet: k % 2 == 0,
+                };
+                let back = Tier1Action::from_squashed(act.to_squashed(30.0, map), 30.0, map);
+                let turn = (back.heading - act.heading).rem_euclid(2.0 * PI);
+                assert!(turn.min(2.0 * PI - turn) < 1e-5, "{act:?} -> {back:?}");
+                assert!((back.speed - act.speed).abs() < 1e-4, "{act:?} -> {back:?}");
+                assert_eq!(back.wet, act.wet);
+            }
+        }
     }
 }

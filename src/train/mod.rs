@@ -15,8 +15,9 @@ use crate::agents::fused::ContinuousSlices;
 use crate::agents::learner::{Mode, Tier1Learner, Tier1Losses, Tier2Learner, ACTION_DIM};
 use crate::agents::replay::{ContinuousReplay, ContinuousTransition, DqnReplay, DqnSlices, NStep};
 use crate::agents::reward_norm::ReturnNormalizer;
-use crate::config::{Config, NextObs, RewardNorm, TargetActions};
+use crate::config::{Config, NextObs, RewardNorm, TargetActions, WarmUpPolicy};
 use crate::env::{Env, PreferenceOrders, Tier1Action};
+use crate::schemes::greedy::GreedyPolicy;
 use crate::schemes::kind::{Mask, Tier2Kind};
 use crate::schemes::learned::{learned_tier1, learned_tier2};
 use crate::schemes::{episode_seed, play_slot, Controller};
@@ -56,6 +57,8 @@ pub(crate) struct Learning {
     pub(crate) seed: u64,
     /// Wall seconds spent in earlier sessions of this run.
     pub(crate) elapsed_before_s: f64,
+    /// The warm-up's demonstrator (`train.warm_up_policy = "greedy"`).
+    demonstrator: Option<GreedyPolicy>,
     scratch: Scratch,
 }
 
@@ -207,6 +210,7 @@ impl Trainer {
                 total_episodes,
                 seed,
                 elapsed_before_s: 0.0,
+                demonstrator: None,
             },
             env,
         })
@@ -472,9 +476,10 @@ impl Learning {
 /// The training side of a slot: exploration (random warm-up, SAC sampling or DDPG noise;
 /// ε-greedy tier 2), then storing and learning once the slot has closed.
 impl Controller for Learning {
-    /// Algorithm 1, line 6: the central state, then each UAV's exploring action (a uniform
-    /// draw in (−1, 1)³ from the trainer's RNG during the first `train.random_steps`
-    /// slots of the run), then the scheme's mask.
+    /// Algorithm 1, line 6: the central state, then each UAV's exploring action (during the
+    /// first `train.random_steps` slots of the run a uniform draw in (−1, 1)³ from the
+    /// trainer's RNG, or the greedy reference's action as its squashed pre-image), then the
+    /// scheme's mask.
     fn tier1(&mut self, env: &Env, actions: &mut [Tier1Action]) -> Result<()> {
         let sc = &mut self.scratch;
         let o1 = env.tier1_obs_len();
@@ -483,6 +488,21 @@ impl Controller for Learning {
         let run_slot = self.episodes_done * env.p.slots + (sc.slot - 1);
         sc.warm_up = run_slot < self.cfg.train.random_steps;
         env.central_state(&mut sc.state);
+        if sc.warm_up && self.cfg.train.warm_up_policy == WarmUpPolicy::Greedy {
+            let greedy = self.demonstrator.get_or_insert_with(GreedyPolicy::new);
+            if sc.slot == 1 {
+                greedy.begin_episode(env, 0)?;
+            }
+            greedy.tier1(env, actions)?;
+            for (u, a) in actions.iter_mut().enumerate() {
+                // Flown as the stored action maps, so the transition is the one stored.
+                sc.squashed[u] = a.to_squashed(env.p.v_max, env.p.speed_map);
+                *a = Tier1Action::from_squashed(sc.squashed[u], env.p.v_max, env.p.speed_map);
+            }
+            self.mask.tier1(env, actions);
+            sc.pending.clear();
+            return Ok(());
+        }
         for (u, a) in actions.iter_mut().enumerate() {
             *a = if sc.warm_up {
                 sc.squashed[u] = std::array::from_fn(|_| self.rng.random_range(-1.0f32..1.0));
@@ -913,5 +933,67 @@ mod tests {
         for (w, p) in warm.iter().zip(&policy) {
             assert_ne!(w, p);
         }
+    }
+
+    #[test]
+    fn a_greedy_warm_up_flies_and_stores_the_greedy_references_actions() {
+        // T = 6, random_steps = 8: episode 1 and slots 1–2 of episode 2 are flown by the
+        // greedy reference. Before each slot the same reference, given the trainer's
+        // environment, must choose what the trainer flies (via its squashed pre-image), and
+        // that pre-image is the stored action; no tier-1 step is made in those slots.
+        let cfg = tiny(&[
+            "train.random_steps=8",
+            "train.warm_up_policy=\"greedy\"",
+            "sac.n_step=1",
+        ]);
+        let mut t = Trainer::new(&cfg, Mask::new(Scheme::Mahdrl, None), 3, 5).unwrap();
+        let mut greedy = GreedyPolicy::new();
+        let mut expected: Vec<[f32; ACTION_DIM]> = Vec::new();
+        let mut rows = Vec::new();
+        for episode in 0..2 {
+            t.begin_episode();
+            greedy.begin_episode(&t.env, 0).unwrap();
+            while !t.episode_over() {
+                let warm = episode * 6 + t.slots_played() < 8;
+                let before = t.env.uav_positions().to_vec();
+                let mut chosen = vec![Tier1Action::default(); 2];
+                greedy.tier1(&t.env, &mut chosen).unwrap();
+                t.train_slot().unwrap();
+                if warm {
+                    for (u, a) in chosen.iter().enumerate() {
+                        let squashed = a.to_squashed(t.env.p.v_max, t.env.p.speed_map);
+                        let flown =
+                            Tier1Action::from_squashed(squashed, t.env.p.v_max, t.env.p.speed_map);
+                        let q = crate::env::uav::next_position(
+                            before[u],
+                            &flown,
+                            t.env.p.slot_s,
+                            t.env.p.area_m,
+                        );
+                        assert_eq!(t.env.uav_positions()[u], q, "UAV {u}");
+                        if u == 0 {
+                            expected.push(squashed);
+                        }
+                    }
+                }
+            }
+            rows.push(t.finish_episode());
+        }
+        assert!(rows[0].loss_q.is_nan(), "no tier-1 step in episode 1");
+        assert!(
+            rows[1].loss_q.is_finite(),
+            "tier 1 learns from slot 3 of episode 2"
+        );
+        // Greedy switches WET on and off and moves at several speeds: not a constant action.
+        assert!(expected.iter().any(|a| a != &expected[0]), "{expected:?}");
+        let idx: Vec<usize> = (0..8).collect();
+        let stored = t.learning.sac_replay[0]
+            .gather(&idx)
+            .unwrap()
+            .action
+            .to_vec2::<f32>()
+            .unwrap();
+        let expected: Vec<Vec<f32>> = expected.iter().map(|a| a.to_vec()).collect();
+        assert_eq!(stored, expected);
     }
 }

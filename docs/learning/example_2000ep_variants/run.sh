@@ -62,6 +62,10 @@
 #   pot100_logwdc3_cmin5  pot100_logwdc3 with reward.cmin_penalty = 5 (the pro-rata C_min
 #                      shortfall weighed each slot: a pull towards a neglected WN that lasts until
 #                      it is served, and is 0 once it is, so it cannot reward hogging)
+#   demo50             xi1_2e3_nstep3 (today's defaults) with train.random_steps = 15000 and
+#                      train.warm_up_policy = "greedy" (the first 50 episodes flown by the greedy
+#                      reference, stored as demonstrations, no tier-1 step)
+# EPISODES (default 2000) sets the training episodes.
 # Evaluation (10 test episodes, the seeds of §4):
 #   mahdrl eval --config runs/study_var/V/seed1/config.toml --checkpoint runs/study_var/V \
 #     --seed 77 --episodes 10 --out runs/study_var/V_eval
@@ -94,6 +98,7 @@ case $variant in
   pot100_logwdc) SETS=(--set 'reward.xi=[2000,1,1e-6,1]' --set sac.n_step=3 --set reward.potential_weight=100 --set 'reward.wdc_form="log"') ;;
   pot100_logwdc3) SETS=(--set 'reward.xi=[2000,3,1e-6,1]' --set sac.n_step=3 --set reward.potential_weight=100 --set 'reward.wdc_form="log"') ;;
   pot100_logwdc3_cmin5) SETS=(--set 'reward.xi=[2000,3,1e-6,1]' --set sac.n_step=3 --set reward.potential_weight=100 --set 'reward.wdc_form="log"' --set reward.cmin_penalty=5) ;;
+  demo50) SETS=(--set 'reward.xi=[2000,0.01,1e-6,1]' --set sac.n_step=3 --set train.random_steps=15000 --set 'train.warm_up_policy="greedy"') ;;
   pot300_logwdc3) SETS=(--set 'reward.xi=[2000,3,1e-6,1]' --set sac.n_step=3 --set reward.potential_weight=300 --set 'reward.wdc_form="log"') ;;
   xi1_2e3_nstep3) SETS=(--set 'reward.xi=[2000,0.01,1e-6,1]' --set sac.n_step=3) ;;
   battery20_xi1_2e3) SETS=(--set reward.battery_penalty=20 --set 'reward.xi=[2000,0.01,1e-6,1]') ;;
@@ -102,9 +107,9 @@ esac
 # sac.n_step = 1 (the default until §13) unless the variant sets it: a later --set wins.
 SETS=(--set sac.n_step=1 "${SETS[@]}")
 for s in "$@"; do
-  out=/work/main/runs/study_var/$variant/seed$s
+  out=/work/main/runs/study_var/$variant${EPISODES:+_${EPISODES}ep}/seed$s
   if [ -d $out/checkpoints ]; then R=--resume; else R=""; fi
   mkdir -p $(dirname $out)
-  nice -n 19 $M --threads 1 train --config $CFG "${SETS[@]}" --episodes 2000 --seed $s --out $out $R >> $out.log 2>&1 &
+  nice -n 19 $M --threads 1 train --config $CFG "${SETS[@]}" --episodes ${EPISODES:-2000} --seed $s --out $out $R >> $out.log 2>&1 &
 done
 wait
