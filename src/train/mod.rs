@@ -499,24 +499,22 @@ impl Controller for Learning {
                 sc.squashed[u] = a.to_squashed(env.p.v_max, env.p.speed_map);
                 *a = Tier1Action::from_squashed(sc.squashed[u], env.p.v_max, env.p.speed_map);
             }
-            self.mask.tier1(env, actions);
-            sc.pending.clear();
-            return Ok(());
-        }
-        for (u, a) in actions.iter_mut().enumerate() {
-            *a = if sc.warm_up {
-                sc.squashed[u] = std::array::from_fn(|_| self.rng.random_range(-1.0f32..1.0));
-                Tier1Action::from_squashed(sc.squashed[u], env.p.v_max, env.p.speed_map)
-            } else {
-                learned_tier1(
-                    self.learners.tier1[u].as_mut(),
-                    &sc.state[u * o1..(u + 1) * o1],
-                    Mode::Explore,
-                    &env.p,
-                    &mut sc.squashed[u],
-                )
-                .with_context(|| format!("episode {}, UAV {}", self.episodes_done + 1, u + 1))?
-            };
+        } else {
+            for (u, a) in actions.iter_mut().enumerate() {
+                *a = if sc.warm_up {
+                    sc.squashed[u] = std::array::from_fn(|_| self.rng.random_range(-1.0f32..1.0));
+                    Tier1Action::from_squashed(sc.squashed[u], env.p.v_max, env.p.speed_map)
+                } else {
+                    learned_tier1(
+                        self.learners.tier1[u].as_mut(),
+                        &sc.state[u * o1..(u + 1) * o1],
+                        Mode::Explore,
+                        &env.p,
+                        &mut sc.squashed[u],
+                    )
+                    .with_context(|| format!("episode {}, UAV {}", self.episodes_done + 1, u + 1))?
+                };
+            }
         }
         self.mask.tier1(env, actions);
         sc.pending.clear();
