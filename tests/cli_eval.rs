@@ -17,6 +17,11 @@ fn args(cmd: &str, sets: &[&str], extra: &[&str]) -> Vec<String> {
     common::args(None, cmd, sets, extra)
 }
 
+/// TINY followed by `extra` (a later `--set` wins).
+fn tiny_and<'a>(extra: &[&'a str]) -> Vec<&'a str> {
+    TINY.iter().copied().chain(extra.iter().copied()).collect()
+}
+
 /// `eval --checkpoint DIR --episodes N --out OUT` on TINY; returns stderr.
 fn eval(checkpoint: &Path, out: &Path, episodes: usize) -> String {
     let n = episodes.to_string();
@@ -234,11 +239,7 @@ fn one_episode_has_no_standard_deviation_or_interval() {
 fn a_repeated_phase_split_is_refused_before_training() {
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().join("pd");
-    let sets: Vec<&str> = TINY
-        .iter()
-        .copied()
-        .chain(["schemes.phase_split_grid=[3,4,3]"])
-        .collect();
+    let sets = tiny_and(&["schemes.phase_split_grid=[3,4,3]"]);
     let err = fails(&args(
         "train",
         &sets,
@@ -439,7 +440,7 @@ fn a_sampled_test_stage_is_reproducible_across_workers_and_differs_from_the_mean
     }
     let eval = |threads: usize, test_tier1: &str, out: &Path| {
         let set = format!("schemes.test_tier1=\"{test_tier1}\"");
-        let sets: Vec<&str> = TINY.iter().copied().chain([set.as_str()]).collect();
+        let sets = tiny_and(&[set.as_str()]);
         ok(&common::args(
             Some(threads),
             "eval",
@@ -481,11 +482,7 @@ fn a_sampled_test_stage_is_reproducible_across_workers_and_differs_from_the_mean
     }
     let err = fails(&args(
         "eval",
-        &TINY
-            .iter()
-            .copied()
-            .chain(["schemes.test_tier1=\"median\""])
-            .collect::<Vec<_>>(),
+        &tiny_and(&["schemes.test_tier1=\"median\""]),
         &[
             "--checkpoint",
             &p(&runs),
@@ -504,11 +501,7 @@ fn a_rectified_speed_map_hovers_for_every_non_positive_speed_output() {
     let tmp = tempfile::tempdir().unwrap();
     let speeds = |map: &str| -> Vec<f64> {
         let set = format!("sac.speed_map=\"{map}\"");
-        let sets: Vec<&str> = TINY
-            .iter()
-            .copied()
-            .chain([set.as_str(), "schemes.test_tier1=\"sample\""])
-            .collect();
+        let sets = tiny_and(&[set.as_str(), "schemes.test_tier1=\"sample\""]);
         let run = tmp.path().join(format!("train_{map}"));
         ok(&args(
             "train",
@@ -561,11 +554,7 @@ fn a_rectified_speed_map_hovers_for_every_non_positive_speed_output() {
     assert!(err.contains("sac.speed_map rectified vs affine"), "{err}");
     let err = fails(&args(
         "train",
-        &TINY
-            .iter()
-            .copied()
-            .chain(["sac.speed_map=\"linear\""])
-            .collect::<Vec<_>>(),
+        &tiny_and(&["sac.speed_map=\"linear\""]),
         &["--out", &p(&tmp.path().join("bad"))],
     ));
     assert!(err.contains("sac.speed_map"), "{err}");
@@ -605,7 +594,7 @@ fn a_random_tier_2_at_test_is_random_wdc_flown_by_the_schemes_own_tier_1() {
 
     let eval_with = |checkpoint: &Path, scheme: &str, tier2: &str, out: &Path| -> String {
         let set = format!("schemes.test_tier2=\"{tier2}\"");
-        let sets: Vec<&str> = TINY.iter().copied().chain([set.as_str()]).collect();
+        let sets = tiny_and(&[set.as_str()]);
         ok(&args(
             "eval",
             &sets,
@@ -665,11 +654,7 @@ fn a_random_tier_2_at_test_is_random_wdc_flown_by_the_schemes_own_tier_1() {
     );
     let err = fails(&args(
         "eval",
-        &TINY
-            .iter()
-            .copied()
-            .chain(["schemes.test_tier2=\"greedy\""])
-            .collect::<Vec<_>>(),
+        &tiny_and(&["schemes.test_tier2=\"greedy\""]),
         &[
             "--checkpoint",
             &p(&run),
