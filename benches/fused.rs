@@ -104,6 +104,7 @@ fn sac(c: &mut Criterion) {
                     next_state: &d.next_state,
                     next_obs: &d.next_obs,
                     done: &d.done,
+                    demo: &[],
                 })
                 .unwrap()
         })

@@ -28,6 +28,7 @@ fn push_k(buf: &mut ContinuousReplay, k: usize) {
         next_state: &next_state,
         next_obs: &next_obs,
         done: k % 2 == 1,
+        demo: k % 3 == 0,
     })
     .unwrap();
 }
@@ -47,6 +48,11 @@ fn check_rows(b: &mahdrl::agents::replay::ContinuousBatch) -> Vec<usize> {
         rows(&b.next_obs),
         rows(&b.done),
     );
+    let demo = rows(
+        b.demo
+            .as_ref()
+            .expect("a replay batch carries its demonstration flags"),
+    );
     let mut ks = Vec::new();
     for r in 0..st.len() {
         let k = st[r][0].round() as usize;
@@ -64,6 +70,7 @@ fn check_rows(b: &mahdrl::agents::replay::ContinuousBatch) -> Vec<usize> {
         }
         assert_eq!(re[r][0], 10.0 * kf);
         assert_eq!(dn[r][0], if k % 2 == 1 { 1.0 } else { 0.0 });
+        assert_eq!(demo[r][0], if k % 3 == 0 { 1.0 } else { 0.0 });
         ks.push(k);
     }
     ks
@@ -113,6 +120,7 @@ fn continuous_ring_wraps_and_batches_match_pushed_data() {
             next_state: &[0.0; S],
             next_obs: &[0.0; O],
             done: false,
+            demo: false,
         })
         .is_err());
 }
@@ -130,15 +138,22 @@ fn scaled_slices_multiply_only_the_rewards_of_the_same_rows() {
         let s = buf
             .sample_slices(16, &mut ChaCha8Rng::seed_from_u64(9))
             .unwrap();
-        (s.state.to_vec(), s.reward.to_vec(), s.done.to_vec())
+        (
+            s.state.to_vec(),
+            s.reward.to_vec(),
+            s.done.to_vec(),
+            s.demo.to_vec(),
+        )
     };
     let s = (buf.sample_slices_scaled(16, &mut ChaCha8Rng::seed_from_u64(9), 0.5)).unwrap();
     assert_eq!(s.state, plain.0.as_slice());
     assert_eq!(s.done, plain.2.as_slice());
+    assert_eq!(s.demo, plain.3.as_slice());
     for (i, (&r, &r0)) in s.reward.iter().zip(&plain.1).enumerate() {
         let k = (s.state[i * S]).round();
         assert_eq!(r0, 10.0 * k, "row {i}");
         assert_eq!(r, 5.0 * k, "row {i}");
+        assert_eq!(s.demo[i], if k as usize % 3 == 0 { 1.0 } else { 0.0 });
     }
     let again = buf
         .sample_slices(16, &mut ChaCha8Rng::seed_from_u64(9))
@@ -193,6 +208,25 @@ fn continuous_save_load_round_trip() {
         .load(&path)
         .is_err());
     assert!(DqnReplay::new(6, O).unwrap().load(&path).is_err());
+}
+
+/// A replay file written before the demonstration flags existed loads with every row a
+/// learner's own (flag 0); its other columns are kept.
+#[test]
+fn a_replay_file_without_demonstration_flags_loads_as_no_demonstrations() {
+    let mut buf = ContinuousReplay::new(6, S, O, A).unwrap();
+    for k in 0..4 {
+        push_k(&mut buf, k);
+    }
+    let mut file = mahdrl::agents::ckpt::TensorFile::new();
+    buf.export(&mut file).unwrap();
+    assert!(file.arrays.remove("demo").is_some());
+    let mut back = ContinuousReplay::new(6, S, O, A).unwrap();
+    back.import(&file).unwrap();
+    let idx: Vec<usize> = (0..4).collect();
+    let b = back.gather(&idx).unwrap();
+    assert_eq!(rows(b.demo.as_ref().unwrap()), vec![vec![0.0]; 4]);
+    assert_eq!(rows(&b.state), rows(&buf.gather(&idx).unwrap().state));
 }
 
 #[test]

@@ -34,6 +34,7 @@ fn params() -> SacParams {
         tau: 0.99,
         batch: B,
         alpha_min: 0.0,
+        bc_weight: 0.0,
     }
 }
 
@@ -236,6 +237,94 @@ fn update_losses_and_alpha_step_match_hand_computation() {
     }
 }
 
+/// `L_BC = λ·(1/B)·Σ_b d_b·Σᵢ(tanh μ_bi − a_bi)²`, λ = β·mean_b |min(Q1,Q2)(s_b, a_θ,b)|, on
+/// rows 0 and 2 of 4 flagged as demonstrations, β = 0.4. Its gradient at the actor's output
+/// bias of mean head i is `λ/B·Σ_b d_b·2(tanh μ_bi − a_bi)(1 − tanh²μ_bi)`, and nothing at the
+/// log-std heads: compared as the difference of the first Adam moments (m = 0.1·g) of two
+/// agents alike but for β. Every other network and α are untouched by it.
+#[test]
+fn the_behaviour_cloning_term_and_its_gradient_by_hand() {
+    let beta = 0.4;
+    let with_bc = SacParams {
+        bc_weight: beta,
+        ..params()
+    };
+    let mut agent = SacAgent::new(with_bc, 7).unwrap();
+    let mut plain = SacAgent::new(params(), 7).unwrap();
+    let d = data(1);
+    let demo = [1.0f32, 0.0, 1.0, 0.0];
+    let (mut q_abs, mut squares) = (0.0, 0.0);
+    let mut d_bias = [0.0f64; A];
+    for b in 0..B {
+        let obs = &d.obs[b * O..(b + 1) * O];
+        let (mean, log_std) = agent.policy(obs).unwrap();
+        let mut sa = d.state[b * S..(b + 1) * S].to_vec();
+        for i in 0..A {
+            let u = mean[i] as f64 + (log_std[i] as f64).exp() * d.eps[b * A + i] as f64;
+            sa.push(u.tanh() as f32);
+        }
+        q_abs += f(agent.q1(), &sa).min(f(agent.q2(), &sa)).abs() / B as f64;
+        for i in 0..A {
+            let t = (mean[i] as f64).tanh();
+            let diff = t - d.action[b * A + i] as f64;
+            squares += demo[b] as f64 * diff * diff;
+            d_bias[i] += demo[b] as f64 * 2.0 * diff * (1.0 - t * t);
+        }
+    }
+    let lambda = beta * q_abs;
+    let flagged = batch(&d).with_demo(&demo).unwrap();
+    let l = agent.update_with_noise(&flagged, &eps_tensor(&d)).unwrap();
+    let l0 = plain.update_with_noise(&flagged, &eps_tensor(&d)).unwrap();
+    close(l.loss_bc, lambda * squares / B as f64, 1e-5, "loss_bc");
+    assert_eq!(l0.loss_bc, 0.0);
+    // the other losses are those of the plain update
+    assert_eq!(
+        (l.loss_actor, l.loss_q, l.loss_v),
+        (l0.loss_actor, l0.loss_q, l0.loss_v)
+    );
+    let first_moment = |a: &SacAgent, key: &str| -> Vec<f32> {
+        let mut file = mahdrl::agents::ckpt::TensorFile::new();
+        a.export(&mut file).unwrap();
+        file.f32(key).unwrap().1.to_vec()
+    };
+    let key = "opt.actor.m.actor.l1.bias";
+    let (m, m0) = (first_moment(&agent, key), first_moment(&plain, key));
+    for i in 0..A {
+        let g = (m[i] as f64 - m0[i] as f64) / 0.1;
+        close(
+            g,
+            lambda * d_bias[i] / B as f64,
+            1e-4,
+            &format!("∂L_BC/∂bias[{i}]"),
+        );
+    }
+    assert_eq!(
+        m[A..],
+        m0[A..],
+        "the log-std heads get no gradient from L_BC"
+    );
+    for key in ["opt.q.m.q1.l0.weight", "opt.v.m.v.l0.weight", "log_alpha"] {
+        assert_eq!(
+            first_moment(&agent, key),
+            first_moment(&plain, key),
+            "{key}"
+        );
+    }
+    // a batch without flags clones nothing
+    let mut again = SacAgent::new(
+        SacParams {
+            bc_weight: beta,
+            ..params()
+        },
+        7,
+    )
+    .unwrap();
+    let l2 = again
+        .update_with_noise(&batch(&d), &eps_tensor(&d))
+        .unwrap();
+    assert_eq!(l2, l0);
+}
+
 #[test]
 fn the_temperature_stops_at_its_floor() {
     // H̃ = −100: dL/dlog α = −mean(log π + H̃) > 0 for any log π here, so Adam's first step
@@ -369,6 +458,7 @@ fn learns_a_one_step_continuous_bandit() {
         tau: 0.99,
         batch: 64,
         alpha_min: 0.0,
+        bc_weight: 0.0,
     };
     let mut agent = SacAgent::new(p, 21).unwrap();
     let mut r = ChaCha8Rng::seed_from_u64(9);

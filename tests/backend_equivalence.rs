@@ -135,15 +135,25 @@ fn a_checkpoint_of_either_backend_evaluates_identically_in_the_other() {
 /// floating-point operations, so 30 episodes of the learning check (1 UAV, 64-wide nets,
 /// batch 64: ≈ 1 000 updates of each learner, with the fused backend's row-subset and
 /// split-first-layer paths taken and refused many times) give byte-identical numbers,
-/// for the SAC (mahdrl) and the DDPG (ddpg-dqn) learners.
+/// for the SAC (mahdrl) and the DDPG (ddpg-dqn) learners, and for the SAC with the
+/// behaviour-cloning term on a greedy warm-up of 5 episodes.
 #[test]
 fn learning_check_runs_are_bit_identical_across_backends() {
     let dir = tempfile::tempdir().unwrap();
     let cfg = concat!(env!("CARGO_MANIFEST_DIR"), "/configs/learning_check.toml");
-    for scheme in ["mahdrl", "ddpg-dqn"] {
+    let bc: &[&str] = &[
+        "sac.bc_weight=0.4",
+        "train.warm_up_policy=\"greedy\"",
+        "train.random_steps=200",
+    ];
+    for (label, scheme, sets) in [
+        ("mahdrl", "mahdrl", &[][..]),
+        ("ddpg-dqn", "ddpg-dqn", &[][..]),
+        ("mahdrl-bc", "mahdrl", bc),
+    ] {
         let run = |backend: &str| {
-            let out = dir.path().join(format!("{scheme}-{backend}"));
-            ok(&[
+            let out = dir.path().join(format!("{label}-{backend}"));
+            let mut args: Vec<String> = vec![
                 "train".into(),
                 "--config".into(),
                 cfg.into(),
@@ -155,14 +165,18 @@ fn learning_check_runs_are_bit_identical_across_backends() {
                 format!("train.backend={backend}"),
                 "--out".into(),
                 out.to_str().unwrap().into(),
-            ]);
+            ];
+            for s in sets {
+                args.extend(["--set".to_string(), s.to_string()]);
+            }
+            ok(&args);
             // every column but elapsed_s (the 12th)
             std::fs::read_to_string(out.join("train.csv"))
                 .unwrap()
                 .lines()
                 .map(|l| {
                     let mut fields: Vec<&str> = l.split(',').collect();
-                    assert_eq!(fields.len(), 34, "{l}");
+                    assert_eq!(fields.len(), 35, "{l}");
                     fields.remove(11);
                     fields.join(",")
                 })
@@ -170,8 +184,13 @@ fn learning_check_runs_are_bit_identical_across_backends() {
         };
         let (c, f) = (run("candle"), run("fused"));
         assert_eq!(c.len(), 31);
+        if label == "mahdrl-bc" {
+            // episode 10's loss_bc (the last column): the term is on
+            let loss_bc: f64 = c[10].rsplit(',').next().unwrap().parse().unwrap();
+            assert!(loss_bc > 0.0, "{}", c[10]);
+        }
         for (i, (a, b)) in c.iter().zip(&f).enumerate() {
-            assert_eq!(a, b, "{scheme}: train.csv line {} differs", i + 1);
+            assert_eq!(a, b, "{label}: train.csv line {} differs", i + 1);
         }
     }
 }

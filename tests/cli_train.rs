@@ -237,7 +237,7 @@ fn train_all_writes_every_learning_scheme_with_its_columns() {
         let mut last_elapsed = 0.0;
         for (i, r) in rows.iter().enumerate() {
             let what = format!("{folder} episode {}", i + 1);
-            assert_eq!(r.len(), 34, "{what}: {r:?}");
+            assert_eq!(r.len(), 35, "{what}: {r:?}");
             assert_eq!(r[c("scheme")], scheme, "{what}");
             assert_eq!(r[c("episode")], (i + 1).to_string(), "{what}");
             assert!(finite(&what, &r[c("c_total")]) >= 0.0, "{what}: c_total");
@@ -249,7 +249,9 @@ fn train_all_writes_every_learning_scheme_with_its_columns() {
             if scheme == "ddpg-dqn" {
                 assert_eq!(r[c("alpha")], "NaN", "{what}: DDPG has no α");
                 assert_eq!(r[c("loss_v")], "NaN", "{what}: DDPG has no V");
+                assert_eq!(r[c("loss_bc")], "NaN", "{what}: DDPG has no L_BC");
             } else {
+                assert_eq!(r[c("loss_bc")], "0", "{what}: sac.bc_weight = 0");
                 let a = finite(&what, &r[c("alpha")]);
                 assert!(a > 0.0 && a <= 1.0 + 1e-9, "{what}: α = {a} (α0 = 1)");
                 finite(&what, &r[c("loss_v")]);

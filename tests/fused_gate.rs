@@ -197,6 +197,8 @@ struct ContData {
     next_state: Vec<f32>,
     next_obs: Vec<f32>,
     done: Vec<f32>,
+    /// Every third row (from row 1) a demonstration's.
+    demo: Vec<f32>,
 }
 
 impl ContData {
@@ -211,6 +213,7 @@ impl ContData {
             next_state: uniform(&mut r, b * s, -1.5, 1.5),
             next_obs: uniform(&mut r, b * o, -1.5, 1.5),
             done: (0..b).map(|i| if i % 5 == 3 { 1.0 } else { 0.0 }).collect(),
+            demo: (0..b).map(|i| if i % 3 == 1 { 1.0 } else { 0.0 }).collect(),
         }
     }
 
@@ -226,6 +229,8 @@ impl ContData {
             &self.done,
         )
         .unwrap()
+        .with_demo(&self.demo)
+        .unwrap()
     }
 
     fn slices(&self) -> ContinuousSlices<'_> {
@@ -237,6 +242,7 @@ impl ContData {
             next_state: &self.next_state,
             next_obs: &self.next_obs,
             done: &self.done,
+            demo: &self.demo,
         }
     }
 }
@@ -343,6 +349,7 @@ fn sac_params(z: &Size) -> SacParams {
         tau: 0.95,
         batch: z.batch,
         alpha_min: 0.0,
+        bc_weight: 0.0,
     }
 }
 
@@ -388,6 +395,7 @@ fn sac_loss_diff(a: &SacLosses, b: &SacLosses) -> Diff {
     d.value("grad_norm_q", a.grad_norm_q, b.grad_norm_q);
     d.value("grad_norm_v", a.grad_norm_v, b.grad_norm_v);
     d.value("grad_norm_actor", a.grad_norm_actor, b.grad_norm_actor);
+    d.value("loss_bc", a.loss_bc, b.loss_bc);
     d
 }
 
@@ -837,6 +845,50 @@ fn sac_matches_candle_with_the_temperature_at_its_floor() {
     let d = ContData::random(3, z.batch, p.state_dim, p.obs_dim, p.act_dim);
     f.update(&d.batch()).unwrap();
     assert_eq!(f.log_alpha_value(), (0.65f64.ln() as f32) as f64);
+}
+
+/// The behaviour-cloning term on the demonstration rows (every third): losses, gradients,
+/// parameters over three updates at every size, and tensors against slices. Without
+/// `bc_weight` the same flagged batches leave the update as it was (`loss_bc` = 0).
+#[test]
+fn sac_matches_candle_with_behaviour_cloning() {
+    init();
+    for z in all_sizes() {
+        let p = SacParams {
+            bc_weight: 0.4,
+            ..sac_params(&z)
+        };
+        run_sac_case(&format!("{}, behaviour cloning", z.label), &p, 13, None);
+    }
+    let z = &sizes()[0];
+    let p = SacParams {
+        bc_weight: 0.4,
+        ..sac_params(z)
+    };
+    let (mut a, mut b) = (
+        FusedSac::new(p.clone(), 8).unwrap(),
+        FusedSac::new(p.clone(), 8).unwrap(),
+    );
+    let mut plain = FusedSac::new(sac_params(z), 8).unwrap();
+    let mut unflagged = FusedSac::new(p.clone(), 8).unwrap();
+    for s in 0..3 {
+        let d = ContData::random(40 + s, z.batch, p.state_dim, p.obs_dim, p.act_dim);
+        let la = a.update(&d.batch()).unwrap();
+        assert_eq!(la, b.update_slices(&d.slices()).unwrap());
+        assert!(la.loss_bc > 0.0, "{la:?}");
+        let lp = plain.update(&d.batch()).unwrap();
+        assert_eq!(lp.loss_bc, 0.0);
+        let mut none = d.slices();
+        none.demo = &[];
+        assert_eq!(unflagged.update_slices(&none).unwrap(), lp);
+    }
+    assert!(
+        export_fsac(&a) == export_fsac(&b),
+        "slices differ from tensors"
+    );
+    // the parameters' metadata differ by bc_weight, the arrays not at all
+    assert!(export_fsac(&plain).arrays == export_fsac(&unflagged).arrays);
+    assert!(export_fsac(&a).arrays != export_fsac(&plain).arrays);
 }
 
 #[test]

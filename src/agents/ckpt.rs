@@ -109,6 +109,11 @@ impl TensorFile {
             .map_err(|e| anyhow!("checkpoint metadata `{key}` = `{s}`: {e}"))
     }
 
+    /// Whether the file holds an array called `name`.
+    pub fn contains(&self, name: &str) -> bool {
+        self.arrays.contains_key(name)
+    }
+
     /// An `f32` array: `(shape, data)`.
     pub fn f32(&self, name: &str) -> Result<(&[usize], &[f32])> {
         match self.arrays.get(name) {
@@ -534,6 +539,7 @@ mod tests {
             tau: 0.999,
             batch: 4,
             alpha_min: 0.0,
+            bc_weight: 0.0,
         };
         let want = (
             array_keys(

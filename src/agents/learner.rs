@@ -35,6 +35,8 @@ pub struct Tier1Losses {
     pub grad_norm_q: f64,
     pub grad_norm_v: f64,
     pub grad_norm_actor: f64,
+    /// The behaviour-cloning loss `L_BC` (SAC with `sac.bc_weight`; NaN for DDPG).
+    pub loss_bc: f64,
 }
 
 impl From<super::sac::SacLosses> for Tier1Losses {
@@ -49,6 +51,7 @@ impl From<super::sac::SacLosses> for Tier1Losses {
             grad_norm_q: l.grad_norm_q,
             grad_norm_v: l.grad_norm_v,
             grad_norm_actor: l.grad_norm_actor,
+            loss_bc: l.loss_bc,
         }
     }
 }
@@ -65,6 +68,7 @@ impl From<super::ddpg::DdpgLosses> for Tier1Losses {
             grad_norm_q: l.grad_norm_critic,
             grad_norm_v: f64::NAN,
             grad_norm_actor: l.grad_norm_actor,
+            loss_bc: f64::NAN,
         }
     }
 }

@@ -17,6 +17,12 @@
 //!    are detached inside this loss, so it cannot produce a gradient for them)
 //! 4. `L_α = mean(−log α·(sg[log π(a_θ|o)] + H̃))`
 //!
+//! 5. with `bc_weight` β > 0, the behaviour-cloning term on the batch's demonstration rows
+//!    (`d_b` = 1; TD3+BC's form, λ = β·sg[mean_b |min(Q1,Q2)(s_b, a_θ,b)|] so that it
+//!    keeps its weight against the Q term whatever the reward scale):
+//!    `L_BC = λ·mean_b(d_b·Σᵢ(tanh μᵢ(o_b) − a_b,i)²)`, added to the actor's loss
+//!    (β = 1/2.5 is TD3+BC's α = 2.5)
+//!
 //! (`sg` = stop-gradient.) All four gradients are computed at the same (pre-step)
 //! parameters, then Adam steps Q1+Q2, V, the actor and log α, each from its own loss only,
 //! and finally V̄ is soft-updated from the new V. The sample used for the V target is the
@@ -87,6 +93,10 @@ pub struct SacParams {
     /// (0: none, the paper's method; absent from a checkpoint's metadata then).
     #[serde(default, skip_serializing_if = "is_zero")]
     pub alpha_min: f64,
+    /// β of the behaviour-cloning term on demonstration rows (0: none, the paper's method;
+    /// absent from a checkpoint's metadata then). See [`bc_scale`].
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub bc_weight: f64,
 }
 
 fn is_zero(v: &f64) -> bool {
@@ -111,6 +121,9 @@ impl SacParams {
         }
         if !(self.alpha_min >= 0.0 && self.alpha_min.is_finite()) {
             bail!("sac: alpha_min must be finite and >= 0");
+        }
+        if !(self.bc_weight >= 0.0 && self.bc_weight.is_finite()) {
+            bail!("sac: bc_weight must be finite and >= 0");
         }
         Ok(())
     }
@@ -143,6 +156,14 @@ pub struct SacLosses {
     pub grad_norm_q: f64,
     pub grad_norm_v: f64,
     pub grad_norm_actor: f64,
+    /// `L_BC` (0 without `bc_weight` or demonstration rows).
+    pub loss_bc: f64,
+}
+
+/// λ = β·mean_b |min(Q1,Q2)(s_b, a_θ,b)|, the weight of `L_BC` (both backends; a constant
+/// inside the loss).
+pub(crate) fn bc_scale(bc_weight: f64, q_min: &[f32]) -> f64 {
+    bc_weight * abs_mean_max(q_min).0
 }
 
 /// `(mean, max)` of |Q| over the rows of both critics (each `[B]`).
@@ -233,8 +254,10 @@ pub struct SacAgent {
     updates: u64,
 }
 
-/// The policy terms shared by the V, actor and α losses.
+/// The policy terms shared by the V, actor, α and behaviour-cloning losses.
 struct PolicyTerms {
+    /// The actor's mean μ(o), `[B, A]` (the node the sample was drawn from).
+    mean: Tensor,
     logp: Tensor,
     qmin: Tensor,
 }
@@ -345,22 +368,45 @@ impl SacAgent {
 
     /// Batch policy sample: `(a [B,A], log π [B,1])` for `obs [B,O]` and noise `eps [B,A]`.
     pub fn sample_actions(&self, obs: &Tensor, eps: &Tensor) -> Result<(Tensor, Tensor)> {
+        let (_, a, logp) = self.sample_with_mean(obs, eps)?;
+        Ok((a, logp))
+    }
+
+    /// `(μ(o) [B,A], a [B,A], log π(a) [B,1])`.
+    fn sample_with_mean(&self, obs: &Tensor, eps: &Tensor) -> Result<(Tensor, Tensor, Tensor)> {
         let out = self.actor.forward(obs)?;
         let a = self.params.act_dim;
         let mean = out.narrow(1, 0, a)?;
         let log_std = out.narrow(1, a, a)?.clamp(LOG_STD_MIN, LOG_STD_MAX)?;
-        tanh_gaussian_sample(&mean, &log_std, eps)
+        let (action, logp) = tanh_gaussian_sample(&mean, &log_std, eps)?;
+        Ok((mean, action, logp))
     }
 
     fn policy_terms(&self, batch: &SacBatch, eps: &Tensor) -> Result<PolicyTerms> {
-        let (a_pi, logp) = self.sample_actions(&batch.obs, eps)?;
+        let (mean, a_pi, logp) = self.sample_with_mean(&batch.obs, eps)?;
         let sa = Tensor::cat(&[&batch.state, &a_pi], 1)?;
         let q1 = self.q1.forward_frozen(&sa)?;
         let q2 = self.q2.forward_frozen(&sa)?;
         Ok(PolicyTerms {
+            mean,
             logp,
             qmin: q1.minimum(&q2)?,
         })
+    }
+
+    /// `L_BC = λ·mean_b(d_b·Σᵢ(tanh μᵢ(o_b) − a_b,i)²)` with λ from [`bc_scale`]; `None`
+    /// without `bc_weight` or demonstration flags.
+    fn bc_loss(&self, batch: &SacBatch, pt: &PolicyTerms) -> Result<Option<Tensor>> {
+        let Some(demo) = batch.demo.as_ref().filter(|_| self.params.bc_weight > 0.0) else {
+            return Ok(None);
+        };
+        let lambda = bc_scale(
+            self.params.bc_weight,
+            &pt.qmin.flatten_all()?.to_vec1::<f32>()?,
+        );
+        let diff = (pt.mean.tanh()? - &batch.action)?;
+        let per_row = diff.sqr()?.sum_keepdim(D::Minus1)?;
+        Ok(Some((per_row.mul(demo)?.mean_all()? * lambda)?))
     }
 
     /// `(L_Q1, L_Q2)`.
@@ -413,11 +459,16 @@ impl SacAgent {
         let lv = self.v_loss(batch, &pt, alpha)?;
         let lpi = Self::actor_loss(&pt, alpha)?;
         let la = self.alpha_loss(&pt)?;
+        let lbc = self.bc_loss(batch, &pt)?;
         // Every gradient at the pre-step parameters, from ONE backward pass over the sum of
-        // the five losses: their parameter sets are disjoint (the critics are frozen inside
-        // the actor loss, every target is detached), so each network's gradient is exactly
-        // that of its own loss. Then the steps.
-        let total = ((((&lq1 + &lq2)? + &lv)? + &lpi)? + &la)?;
+        // the five losses (six with L_BC, which only the actor shares): their parameter sets
+        // are disjoint (the critics are frozen inside the actor loss, every target is
+        // detached), so each network's gradient is exactly that of its own loss. Then the
+        // steps.
+        let mut total = ((((&lq1 + &lq2)? + &lv)? + &lpi)? + &la)?;
+        if let Some(l) = &lbc {
+            total = (total + l)?;
+        }
         let grads = total.backward()?;
         let grad_norm_q = self.opt_q.grad_norm(&grads)?;
         let grad_norm_v = self.opt_v.grad_norm(&grads)?;
@@ -448,6 +499,7 @@ impl SacAgent {
             grad_norm_q,
             grad_norm_v,
             grad_norm_actor,
+            loss_bc: lbc.as_ref().map(scalar).transpose()?.unwrap_or(0.0),
         })
     }
 
@@ -578,7 +630,8 @@ impl crate::agents::learner::Tier1Learner for SacAgent {
             b.next_state,
             b.next_obs,
             b.done,
-        )?;
+        )?
+        .with_demo(b.demo)?;
         Ok(SacAgent::update(self, &batch)?.into())
     }
 

@@ -19,7 +19,7 @@ pub const TRAIN_HEADER: &str = concat!(
     "scheme,episode,c_total,return_sac,return_dqn,alpha,loss_q,loss_v,loss_actor,loss_dqn,epsilon,elapsed_s",
     ",r_wet,r_wdc,r_es,r_sd,entropy,q_abs_mean,q_abs_max,dqn_q_abs_mean,dqn_q_abs_max",
     ",grad_norm_q,grad_norm_v,grad_norm_actor,grad_norm_dqn,r_bat,r_cmin,r_res",
-    ",wn_min_data,uav_min_end_battery_j,xi_cmin,xi_res,r_pot,return_std"
+    ",wn_min_data,uav_min_end_battery_j,xi_cmin,xi_res,r_pot,return_std,loss_bc"
 );
 
 /// What `--scheme` names: one scheme or `all` learning schemes.
@@ -121,6 +121,7 @@ fn fmt_row(scheme: &str, r: &TrainRow, elapsed_s: f64) -> String {
         r.xi_res,
         r.r_pot,
         r.return_std,
+        r.loss_bc,
     ];
     let mut row = format!(
         "{scheme},{},{},{},{},{},{},{},{},{},{},{}",
@@ -428,10 +429,10 @@ mod tests {
         let lines: Vec<&str> = text.lines().collect();
         assert_eq!(lines.len(), 3, "{text}");
         assert_eq!(lines[0], TRAIN_HEADER);
-        // 34 columns: the 12 old ones, then 22 NaN diagnostics.
-        let nan22 = [",NaN"; 22].concat();
-        assert_eq!(lines[1], format!("{}{nan22}", row(1)));
-        assert_eq!(lines[2], format!("{}{nan22}", row(2)));
-        assert_eq!(TRAIN_HEADER.split(',').count(), 34);
+        // 35 columns: the 12 old ones, then 23 NaN diagnostics.
+        let nan23 = [",NaN"; 23].concat();
+        assert_eq!(lines[1], format!("{}{nan23}", row(1)));
+        assert_eq!(lines[2], format!("{}{nan23}", row(2)));
+        assert_eq!(TRAIN_HEADER.split(',').count(), 35);
     }
 }

@@ -386,6 +386,9 @@ pub struct SacConfig {
     pub batch: usize,
     /// Floor of the auto-tuned temperature (0: none, the paper's).
     pub alpha_min: f64,
+    /// β of the actor's behaviour-cloning term on the greedy warm-up's demonstrations
+    /// (`agents::sac`; 0: none, the paper's). Needs `train.warm_up_policy = "greedy"`.
+    pub bc_weight: f64,
     /// σ of the `ddpg-dqn` benchmark's Gaussian exploration noise on its action (MODEL.md
     /// §9; DDPG takes its networks and optimiser from this section too).
     pub ddpg_noise_std: f64,
@@ -415,6 +418,7 @@ impl Default for SacConfig {
             buffer: 131072,
             batch: 128,
             alpha_min: 0.0,
+            bc_weight: 0.0,
             ddpg_noise_std: 0.1,
             n_step: 3,
             speed_map: SpeedMap::Affine,

@@ -3,7 +3,7 @@
 use toml::Value;
 
 use super::errors::one_line;
-use super::{Config, ConfigError, HarvesterModel, TxEnergy};
+use super::{Config, ConfigError, HarvesterModel, TxEnergy, WarmUpPolicy};
 
 /// The largest seed (`scenario.seed`, `train.seed`, `--seed`, and every episode seed of a
 /// run): TOML integers are signed 64-bit, and an episode's seed must be one that can be
@@ -422,6 +422,24 @@ impl Config {
         finite_non_negative("dqn.grad_clip_norm", d.grad_clip_norm, "off")?;
 
         let t = &self.train;
+        finite_non_negative("sac.bc_weight", q.bc_weight, "no behaviour cloning")?;
+        ensure(
+            q.bc_weight == 0.0 || (t.warm_up_policy == WarmUpPolicy::Greedy && t.random_steps > 0),
+            &[
+                "sac.bc_weight",
+                "train.warm_up_policy",
+                "train.random_steps",
+            ],
+            || {
+                format!(
+                    "sac.bc_weight = {} clones demonstrations, which only a greedy warm-up stores: \
+                     set train.warm_up_policy = \"greedy\" and train.random_steps > 0 (now {:?}, {})",
+                    q.bc_weight,
+                    t.warm_up_policy,
+                    t.random_steps
+                )
+            },
+        )?;
         at_least_one("train.episodes", t.episodes)?;
         at_least_one("train.updates_per_slot", t.updates_per_slot)?;
         at_least_one("train.checkpoint_every", t.checkpoint_every)?;

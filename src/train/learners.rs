@@ -31,6 +31,7 @@ pub fn sac_params(cfg: &Config, obs: usize, state: usize) -> SacParams {
         tau: s.tau,
         batch: s.batch,
         alpha_min: s.alpha_min,
+        bc_weight: s.bc_weight,
     }
 }
 

@@ -346,6 +346,7 @@ impl Trainer {
             xi_res: weights.reserve,
             r_pot: sc.diag.reward_term(7),
             return_std: l.reward_norm.iter().map(|n| n.std()).sum::<f64>() / u_n,
+            loss_bc: sc.diag.loss_bc.get(),
         }
     }
 
@@ -566,6 +567,8 @@ impl Controller for Learning {
         let o1 = env.tier1_obs_len();
         let done = env.done();
         let sc = &mut self.scratch;
+        // a greedy warm-up's actions are demonstrations (`sac.bc_weight`)
+        let demo = sc.warm_up && self.cfg.train.warm_up_policy == WarmUpPolicy::Greedy;
         env.central_state(&mut sc.next_state);
         for u in 0..env.p.uavs {
             let r = env.record().reward[u];
@@ -592,6 +595,7 @@ impl Controller for Learning {
                     next_state: &sc.next_state,
                     next_obs: &sc.next_state[u * o1..(u + 1) * o1],
                     done,
+                    demo,
                 },
                 &mut self.sac_replay[u],
             )?;
@@ -624,6 +628,7 @@ pub fn fill_replay_with_noise(trainer: &mut Trainer, seed: u64) -> Result<()> {
                 next_state: &s2,
                 next_obs: &s2[..o1],
                 done: false,
+                demo: false,
             })?;
         }
     }
@@ -993,5 +998,42 @@ mod tests {
             .unwrap();
         let expected: Vec<Vec<f32>> = expected.iter().map(|a| a.to_vec()).collect();
         assert_eq!(stored, expected);
+        // the 8 warm-up slots are stored as demonstrations, the 4 flown by SAC are not
+        for r in &mut t.learning.sac_replay {
+            let all: Vec<usize> = (0..12).collect();
+            let demo = r.gather(&all).unwrap().demo.unwrap().flatten_all().unwrap();
+            let want: Vec<f32> = (0..12).map(|i| if i < 8 { 1.0 } else { 0.0 }).collect();
+            assert_eq!(demo.to_vec1::<f32>().unwrap(), want);
+        }
+    }
+
+    /// With `sac.bc_weight`, the episode after a greedy warm-up reports a positive mean
+    /// `L_BC` (its batches hold the demonstrations); with a uniform warm-up the key is
+    /// refused, naming it.
+    #[test]
+    fn behaviour_cloning_reads_the_greedy_warm_up_and_needs_it() {
+        let cfg = tiny(&[
+            "train.random_steps=8",
+            "train.warm_up_policy=\"greedy\"",
+            "sac.bc_weight=0.4",
+        ]);
+        let mut t = Trainer::new(&cfg, Mask::new(Scheme::Mahdrl, None), 3, 5).unwrap();
+        let rows: Vec<TrainRow> = (0..2).map(|_| t.train_episode().unwrap()).collect();
+        assert!(rows[0].loss_bc.is_nan(), "no update in the warm-up");
+        assert!(rows[1].loss_bc > 0.0, "{:?}", rows[1]);
+        let plain = tiny(&["train.random_steps=8", "train.warm_up_policy=\"greedy\""]);
+        let mut t = Trainer::new(&plain, Mask::new(Scheme::Mahdrl, None), 3, 5).unwrap();
+        let rows: Vec<TrainRow> = (0..2).map(|_| t.train_episode().unwrap()).collect();
+        assert_eq!(rows[1].loss_bc, 0.0);
+        let err = Config::from_toml_str(
+            "[sac]\nbc_weight = 0.4\n[train]\nrandom_steps = 8\n",
+            "x.toml",
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(
+            err.contains("sac.bc_weight") && err.contains("warm_up_policy"),
+            "{err}"
+        );
     }
 }

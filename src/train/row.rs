@@ -50,6 +50,9 @@ pub struct TrainRow {
     /// The std of the discounted tier-1 return at the episode's end, mean over the UAVs
     /// (`agents::reward_norm`; measured whatever `sac.reward_norm`).
     pub return_std: f64,
+    /// Mean `L_BC` over the episode's tier-1 updates (`sac.bc_weight`; 0 once the batches
+    /// hold no demonstration, NaN without updates).
+    pub loss_bc: f64,
 }
 
 /// Running mean (and max) that reports NaN when empty.
@@ -99,6 +102,7 @@ pub struct Diagnostics {
     pub grad_norm_v: Mean,
     pub grad_norm_actor: Mean,
     pub grad_norm_dqn: Mean,
+    pub loss_bc: Mean,
 }
 
 impl Diagnostics {
@@ -109,6 +113,7 @@ impl Diagnostics {
         self.grad_norm_q.add(l.grad_norm_q);
         self.grad_norm_v.add(l.grad_norm_v);
         self.grad_norm_actor.add(l.grad_norm_actor);
+        self.loss_bc.add(l.loss_bc);
     }
 
     pub fn add_tier2(&mut self, s: &DqnStats) {

@@ -65,6 +65,9 @@
 #   demo50             xi1_2e3_nstep3 (today's defaults) with train.random_steps = 15000 and
 #                      train.warm_up_policy = "greedy" (the first 50 episodes flown by the greedy
 #                      reference, stored as demonstrations, no tier-1 step)
+#   demo50_bc04, demo50_bc25  demo50 with sac.bc_weight = 0.4 or 2.5 (the actor's
+#                      behaviour-cloning term on the demonstrations, λ = β·mean|Q|: TD3+BC's
+#                      α = 2.5 and 0.4)
 # EPISODES (default 2000) sets the training episodes.
 # Evaluation (10 test episodes, the seeds of §4):
 #   mahdrl eval --config runs/study_var/V/seed1/config.toml --checkpoint runs/study_var/V \
@@ -99,6 +102,8 @@ case $variant in
   pot100_logwdc3) SETS=(--set 'reward.xi=[2000,3,1e-6,1]' --set sac.n_step=3 --set reward.potential_weight=100 --set 'reward.wdc_form="log"') ;;
   pot100_logwdc3_cmin5) SETS=(--set 'reward.xi=[2000,3,1e-6,1]' --set sac.n_step=3 --set reward.potential_weight=100 --set 'reward.wdc_form="log"' --set reward.cmin_penalty=5) ;;
   demo50) SETS=(--set 'reward.xi=[2000,0.01,1e-6,1]' --set sac.n_step=3 --set train.random_steps=15000 --set 'train.warm_up_policy="greedy"') ;;
+  demo50_bc04) SETS=(--set 'reward.xi=[2000,0.01,1e-6,1]' --set sac.n_step=3 --set train.random_steps=15000 --set 'train.warm_up_policy="greedy"' --set sac.bc_weight=0.4) ;;
+  demo50_bc25) SETS=(--set 'reward.xi=[2000,0.01,1e-6,1]' --set sac.n_step=3 --set train.random_steps=15000 --set 'train.warm_up_policy="greedy"' --set sac.bc_weight=2.5) ;;
   pot300_logwdc3) SETS=(--set 'reward.xi=[2000,3,1e-6,1]' --set sac.n_step=3 --set reward.potential_weight=300 --set 'reward.wdc_form="log"') ;;
   xi1_2e3_nstep3) SETS=(--set 'reward.xi=[2000,0.01,1e-6,1]' --set sac.n_step=3) ;;
   battery20_xi1_2e3) SETS=(--set reward.battery_penalty=20 --set 'reward.xi=[2000,0.01,1e-6,1]') ;;

@@ -269,6 +269,8 @@ pub(crate) fn with_continuous<R>(
         view(&t[5])?,
         view(&t[6])?,
     ];
+    let demo = batch.demo.as_ref().map(contiguous).transpose()?;
+    let demo_view = demo.as_ref().map(view).transpose()?;
     f(ContinuousSlices {
         state: v[0].f32()?,
         obs: v[1].f32()?,
@@ -277,6 +279,10 @@ pub(crate) fn with_continuous<R>(
         next_state: v[4].f32()?,
         next_obs: v[5].f32()?,
         done: v[6].f32()?,
+        demo: match &demo_view {
+            Some(d) => d.f32()?,
+            None => &[],
+        },
     })
 }
 

@@ -1,6 +1,8 @@
 //! The continuous-action replay of SAC and DDPG ([`ContinuousReplay`]): state `[S]`, obs
-//! `[O]`, action `[A]`, reward, next_state `[S]`, next_obs `[O]`, done; its batches as
-//! tensors ([`ContinuousBatch`]) or slices ([`ContinuousSlices`]), and its checkpoint.
+//! `[O]`, action `[A]`, reward, next_state `[S]`, next_obs `[O]`, done, and whether the
+//! action is a demonstration's (`train.warm_up_policy = "greedy"`; read by `sac.bc_weight`);
+//! its batches as tensors ([`ContinuousBatch`]) or slices ([`ContinuousSlices`]), and its
+//! checkpoint.
 
 use anyhow::bail;
 use candle_core::Tensor;
@@ -22,10 +24,13 @@ pub struct ContinuousTransition<'a> {
     pub next_state: &'a [f32],
     pub next_obs: &'a [f32],
     pub done: bool,
+    /// The action is a demonstrator's, not the learner's own.
+    pub demo: bool,
 }
 
 /// A sampled batch: `state [B,S]`, `obs [B,O]`, `action [B,A]`, `reward [B,1]`,
-/// `next_state [B,S]`, `next_obs [B,O]`, `done [B,1]` (1.0 = terminal), all f32.
+/// `next_state [B,S]`, `next_obs [B,O]`, `done [B,1]` (1.0 = terminal), all f32, and
+/// `demo [B,1]` (1.0 = a demonstration's action; `None`: no row is).
 #[derive(Debug, Clone)]
 pub struct ContinuousBatch {
     pub state: Tensor,
@@ -35,6 +40,7 @@ pub struct ContinuousBatch {
     pub next_state: Tensor,
     pub next_obs: Tensor,
     pub done: Tensor,
+    pub demo: Option<Tensor>,
 }
 
 pub type SacBatch = ContinuousBatch;
@@ -71,7 +77,19 @@ impl ContinuousBatch {
             next_state: t(next_state)?,
             next_obs: t(next_obs)?,
             done: t(done)?,
+            demo: None,
         })
+    }
+
+    /// The same batch with the demonstration flags `demo` (`b` values, 1.0 / 0.0; empty:
+    /// no row is a demonstration's).
+    pub fn with_demo(mut self, demo: &[f32]) -> Result<Self> {
+        self.demo = match demo.len() {
+            0 => None,
+            n if n == self.len() => Some(Tensor::from_slice(demo, (n, 1), &DEVICE)?),
+            n => bail!("{n} demonstration flags for a batch of {} rows", self.len()),
+        };
+        Ok(self)
     }
 
     pub fn len(&self) -> usize {
@@ -97,6 +115,7 @@ pub struct ContinuousReplay {
     next_state: Vec<f32>,
     next_obs: Vec<f32>,
     done: Vec<f32>,
+    demo: Vec<f32>,
     scratch: Vec<Vec<f32>>,
     idx: Vec<usize>,
 }
@@ -115,7 +134,8 @@ impl ContinuousReplay {
             next_state: Vec::new(),
             next_obs: Vec::new(),
             done: Vec::new(),
-            scratch: vec![Vec::new(); 7],
+            demo: Vec::new(),
+            scratch: vec![Vec::new(); 8],
             idx: Vec::new(),
         })
     }
@@ -168,6 +188,13 @@ impl ContinuousReplay {
             app,
             &[if t.done { 1.0 } else { 0.0 }],
         );
+        write_row(
+            &mut self.demo,
+            1,
+            slot,
+            app,
+            &[if t.demo { 1.0 } else { 0.0 }],
+        );
         self.ring.advance();
         Ok(())
     }
@@ -219,7 +246,7 @@ impl ContinuousReplay {
     fn fill_scratch(&mut self, idx: &[usize]) -> Result<()> {
         check_indices(idx, self.ring.len)?;
         let (sd, od, ad) = (self.state_dim, self.obs_dim, self.act_dim);
-        let cols: [(&[f32], usize); 7] = [
+        let cols: [(&[f32], usize); 8] = [
             (&self.state, sd),
             (&self.obs, od),
             (&self.action, ad),
@@ -227,6 +254,7 @@ impl ContinuousReplay {
             (&self.next_state, sd),
             (&self.next_obs, od),
             (&self.done, 1),
+            (&self.demo, 1),
         ];
         for ((col, dim), scratch) in cols.into_iter().zip(self.scratch.iter_mut()) {
             gather_rows(col, dim, idx, scratch);
@@ -244,6 +272,7 @@ impl ContinuousReplay {
             next_state: &s[4],
             next_obs: &s[5],
             done: &s[6],
+            demo: &s[7],
         }
     }
 
@@ -260,6 +289,7 @@ impl ContinuousReplay {
             next_state: rows_tensor(&s[4], n, sd)?,
             next_obs: rows_tensor(&s[5], n, od)?,
             done: rows_tensor(&s[6], n, 1)?,
+            demo: Some(rows_tensor(&s[7], n, 1)?),
         })
     }
 
@@ -274,6 +304,7 @@ impl ContinuousReplay {
             &mut self.next_state,
             &mut self.next_obs,
             &mut self.done,
+            &mut self.demo,
         ] {
             c.clear();
         }
@@ -282,7 +313,8 @@ impl ContinuousReplay {
 
 /// A continuous-action batch as plain row-major slices (`B` rows): `state [B,S]`,
 /// `obs [B,O]`, `action [B,A]`, `reward [B]`, `next_state [B,S]`, `next_obs [B,O]`,
-/// `done [B]` (1.0 = terminal) — the fields of a `ContinuousBatch` without tensors.
+/// `done [B]` (1.0 = terminal), `demo [B]` (1.0 = a demonstration's action; empty: no row
+/// is) — the fields of a `ContinuousBatch` without tensors.
 #[derive(Debug, Clone, Copy)]
 pub struct ContinuousSlices<'a> {
     pub state: &'a [f32],
@@ -292,6 +324,7 @@ pub struct ContinuousSlices<'a> {
     pub next_state: &'a [f32],
     pub next_obs: &'a [f32],
     pub done: &'a [f32],
+    pub demo: &'a [f32],
 }
 
 impl ContinuousSlices<'_> {
@@ -316,6 +349,9 @@ impl ContinuousSlices<'_> {
         check_rows("next_state", self.next_state.len(), b, s)?;
         check_rows("next_obs", self.next_obs.len(), b, o)?;
         check_rows("done", self.done.len(), b, 1)?;
+        if !self.demo.is_empty() {
+            check_rows("demo", self.demo.len(), b, 1)?;
+        }
         Ok(())
     }
 }
@@ -337,6 +373,7 @@ impl Checkpoint for ContinuousReplay {
         file.put_f32("next_state", &[n, self.state_dim], self.next_state.clone())?;
         file.put_f32("next_obs", &[n, self.obs_dim], self.next_obs.clone())?;
         file.put_f32("done", &[n], self.done.clone())?;
+        file.put_f32("demo", &[n], self.demo.clone())?;
         Ok(())
     }
     /// Restores what [`ContinuousReplay::export`] stored (dims and capacity must match).
@@ -362,6 +399,12 @@ impl Checkpoint for ContinuousReplay {
         self.next_state = file.f32_shaped("next_state", &[n, sd])?.to_vec();
         self.next_obs = file.f32_shaped("next_obs", &[n, od])?.to_vec();
         self.done = file.f32_shaped("done", &[n])?.to_vec();
+        // files written before the flag existed hold no demonstration
+        self.demo = if file.contains("demo") {
+            file.f32_shaped("demo", &[n])?.to_vec()
+        } else {
+            vec![0.0; n]
+        };
         self.ring = ring;
         Ok(())
     }

@@ -19,6 +19,7 @@ struct Held {
     obs: Vec<f32>,
     action: Vec<f32>,
     reward: f64,
+    demo: bool,
 }
 
 /// One UAV's n-step accumulator in front of its [`ContinuousReplay`].
@@ -76,6 +77,7 @@ impl NStep {
             dst.extend_from_slice(src);
         }
         h.reward = f64::from(t.reward);
+        h.demo = t.demo;
         self.held.push_back(h);
         if self.held.len() == self.n {
             self.store_oldest(&t, t.done, replay)?;
@@ -111,6 +113,7 @@ impl NStep {
             next_state: t.next_state,
             next_obs: t.next_obs,
             done,
+            demo: h.demo,
         });
         self.spare.push(h);
         stored
@@ -129,7 +132,7 @@ mod tests {
     /// Rewards 1, 2, 4, 8 over a 4-step episode, n = 3, γ = 0.5:
     /// t=0: 1 + 0.5·2 + 0.25·4 = 3, next s_3, not done;
     /// t=1: 2 + 0.5·4 + 0.25·8 = 6, next s_4, done (the episode's last step);
-    /// t=2: 4 + 0.5·8 = 8, done; t=3: 8, done.
+    /// t=2: 4 + 0.5·8 = 8, done; t=3: 8, done. Step 1 alone is a demonstration.
     #[test]
     fn three_step_returns_by_hand() {
         let mut replay = ContinuousReplay::new(16, 1, 1, 1).unwrap();
@@ -148,6 +151,7 @@ mod tests {
                     next_state: &s1,
                     next_obs: &o1,
                     done: d,
+                    demo: i == 1,
                 },
                 &mut replay,
             )
@@ -165,6 +169,8 @@ mod tests {
         assert_eq!(col(&b.next_state), vec![3.0, 4.0, 4.0, 4.0]);
         assert_eq!(col(&b.next_obs), vec![13.0, 14.0, 14.0, 14.0]);
         assert_eq!(col(&b.done), vec![0.0, 1.0, 1.0, 1.0]);
+        // the flag is the held step's own (its action's), not that of the step closing it
+        assert_eq!(col(b.demo.as_ref().unwrap()), vec![0.0, 1.0, 0.0, 0.0]);
         assert_eq!(NStep::bootstrap_discount(3, 0.5), 0.125);
     }
 
@@ -182,6 +188,7 @@ mod tests {
             next_state: &s1,
             next_obs: &s1,
             done: false,
+            demo: false,
         };
         acc.push(t, &mut replay).unwrap();
         assert_eq!(replay.len(), 1);

@@ -7,7 +7,8 @@
 //!
 //! One update (`update.rs`) is written in the order of the math, one function per step,
 //! each loss with its backward: `sample_policy` (a_θ, log π), `q_on_policy_sample`
-//! (min Q(s, a_θ)), `v_loss`, `q_losses`, `actor_loss`, `alpha_loss`, `apply_steps`. Every elementwise
+//! (min Q(s, a_θ)), `v_loss`, `q_losses`, `bc_loss` (with `bc_weight`), `actor_loss`,
+//! `alpha_loss`, `apply_steps`. Every elementwise
 //! expression keeps candle's operation order and rounding (the `·1.0 + 0.0` of its affine
 //! ops included), so the results are bit-identical.
 //!
@@ -36,7 +37,7 @@ use super::{
 use crate::agents::ckpt::{Checkpoint, RestoredAgent, SavedAgent, TensorFile, SAC_LAYOUT};
 use crate::agents::replay::SacBatch;
 use crate::agents::sac::{
-    q_abs_stats, split_head, squashed_sample, SacLosses, SacNets, SacParams, HALF_LN_2PI,
+    bc_scale, q_abs_stats, split_head, squashed_sample, SacLosses, SacNets, SacParams, HALF_LN_2PI,
     LOG_STD_MAX, LOG_STD_MIN,
 };
 use crate::agents::{fill_normals, global_norm};
@@ -106,6 +107,9 @@ struct Work {
     /// `∂L_π/∂a_θ` through Q1 and through Q2, `[B, A]`.
     d_action_q1: Vec<f32>,
     d_action_q2: Vec<f32>,
+    /// `∂L_BC/∂tanh μ · (tanh²μ − 1)`, `[B, A]`: subtracted from `∂L/∂μ` (candle's tanh
+    /// backward); only written with `bc_weight` and demonstration rows.
+    d_bc: Vec<f32>,
     /// `∂L_π/∂[μ | ℓ_raw]`, the gradient at the actor's output, `[B, 2A]`.
     d_actor_head: Vec<f32>,
     scratch: BackScratch,
@@ -236,7 +240,8 @@ impl FusedSac {
             d_q1_policy: per_row.clone(),
             d_q2_policy: per_row,
             d_action_q1: per_component.clone(),
-            d_action_q2: per_component,
+            d_action_q2: per_component.clone(),
+            d_bc: per_component,
             d_actor_head: vec![0.0; b * 2 * a],
             scratch,
             q1_weights_t: WeightsT::default(),

@@ -17,7 +17,8 @@ impl FusedSac {
         self.q_on_policy_sample(batch.state);
         let loss_v = self.v_loss(batch.state, alpha);
         let (loss_q1, loss_q2) = self.q_losses(batch);
-        let loss_actor = self.actor_loss(batch.obs, alpha);
+        let loss_bc = self.bc_loss(batch);
+        let loss_actor = self.actor_loss(batch.obs, alpha, loss_bc.is_some());
         let loss_alpha = self.alpha_loss();
         let log_prob = mean_value(&self.work.log_prob);
         let (q_abs_mean, q_abs_max) = q_abs_stats(self.work.q1.output(), self.work.q2.output());
@@ -36,6 +37,7 @@ impl FusedSac {
             grad_norm_q,
             grad_norm_v,
             grad_norm_actor,
+            loss_bc: loss_bc.unwrap_or(0.0),
         })
     }
 
@@ -201,6 +203,37 @@ impl FusedSac {
         losses
     }
 
+    /// `L_BC = λ·mean_b(d_b·Σᵢ(tanh μᵢ(o_b) − a_b,i)²)`, λ = [`bc_scale`] (a constant), and
+    /// its gradient at μ in candle's graph order: from `(x·(1/B))·λ`,
+    /// `g_b = ((λ·1)·(1/B))·d_b`; the square's `(diff·g_b)·2`; tanh's `·(tanh²μ − 1)`, kept
+    /// in `d_bc` for [`FusedSac::actor_loss`] to subtract. `None` (nothing written) without
+    /// `bc_weight` or demonstration flags.
+    fn bc_loss(&mut self, batch: &ContinuousSlices<'_>) -> Option<f64> {
+        if self.params.bc_weight == 0.0 || batch.demo.is_empty() {
+            return None;
+        }
+        let w = &mut self.work;
+        let (b, a) = (w.batch, self.params.act_dim);
+        let lambda = bc_scale(self.params.bc_weight, &w.q_min) as f32;
+        let head = w.actor.output();
+        let inv_b = (1.0 / b as f64) as f32;
+        let d_row_mean = (1.0f32 * lambda + 0.0) * inv_b + 0.0;
+        for r in 0..b {
+            let mut squares = 0.0f32;
+            let d_row = d_row_mean * batch.demo[r];
+            for i in 0..a {
+                let k = r * a + i;
+                let tanh_mean = head[r * 2 * a + i].tanh();
+                let diff = tanh_mean - batch.action[k];
+                squares += diff * diff;
+                let d_tanh = (diff * d_row) * 2.0 + 0.0;
+                w.d_bc[k] = d_tanh * ((tanh_mean * tanh_mean) * 1.0 + -1.0);
+            }
+            w.loss_terms[r] = squares * batch.demo[r];
+        }
+        Some((mean_value(&w.loss_terms) as f32 * lambda + 0.0) as f64)
+    }
+
     /// `L_π = mean(α·log π(a_θ|o) − min(Q1,Q2)(s, a_θ))` with the Q nets frozen, and the
     /// actor's parameter gradient:
     ///
@@ -212,10 +245,11 @@ impl FusedSac {
     ///   softplus graph), `∂L/∂μ = ∂L/∂u`,
     ///   `∂L/∂ℓ = ∂L/∂u·ε·σ − α/B` (from `log N`'s `−ℓ`), passed back through the two
     ///   clamps to `ℓ_raw` (zero outside `[LOG_STD_MIN, LOG_STD_MAX]`, halved at a bound);
+    /// * with `with_bc`, `∂L_BC/∂μ` of [`FusedSac::bc_loss`] added to `∂L/∂μ`;
     /// * the actor's backward from `[∂L/∂μ | ∂L/∂ℓ_raw]`.
     ///
     /// Needs the transposed Q weights of [`FusedSac::q_losses`].
-    fn actor_loss(&mut self, obs: &[f32], alpha: f64) -> f64 {
+    fn actor_loss(&mut self, obs: &[f32], alpha: f64, with_bc: bool) -> f64 {
         let w = &mut self.work;
         let (b, s, a) = (w.batch, self.params.state_dim, self.params.act_dim);
         let alpha = alpha as f32;
@@ -305,7 +339,7 @@ impl FusedSac {
                 let through_max = if floored == raw_log_std { 1.0f32 } else { 0.0 };
                 let at_min = if floored == LOG_STD_MIN { 1.0f32 } else { 0.0 };
                 let d_raw_log_std = (through_max * d_floored) / (at_min * 1.0 + 1.0);
-                w.d_actor_head[r * 2 * a + i] = d_u;
+                w.d_actor_head[r * 2 * a + i] = if with_bc { d_u - w.d_bc[k] } else { d_u };
                 w.d_actor_head[r * 2 * a + a + i] = d_raw_log_std;
             }
         }
