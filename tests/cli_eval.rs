@@ -552,6 +552,24 @@ fn a_rectified_speed_map_hovers_for_every_non_positive_speed_output() {
         ],
     ));
     assert!(err.contains("sac.speed_map rectified vs affine"), "{err}");
+    // The Cartesian map: every speed within [0, V_max], and its runs refused under another.
+    let cartesian = speeds("cartesian");
+    assert!(cartesian.iter().all(|v| (0.0..=30.0).contains(v)), "{cartesian:?}");
+    let err = fails(&args(
+        "eval",
+        &tiny_and(&["sac.speed_map=\"rectified\""]),
+        &[
+            "--checkpoint",
+            &p(&tmp.path().join("train_cartesian")),
+            "--schemes",
+            "mahdrl",
+            "--episodes",
+            "1",
+            "--out",
+            &p(&tmp.path().join("eval_mismatch_cartesian")),
+        ],
+    ));
+    assert!(err.contains("sac.speed_map cartesian vs rectified"), "{err}");
     let err = fails(&args(
         "train",
         &tiny_and(&["sac.speed_map=\"linear\""]),

@@ -337,7 +337,8 @@ impl Default for RewardConfig {
     }
 }
 
-/// How tier 1's squashed speed output a1 ∈ (−1, 1) becomes the UAV's speed (`sac.speed_map`).
+/// How tier 1's squashed speed output a1 ∈ (−1, 1) becomes the UAV's speed, or (`Cartesian`)
+/// how (a0, a1) become its velocity (`sac.speed_map`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum SpeedMap {
@@ -345,6 +346,9 @@ pub enum SpeedMap {
     Affine,
     /// V = V_max·max(a1, 0): every a1 ≤ 0 hovers (our addition).
     Rectified,
+    /// (a0, a1) is the velocity over V_max: V = V_max·min(‖(a0, a1)‖, 1), φ = atan2(a1, a0)
+    /// (our addition): no heading wraps at φ = 0, and hovering is the centre of the range.
+    Cartesian,
 }
 
 impl SpeedMap {
@@ -353,6 +357,7 @@ impl SpeedMap {
         match self {
             SpeedMap::Affine => "affine",
             SpeedMap::Rectified => "rectified",
+            SpeedMap::Cartesian => "cartesian",
         }
     }
 }

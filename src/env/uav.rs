@@ -13,16 +13,21 @@ pub struct Tier1Action {
 
 impl Tier1Action {
     /// Maps a squashed policy output `a ∈ (−1, 1)³` (MODEL.md §9):
-    /// `φ = π(a0 + 1)`, `V = V_max(a1 + 1)/2` (`SpeedMap::Rectified`: `V_max·max(a1, 0)`),
+    /// `φ = π(a0 + 1)`, `V = V_max(a1 + 1)/2` (`SpeedMap::Rectified`: `V_max·max(a1, 0)`;
+    /// `SpeedMap::Cartesian`: `φ = atan2(a1, a0)` in [0, 2π), `V = V_max·min(‖(a0, a1)‖, 1)`),
     /// `Z = [a2 > 0]`.
     pub fn from_squashed(a: [f32; 3], v_max: f64, speed_map: SpeedMap) -> Self {
-        let a1 = a[1] as f64;
-        let speed = match speed_map {
-            SpeedMap::Affine => v_max * (a1 + 1.0) / 2.0,
-            SpeedMap::Rectified => v_max * a1.max(0.0),
+        let (a0, a1) = (a[0] as f64, a[1] as f64);
+        let (heading, speed) = match speed_map {
+            SpeedMap::Affine => (std::f64::consts::PI * (a0 + 1.0), v_max * (a1 + 1.0) / 2.0),
+            SpeedMap::Rectified => (std::f64::consts::PI * (a0 + 1.0), v_max * a1.max(0.0)),
+            SpeedMap::Cartesian => (
+                a1.atan2(a0).rem_euclid(2.0 * std::f64::consts::PI),
+                v_max * a0.hypot(a1).min(1.0),
+            ),
         };
         Self {
-            heading: std::f64::consts::PI * (a[0] as f64 + 1.0),
+            heading,
             speed: speed.clamp(0.0, v_max),
             wet: a[2] > 0.0,
         }
@@ -30,19 +35,21 @@ impl Tier1Action {
 
     /// A squashed output that [`Tier1Action::from_squashed`] maps to this action (up to f32
     /// rounding): `a0 = φ/π − 1` with φ taken into [0, 2π), `a1 = 2V/V_max − 1`
-    /// (`Rectified`: `V/V_max`), `a2 = ±1/2`; a0 and a1 kept inside (−1, 1).
+    /// (`Rectified`: `V/V_max`; `Cartesian`: `(a0, a1) = (V/V_max)·(cos φ, sin φ)`),
+    /// `a2 = ±1/2`; a0 and a1 kept inside (−1, 1).
     pub fn to_squashed(&self, v_max: f64, speed_map: SpeedMap) -> [f32; 3] {
         let inside = |x: f64| x.clamp(-1.0 + 1e-6, 1.0 - 1e-6) as f32;
         let tau = 2.0 * std::f64::consts::PI;
-        let a0 = self.heading.rem_euclid(tau) / std::f64::consts::PI - 1.0;
         let share = if v_max > 0.0 {
             (self.speed / v_max).clamp(0.0, 1.0)
         } else {
             0.0
         };
-        let a1 = match speed_map {
-            SpeedMap::Affine => 2.0 * share - 1.0,
-            SpeedMap::Rectified => share,
+        let heading_a0 = self.heading.rem_euclid(tau) / std::f64::consts::PI - 1.0;
+        let (a0, a1) = match speed_map {
+            SpeedMap::Affine => (heading_a0, 2.0 * share - 1.0),
+            SpeedMap::Rectified => (heading_a0, share),
+            SpeedMap::Cartesian => (share * self.heading.cos(), share * self.heading.sin()),
         };
         [inside(a0), inside(a1), if self.wet { 0.5 } else { -0.5 }]
     }
@@ -99,6 +106,42 @@ mod tests {
         assert_eq!((a.heading, a.wet), (std::f64::consts::PI * 1.5, true));
     }
 
+    /// Cartesian: (a0, a1) = (0.3, 0.4) has norm 0.5 → V = 15, φ = atan2(0.4, 0.3) ≈ 0.9273;
+    /// (−0.9, −0.9) has norm 1.27 > 1 → V = V_max = 30, φ = 5π/4; (0, 0) hovers; (0.2, −0.2)
+    /// points south-east, φ = 7π/4 (taken into [0, 2π)). A heading of π/2 at 15 m/s is
+    /// (0, 0.5), and east at full speed sits on the edge, kept inside.
+    #[test]
+    fn the_cartesian_map_by_hand() {
+        use std::f64::consts::PI;
+        let c = |a0: f32, a1: f32| {
+            Tier1Action::from_squashed([a0, a1, 0.2], 30.0, SpeedMap::Cartesian)
+        };
+        let a = c(0.3, 0.4);
+        assert!((a.speed - 15.0).abs() < 1e-5 && (a.heading - 0.4f64.atan2(0.3)).abs() < 1e-6);
+        assert!(a.wet);
+        let b = c(-0.9, -0.9);
+        assert_eq!(b.speed, 30.0);
+        assert!((b.heading - 1.25 * PI).abs() < 1e-6);
+        assert_eq!(c(0.0, 0.0).speed, 0.0);
+        assert!((c(0.2, -0.2).heading - 1.75 * PI).abs() < 1e-6);
+        let north = Tier1Action {
+            heading: 0.5 * PI,
+            speed: 15.0,
+            wet: false,
+        };
+        let s = north.to_squashed(30.0, SpeedMap::Cartesian);
+        assert!(s[0].abs() < 1e-7 && s[1] == 0.5 && s[2] == -0.5, "{s:?}");
+        let east = Tier1Action {
+            heading: 0.0,
+            speed: 30.0,
+            wet: true,
+        };
+        assert_eq!(
+            east.to_squashed(30.0, SpeedMap::Cartesian),
+            [(1.0f64 - 1e-6) as f32, 0.0, 0.5]
+        );
+    }
+
     #[test]
     fn squashed_pre_images_by_hand_and_round_trip() {
         use std::f64::consts::PI;
@@ -131,7 +174,7 @@ mod tests {
             hover.to_squashed(30.0, SpeedMap::Rectified),
             [edge, 0.0, -0.5]
         );
-        for map in [SpeedMap::Affine, SpeedMap::Rectified] {
+        for map in [SpeedMap::Affine, SpeedMap::Rectified, SpeedMap::Cartesian] {
             for (k, speed) in [0.0, 0.3, 7.5, 21.5, 29.99, 30.0].into_iter().enumerate() {
                 let act = Tier1Action {
                     heading: 0.7 * k as f64 - 1.0,
@@ -140,7 +183,10 @@ mod tests {
                 };
                 let back = Tier1Action::from_squashed(act.to_squashed(30.0, map), 30.0, map);
                 let turn = (back.heading - act.heading).rem_euclid(2.0 * PI);
-                assert!(turn.min(2.0 * PI - turn) < 1e-5, "{act:?} -> {back:?}");
+                // a Cartesian hover has no heading
+                if !(map == SpeedMap::Cartesian && speed == 0.0) {
+                    assert!(turn.min(2.0 * PI - turn) < 1e-5, "{act:?} -> {back:?}");
+                }
                 assert!((back.speed - act.speed).abs() < 1e-4, "{act:?} -> {back:?}");
                 assert_eq!(back.wet, act.wet);
             }
