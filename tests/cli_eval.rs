@@ -554,7 +554,10 @@ fn a_rectified_speed_map_hovers_for_every_non_positive_speed_output() {
     assert!(err.contains("sac.speed_map rectified vs affine"), "{err}");
     // The Cartesian map: every speed within [0, V_max], and its runs refused under another.
     let cartesian = speeds("cartesian");
-    assert!(cartesian.iter().all(|v| (0.0..=30.0).contains(v)), "{cartesian:?}");
+    assert!(
+        cartesian.iter().all(|v| (0.0..=30.0).contains(v)),
+        "{cartesian:?}"
+    );
     let err = fails(&args(
         "eval",
         &tiny_and(&["sac.speed_map=\"rectified\""]),
@@ -569,7 +572,10 @@ fn a_rectified_speed_map_hovers_for_every_non_positive_speed_output() {
             &p(&tmp.path().join("eval_mismatch_cartesian")),
         ],
     ));
-    assert!(err.contains("sac.speed_map cartesian vs rectified"), "{err}");
+    assert!(
+        err.contains("sac.speed_map cartesian vs rectified"),
+        "{err}"
+    );
     let err = fails(&args(
         "train",
         &tiny_and(&["sac.speed_map=\"linear\""]),

@@ -113,9 +113,8 @@ mod tests {
     #[test]
     fn the_cartesian_map_by_hand() {
         use std::f64::consts::PI;
-        let c = |a0: f32, a1: f32| {
-            Tier1Action::from_squashed([a0, a1, 0.2], 30.0, SpeedMap::Cartesian)
-        };
+        let c =
+            |a0: f32, a1: f32| Tier1Action::from_squashed([a0, a1, 0.2], 30.0, SpeedMap::Cartesian);
         let a = c(0.3, 0.4);
         assert!((a.speed - 15.0).abs() < 1e-5 && (a.heading - 0.4f64.atan2(0.3)).abs() < 1e-6);
         assert!(a.wet);
