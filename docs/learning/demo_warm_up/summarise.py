@@ -61,3 +61,18 @@ for variant, episodes in RUNS:
 pd.concat(blocks).to_csv(f"{HERE}/bc_blocks_of_50.csv", index=False, float_format="%.4f")
 pd.concat(tests).to_csv(f"{HERE}/bc_test_seed77.csv", index=False, float_format="%.4f")
 print(pd.concat(tests).to_string())
+
+# mean ± 95 % Student-t half-width over the seeds of each run (bc_test_summary.csv)
+T975 = {2: 12.706, 3: 4.303, 4: 3.182}
+t = pd.concat(tests)
+rows = []
+for (run, planned), g in t.groupby(["run", "episodes_planned"], sort=False):
+    n = len(g)
+    row = {"run": run, "episodes_planned": planned, "seeds": n}
+    for k in ["c_total_mean", "wn_cmin_met_mean", "uav_battery_ok_rate", "safety_violations_mean"]:
+        row[k] = g[k].mean()
+        row[k + "_ci95"] = T975.get(n, float("nan")) * g[k].std(ddof=1) / n ** 0.5
+    row["per_seed_c_total"] = " ".join(f"{v:.1f}" for v in g.c_total_mean)
+    rows.append(row)
+pd.DataFrame(rows).to_csv(f"{HERE}/bc_test_summary.csv", index=False, float_format="%.4f")
+print(pd.DataFrame(rows).round(2).to_string())
