@@ -8,8 +8,8 @@ D=docs/learning/demo_warm_up
 args=()
 for run in demo50_bc04_500ep demo50_bc100_offsets_slot_150ep demo50_bc100_cart_offsets_slot_150ep \
            demo50_bc04_cart_offsets_slot_500ep demo50_bc25_cart_offsets_slot_500ep \
-           demo50_bc100_cart_offsets_slot cartesian; do
-  for s in 1 2 4; do
+           demo50_bc100_cart_offsets_slot cartesian demo50_bc100_cart_offsets_slot_keep; do
+  for s in 1 2 3 4; do
     r=runs/study_var/$run/seed$s
     [ -f $r/train.csv ] || continue
     planned=$(python3 -c "import json;print(json.load(open('$r/checkpoints/'+open('$r/checkpoints/LATEST').read().strip()+'/state.json'))['total_episodes'])" 2>/dev/null)

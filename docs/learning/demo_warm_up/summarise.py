@@ -21,6 +21,7 @@ RUNS = [
     ("demo50_bc25_cart_offsets_slot", 500),
     ("demo50_bc100_cart_offsets_slot", 2000),
     ("cartesian", 2000),
+    ("demo50_bc100_cart_offsets_slot_keep", 2000),
 ]
 HERE = "docs/learning/demo_warm_up"
 COLS = ["c_total", "return_sac", "r_wet", "r_wdc", "entropy", "q_abs_mean", "q_abs_max",
@@ -34,7 +35,7 @@ def folder(variant, episodes):
 
 blocks, tests = [], []
 for variant, episodes in RUNS:
-    for seed in (1, 2, 4):
+    for seed in (1, 2, 3, 4):
         run = f"{folder(variant, episodes)}/seed{seed}"
         if not os.path.exists(f"{run}/train.csv"):
             continue
