@@ -64,9 +64,11 @@ pub(crate) struct Learning {
 
 /// Per-episode buffers and accumulators of the trainer, allocated once.
 struct Scratch {
-    /// The slot being played and whether it is a random warm-up slot.
+    /// The slot being played, whether it is a warm-up slot, and whether that warm-up is
+    /// flown by the greedy reference (its actions stored as demonstrations).
     slot: usize,
     warm_up: bool,
+    demonstration: bool,
     state: Vec<f32>,
     next_state: Vec<f32>,
     /// o_u^{D,t}[k] at `((k−1)·U + u)·(W+3)`.
@@ -93,6 +95,7 @@ impl Scratch {
         Self {
             slot: 0,
             warm_up: false,
+            demonstration: false,
             state: vec![0.0; env.state_len()],
             next_state: vec![0.0; env.state_len()],
             obs2: vec![0.0; k_n * u_n * env.tier2_obs_len()],
@@ -488,8 +491,9 @@ impl Controller for Learning {
         // The run's 0-based slot count: episodes are T slots long, so it needs no state.
         let run_slot = self.episodes_done * env.p.slots + (sc.slot - 1);
         sc.warm_up = run_slot < self.cfg.train.random_steps;
+        sc.demonstration = sc.warm_up && self.cfg.train.warm_up_policy == WarmUpPolicy::Greedy;
         env.central_state(&mut sc.state);
-        if sc.warm_up && self.cfg.train.warm_up_policy == WarmUpPolicy::Greedy {
+        if sc.demonstration {
             let greedy = self.demonstrator.get_or_insert_with(GreedyPolicy::new);
             if sc.slot == 1 {
                 greedy.begin_episode(env, 0)?;
@@ -567,8 +571,6 @@ impl Controller for Learning {
         let o1 = env.tier1_obs_len();
         let done = env.done();
         let sc = &mut self.scratch;
-        // a greedy warm-up's actions are demonstrations (`sac.bc_weight`)
-        let demo = sc.warm_up && self.cfg.train.warm_up_policy == WarmUpPolicy::Greedy;
         env.central_state(&mut sc.next_state);
         for u in 0..env.p.uavs {
             let r = env.record().reward[u];
@@ -595,7 +597,7 @@ impl Controller for Learning {
                     next_state: &sc.next_state,
                     next_obs: &sc.next_state[u * o1..(u + 1) * o1],
                     done,
-                    demo,
+                    demo: sc.demonstration,
                 },
                 &mut self.sac_replay[u],
             )?;
