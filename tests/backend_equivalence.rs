@@ -136,13 +136,15 @@ fn a_checkpoint_of_either_backend_evaluates_identically_in_the_other() {
 /// batch 64: ≈ 1 000 updates of each learner, with the fused backend's row-subset and
 /// split-first-layer paths taken and refused many times) give byte-identical numbers,
 /// for the SAC (mahdrl) and the DDPG (ddpg-dqn) learners, and for the SAC with the
-/// behaviour-cloning term on a greedy warm-up of 5 episodes.
+/// behaviour-cloning term on a greedy warm-up of 5 episodes (its weight falling over 40
+/// episodes, so each backend's β is set per episode).
 #[test]
 fn learning_check_runs_are_bit_identical_across_backends() {
     let dir = tempfile::tempdir().unwrap();
     let cfg = concat!(env!("CARGO_MANIFEST_DIR"), "/configs/learning_check.toml");
     let bc: &[&str] = &[
         "sac.bc_weight=0.4",
+        "sac.bc_decay_episodes=40",
         "train.warm_up_policy=\"greedy\"",
         "train.random_steps=200",
     ];

@@ -82,6 +82,9 @@ pub trait Tier1Learner: Send {
     /// Restarts the stream [`Mode::Explore`]'s noise is drawn from (a sampled test stage
     /// reseeds it per episode, so results do not depend on how episodes share workers).
     fn reseed_exploration(&mut self, seed: u64);
+    /// Sets β of the behaviour-cloning term (SAC; `sac.bc_decay_episodes` moves it per
+    /// episode). A learner without the term ignores it.
+    fn set_bc_weight(&mut self, _bc_weight: f64) {}
     /// The SAC temperature α (NaN where the learner has none).
     fn alpha(&self) -> f64 {
         f64::NAN

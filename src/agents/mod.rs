@@ -96,6 +96,16 @@ pub fn exp_decay(start: f64, end: f64, episode: usize, total_episodes: usize) ->
     start * (end / start).powf(frac)
 }
 
+/// `start·max(0, 1 − episode/over)`: a linear fall from `start` at episode 0 to 0 at
+/// episode `over` and after (`episode` 0-based; `over` = 0 keeps `start`). Used for
+/// `sac.bc_decay_episodes`.
+pub fn linear_decay(start: f64, episode: usize, over: usize) -> f64 {
+    if over == 0 {
+        return start;
+    }
+    start * (1.0 - episode as f64 / over as f64).max(0.0)
+}
+
 /// `½·mean((pred − target)²)` over all elements (the paper's MSE losses).
 pub(crate) fn half_mse(
     pred: &candle_core::Tensor,
@@ -203,7 +213,7 @@ pub(crate) fn fill_normals(rng: &mut rand_chacha::ChaCha8Rng, out: &mut [f32]) {
 
 #[cfg(test)]
 mod tests {
-    use super::{exp_decay, global_norm};
+    use super::{exp_decay, global_norm, linear_decay};
 
     #[test]
     fn global_norm_does_not_depend_on_the_slicing() {
@@ -231,6 +241,18 @@ mod tests {
             assert_eq!(global_norm(parts), whole, "cuts {cuts:?}");
         }
         assert_eq!(global_norm(std::iter::empty::<&[f32]>()), 0.0);
+    }
+
+    #[test]
+    fn linear_decay_by_hand() {
+        // 100·(1 − 0/400) = 100; 100·(1 − 100/400) = 75; 100·(1 − 399/400) = 0.25
+        assert_eq!(linear_decay(100.0, 0, 400), 100.0);
+        assert_eq!(linear_decay(100.0, 100, 400), 75.0);
+        assert!((linear_decay(100.0, 399, 400) - 0.25).abs() < 1e-12);
+        // 0 from `over` on, never negative
+        assert_eq!(linear_decay(100.0, 400, 400), 0.0);
+        assert_eq!(linear_decay(100.0, 1000, 400), 0.0);
+        assert_eq!(linear_decay(2.5, 7, 0), 2.5);
     }
 
     #[test]

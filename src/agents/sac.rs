@@ -635,6 +635,10 @@ impl crate::agents::learner::Tier1Learner for SacAgent {
         Ok(SacAgent::update(self, &batch)?.into())
     }
 
+    fn set_bc_weight(&mut self, bc_weight: f64) {
+        self.params.bc_weight = bc_weight;
+    }
+
     fn alpha(&self) -> f64 {
         SacAgent::alpha(self)
     }

@@ -394,6 +394,10 @@ pub struct SacConfig {
     /// β of the actor's behaviour-cloning term on the greedy warm-up's demonstrations
     /// (`agents::sac`; 0: none, the paper's). Needs `train.warm_up_policy = "greedy"`.
     pub bc_weight: f64,
+    /// Episodes over which β falls linearly from `bc_weight` to 0, counted from the first
+    /// training episode (the warm-up's included): β_e = β·max(0, 1 − (e − 1)/N). 0: β
+    /// stays `bc_weight` (our addition).
+    pub bc_decay_episodes: usize,
     /// σ of the `ddpg-dqn` benchmark's Gaussian exploration noise on its action (MODEL.md
     /// §9; DDPG takes its networks and optimiser from this section too).
     pub ddpg_noise_std: f64,
@@ -424,6 +428,7 @@ impl Default for SacConfig {
             batch: 128,
             alpha_min: 0.0,
             bc_weight: 0.0,
+            bc_decay_episodes: 0,
             ddpg_noise_std: 0.1,
             n_step: 3,
             speed_map: SpeedMap::Affine,

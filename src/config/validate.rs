@@ -433,10 +433,25 @@ impl Config {
             || {
                 format!(
                     "sac.bc_weight = {} clones demonstrations, which only a greedy warm-up stores: \
-                     set train.warm_up_policy = \"greedy\" and train.random_steps > 0 (now {:?}, {})",
+                     set train.warm_up_policy = \"greedy\" and train.random_steps > 0 (now \"{}\", {})",
                     q.bc_weight,
-                    t.warm_up_policy,
+                    match t.warm_up_policy {
+                        WarmUpPolicy::Uniform => "uniform",
+                        WarmUpPolicy::Greedy => "greedy",
+                    },
                     t.random_steps
+                )
+            },
+        )?;
+        ensure(
+            q.bc_decay_episodes == 0 || q.bc_weight > 0.0,
+            &["sac.bc_decay_episodes", "sac.bc_weight"],
+            || {
+                format!(
+                    "sac.bc_decay_episodes = {} decays the behaviour-cloning weight, but \
+                     sac.bc_weight = 0 (no behaviour cloning): set sac.bc_weight > 0 or \
+                     sac.bc_decay_episodes = 0",
+                    q.bc_decay_episodes
                 )
             },
         )?;

@@ -10,11 +10,11 @@ pub mod learners;
 pub mod row;
 
 use crate::agents::dqn::DqnStats;
-use crate::agents::exp_decay;
 use crate::agents::fused::ContinuousSlices;
 use crate::agents::learner::{Mode, Tier1Learner, Tier1Losses, Tier2Learner, ACTION_DIM};
 use crate::agents::replay::{ContinuousReplay, ContinuousTransition, DqnReplay, DqnSlices, NStep};
 use crate::agents::reward_norm::ReturnNormalizer;
+use crate::agents::{exp_decay, linear_decay};
 use crate::config::{Config, NextObs, RewardNorm, TargetActions, WarmUpPolicy};
 use crate::env::{Env, PreferenceOrders, Tier1Action};
 use crate::schemes::greedy::GreedyPolicy;
@@ -270,6 +270,16 @@ impl Trainer {
         );
         for d in &mut l.learners.tier2 {
             d.set_lr(lr);
+        }
+        if l.cfg.sac.bc_decay_episodes > 0 {
+            let beta = linear_decay(
+                l.cfg.sac.bc_weight,
+                l.episodes_done,
+                l.cfg.sac.bc_decay_episodes,
+            );
+            for a in &mut l.learners.tier1 {
+                a.set_bc_weight(beta);
+            }
         }
         l.scratch.epsilon = l.epsilon();
         l.scratch.reset_accumulators();
@@ -1034,7 +1044,38 @@ mod tests {
         .unwrap_err()
         .to_string();
         assert!(
-            err.contains("sac.bc_weight") && err.contains("warm_up_policy"),
+            err.contains("sac.bc_weight")
+                && err.contains("warm_up_policy")
+                && err.contains("(now \"uniform\", 8)"),
+            "{err}"
+        );
+    }
+
+    /// `sac.bc_decay_episodes = 2`: β is β·(1 − 0/2), β·(1 − 1/2) and 0 in episodes 1–3, so
+    /// episode 3's `L_BC` is exactly 0 where the constant β's is positive; without β the
+    /// key is refused, naming both keys.
+    #[test]
+    fn the_behaviour_cloning_weight_decays_to_zero() {
+        let keys = [
+            "train.random_steps=8",
+            "train.warm_up_policy=\"greedy\"",
+            "sac.bc_weight=0.4",
+        ];
+        let rows = |extra: &[&str]| -> Vec<TrainRow> {
+            let cfg = tiny(&[&keys[..], extra].concat());
+            let mut t = Trainer::new(&cfg, Mask::new(Scheme::Mahdrl, None), 3, 5).unwrap();
+            (0..3).map(|_| t.train_episode().unwrap()).collect()
+        };
+        let constant = rows(&[]);
+        let decayed = rows(&["sac.bc_decay_episodes=2"]);
+        assert!(constant[1].loss_bc > 0.0 && decayed[1].loss_bc > 0.0);
+        assert!(constant[2].loss_bc > 0.0, "{:?}", constant[2]);
+        assert_eq!(decayed[2].loss_bc, 0.0, "{:?}", decayed[2]);
+        let err = Config::from_toml_str("[sac]\nbc_decay_episodes = 100\n", "x.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains("sac.bc_decay_episodes") && err.contains("sac.bc_weight = 0"),
             "{err}"
         );
     }

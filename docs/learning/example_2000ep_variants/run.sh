@@ -81,6 +81,12 @@
 #   demo50_bc100_cart_offsets_slot_keep  demo50_bc100_cart_offsets_slot with sac.buffer = 600000
 #                      (every transition of 2000 episodes kept: the demonstrations are never
 #                      overwritten)
+#   cart_pot100_logwdc3, cart_pot300_logwdc3  pot100_logwdc3 or pot300_logwdc3 with
+#                      sac.speed_map = "cartesian"
+#   layout2_cart, layout3_cart  layout2 or layout3 with sac.speed_map = "cartesian"
+#   demo50_bc100_cart_offsets_slot_keep_decay1000  demo50_bc100_cart_offsets_slot_keep with
+#                      sac.bc_decay_episodes = 1000 (β falls linearly to 0 by episode 1001:
+#                      the clone released to the Q term gradually)
 # EPISODES (default 2000) sets the training episodes.
 # Evaluation (10 test episodes, the seeds of §4):
 #   mahdrl eval --config runs/study_var/V/seed1/config.toml --checkpoint runs/study_var/V \
@@ -124,7 +130,12 @@ case $variant in
   demo50_bc04_cart_offsets_slot) SETS=(--set 'reward.xi=[2000,0.01,1e-6,1]' --set sac.n_step=3 --set train.random_steps=15000 --set 'train.warm_up_policy="greedy"' --set sac.bc_weight=0.4 --set observe.wn_offsets=true --set observe.slot_index=true --set 'sac.speed_map="cartesian"') ;;
   demo50_bc25_cart_offsets_slot) SETS=(--set 'reward.xi=[2000,0.01,1e-6,1]' --set sac.n_step=3 --set train.random_steps=15000 --set 'train.warm_up_policy="greedy"' --set sac.bc_weight=2.5 --set observe.wn_offsets=true --set observe.slot_index=true --set 'sac.speed_map="cartesian"') ;;
   demo50_bc100_cart_offsets_slot_keep) SETS=(--set 'reward.xi=[2000,0.01,1e-6,1]' --set sac.n_step=3 --set train.random_steps=15000 --set 'train.warm_up_policy="greedy"' --set sac.bc_weight=100 --set observe.wn_offsets=true --set observe.slot_index=true --set 'sac.speed_map="cartesian"' --set sac.buffer=600000) ;;
+  demo50_bc100_cart_offsets_slot_keep_decay1000) SETS=(--set 'reward.xi=[2000,0.01,1e-6,1]' --set sac.n_step=3 --set train.random_steps=15000 --set 'train.warm_up_policy="greedy"' --set sac.bc_weight=100 --set observe.wn_offsets=true --set observe.slot_index=true --set 'sac.speed_map="cartesian"' --set sac.buffer=600000 --set sac.bc_decay_episodes=1000) ;;
   pot300_logwdc3) SETS=(--set 'reward.xi=[2000,3,1e-6,1]' --set sac.n_step=3 --set reward.potential_weight=300 --set 'reward.wdc_form="log"') ;;
+  cart_pot100_logwdc3) SETS=(--set 'reward.xi=[2000,3,1e-6,1]' --set sac.n_step=3 --set reward.potential_weight=100 --set 'reward.wdc_form="log"' --set 'sac.speed_map="cartesian"') ;;
+  cart_pot300_logwdc3) SETS=(--set 'reward.xi=[2000,3,1e-6,1]' --set sac.n_step=3 --set reward.potential_weight=300 --set 'reward.wdc_form="log"' --set 'sac.speed_map="cartesian"') ;;
+  layout2_cart) SETS=(--set 'reward.xi=[2000,0.01,1e-6,1]' --set sac.n_step=3 --set scenario.seed=2 --set 'sac.speed_map="cartesian"') ;;
+  layout3_cart) SETS=(--set 'reward.xi=[2000,0.01,1e-6,1]' --set sac.n_step=3 --set scenario.seed=3 --set 'sac.speed_map="cartesian"') ;;
   xi1_2e3_nstep3) SETS=(--set 'reward.xi=[2000,0.01,1e-6,1]' --set sac.n_step=3) ;;
   battery20_xi1_2e3) SETS=(--set reward.battery_penalty=20 --set 'reward.xi=[2000,0.01,1e-6,1]') ;;
   *) echo "unknown variant $variant" >&2; exit 2 ;;

@@ -454,6 +454,10 @@ impl crate::agents::learner::Tier1Learner for FusedSac {
         Ok(self.update_slices(batch)?.into())
     }
 
+    fn set_bc_weight(&mut self, bc_weight: f64) {
+        self.params.bc_weight = bc_weight;
+    }
+
     fn alpha(&self) -> f64 {
         FusedSac::alpha(self)
     }
