@@ -233,7 +233,14 @@ fn column_label(column: &str) -> String {
         "elapsed_s" => "elapsed wall time (s)".to_string(),
         "return_sac" | "return_dqn" => format!("{column} (reward units per episode)"),
         "return_std" => "σ of the discounted tier-1 return (reward units)".to_string(),
-        other => format!("{other} (dimensionless)"),
+        "wn_min_data" => "least-served WN's data per episode (bits/Hz)".to_string(),
+        "uav_min_end_battery_j" => "lowest UAV battery at the episode's end (J)".to_string(),
+        "entropy" => "policy entropy (nats)".to_string(),
+        "alpha" | "epsilon" => format!("{column} (dimensionless)"),
+        c if c.starts_with("r_") => format!("{c} (reward units per slot)"),
+        c if c.starts_with("q_abs") || c.starts_with("dqn_q_abs") => format!("{c} (reward units)"),
+        // losses, gradient norms and the dual weights: the column's own scale
+        other => other.to_string(),
     }
 }
 
@@ -708,6 +715,18 @@ pub fn draw_nodes(n: &NodeTraces, fig: &Figure) -> Result<()> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Axis labels name a column's unit only where it has one.
+    #[test]
+    fn column_labels_carry_the_units_of_train_csv() {
+        assert_eq!(column_label("c_total"), "C_total per episode (bits/Hz)");
+        assert!(column_label("wn_min_data").ends_with("(bits/Hz)"));
+        assert!(column_label("uav_min_end_battery_j").ends_with("(J)"));
+        assert_eq!(column_label("r_wet"), "r_wet (reward units per slot)");
+        assert_eq!(column_label("q_abs_max"), "q_abs_max (reward units)");
+        assert_eq!(column_label("epsilon"), "epsilon (dimensionless)");
+        assert_eq!(column_label("loss_q"), "loss_q");
+    }
 
     /// The legend goes above the lower end: the last bar (10 + 2) is below the first (50);
     /// a first bar of 5 ± 1 is below the last's 12; equal tops and one bar: upper right.

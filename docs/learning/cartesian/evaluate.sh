@@ -18,7 +18,7 @@ finished() {  # run folder: all planned episodes trained
 example=() layout2=() layout3=()
 for run in cart_pot100_logwdc3 cart_pot300_logwdc3 demo50_bc100_cart_offsets_slot_keep_decay1000 \
            layout2_cart layout3_cart; do
-  for s in 1 2 3 4; do
+  for s in 1 2 3 4 5 6; do
     r=runs/study_var/$run/seed$s
     finished $r || continue
     schemes=mahdrl

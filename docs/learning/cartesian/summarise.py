@@ -2,7 +2,7 @@
 """Rebuilds this folder's CSVs of docs/learning.md §21 from the runs under runs/study_var/.
 
 For every run of RUNS (its own) and REFS (the affine-map runs it is paired with, evaluated in
-earlier sections), seeds 1-4 where they exist:
+earlier sections), seeds 1-6 where they exist:
   test_seed77.csv     the test stage per run and scheme (eval.csv of its seed{s}_eval)
   wn_data_seed77.csv  each WN's mean data over the 10 test episodes (from wn_trace.csv)
   test_summary.csv    mean ± 95 % Student-t half-width over seeds, per run (mahdrl rows)
@@ -29,12 +29,12 @@ REFS = {
 }
 COLS = ["c_total", "return_sac", "r_wet", "r_wdc", "entropy", "q_abs_mean",
         "uav_min_end_battery_j", "wn_min_data", "loss_bc"]
-T975 = {2: 12.706, 3: 4.303, 4: 3.182, 5: 2.776}
+T975 = {2: 12.706, 3: 4.303, 4: 3.182, 5: 2.776, 6: 2.571}
 
 tests, wns, blocks = [], [], []
 runs = [(v, f"runs/study_var/{v}/seed{{s}}_eval") for v in RUNS] + list(REFS.items())
 for variant, pattern in runs:
-    for seed in (1, 2, 3, 4):
+    for seed in (1, 2, 3, 4, 5, 6):
         ev = pattern.format(s=seed)
         if os.path.exists(f"{ev}/eval.csv"):
             e = pd.read_csv(f"{ev}/eval.csv").drop(columns=["run"], errors="ignore")
