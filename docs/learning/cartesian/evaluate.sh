@@ -16,7 +16,7 @@ finished() {  # run folder: all planned episodes trained
   [ "$done_" = "$planned" ] || { echo "skip $r: $done_ of $planned episodes" >&2; return 1; }
 }
 example=() layout2=() layout3=()
-for run in cart_pot100_logwdc3 cart_pot300_logwdc3 demo50_bc100_cart_offsets_slot_keep_decay1000 \
+for run in cart_pot100_logwdc3 cart_pot300_logwdc3 cart_pot500_logwdc3 demo50_bc100_cart_offsets_slot_keep_decay1000 \
            layout2_cart layout3_cart; do
   for s in 1 2 3 4 5 6; do
     r=runs/study_var/$run/seed$s

@@ -16,7 +16,7 @@ import shutil
 import pandas as pd
 
 HERE = "docs/learning/cartesian"
-RUNS = ["cart_pot100_logwdc3", "cart_pot300_logwdc3", "layout2_cart", "layout3_cart",
+RUNS = ["cart_pot100_logwdc3", "cart_pot300_logwdc3", "cart_pot500_logwdc3", "layout2_cart", "layout3_cart",
         "demo50_bc100_cart_offsets_slot_keep_decay1000"]
 # affine-map (or undecayed) counterparts: variant -> test folder pattern
 REFS = {

@@ -83,6 +83,8 @@
 #                      overwritten)
 #   cart_pot100_logwdc3, cart_pot300_logwdc3  pot100_logwdc3 or pot300_logwdc3 with
 #                      sac.speed_map = "cartesian"
+#   cart_pot500_logwdc3  cart_pot300_logwdc3 with κ = 500 (a stronger pull towards the WNs
+#                      still short of C_min)
 #   layout2_cart, layout3_cart  layout2 or layout3 with sac.speed_map = "cartesian"
 #   demo50_bc100_cart_offsets_slot_keep_decay1000  demo50_bc100_cart_offsets_slot_keep with
 #                      sac.bc_decay_episodes = 1000 (β falls linearly to 0 by episode 1001:
@@ -134,6 +136,7 @@ case $variant in
   pot300_logwdc3) SETS=(--set 'reward.xi=[2000,3,1e-6,1]' --set sac.n_step=3 --set reward.potential_weight=300 --set 'reward.wdc_form="log"') ;;
   cart_pot100_logwdc3) SETS=(--set 'reward.xi=[2000,3,1e-6,1]' --set sac.n_step=3 --set reward.potential_weight=100 --set 'reward.wdc_form="log"' --set 'sac.speed_map="cartesian"') ;;
   cart_pot300_logwdc3) SETS=(--set 'reward.xi=[2000,3,1e-6,1]' --set sac.n_step=3 --set reward.potential_weight=300 --set 'reward.wdc_form="log"' --set 'sac.speed_map="cartesian"') ;;
+  cart_pot500_logwdc3) SETS=(--set 'reward.xi=[2000,3,1e-6,1]' --set sac.n_step=3 --set reward.potential_weight=500 --set 'reward.wdc_form="log"' --set 'sac.speed_map="cartesian"') ;;
   layout2_cart) SETS=(--set 'reward.xi=[2000,0.01,1e-6,1]' --set sac.n_step=3 --set scenario.seed=2 --set 'sac.speed_map="cartesian"') ;;
   layout3_cart) SETS=(--set 'reward.xi=[2000,0.01,1e-6,1]' --set sac.n_step=3 --set scenario.seed=3 --set 'sac.speed_map="cartesian"') ;;
   xi1_2e3_nstep3) SETS=(--set 'reward.xi=[2000,0.01,1e-6,1]' --set sac.n_step=3) ;;
