@@ -540,6 +540,16 @@ pub enum WarmUpPolicy {
     Greedy,
 }
 
+impl WarmUpPolicy {
+    /// The key's value as the TOML spells it.
+    pub fn name(self) -> &'static str {
+        match self {
+            WarmUpPolicy::Uniform => "uniform",
+            WarmUpPolicy::Greedy => "greedy",
+        }
+    }
+}
+
 /// `[train]`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]

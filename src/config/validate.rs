@@ -435,10 +435,7 @@ impl Config {
                     "sac.bc_weight = {} clones demonstrations, which only a greedy warm-up stores: \
                      set train.warm_up_policy = \"greedy\" and train.random_steps > 0 (now \"{}\", {})",
                     q.bc_weight,
-                    match t.warm_up_policy {
-                        WarmUpPolicy::Uniform => "uniform",
-                        WarmUpPolicy::Greedy => "greedy",
-                    },
+                    t.warm_up_policy.name(),
                     t.random_steps
                 )
             },
