@@ -6,7 +6,7 @@
 # (SCHEME: the rows of episodes.csv to use, default mahdrl)
 import csv, sys
 w_n, target = int(sys.argv[1]), float(sys.argv[2])
-out = csv.writer(sys.stdout)
+out = csv.writer(sys.stdout, lineterminator="\n")
 out.writerow(['run', 'episodes', 'c_total_mean', 'wn_cmin_met_mean', 'uav_battery_ok_rate',
               'safety_violations_mean', 'constraints_met_rate', 'gate_met_rate'])
 for arg in sys.argv[3:]:
