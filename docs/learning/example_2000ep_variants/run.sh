@@ -85,10 +85,17 @@
 #                      sac.speed_map = "cartesian"
 #   cart_pot500_logwdc3  cart_pot300_logwdc3 with κ = 500 (a stronger pull towards the WNs
 #                      still short of C_min)
+#   cart_pot300_logwdc3_credit1  cart_pot300_logwdc3 with reward.cmin_form = "credit" and
+#                      reward.cmin_penalty = 1 (every WN's data credited up to the pro-rata
+#                      C_min, at most W = 4 a slot: as large as the data term, not above it)
 #   layout2_cart, layout3_cart  layout2 or layout3 with sac.speed_map = "cartesian"
 #   demo50_bc100_cart_offsets_slot_keep_decay1000  demo50_bc100_cart_offsets_slot_keep with
 #                      sac.bc_decay_episodes = 1000 (β falls linearly to 0 by episode 1001:
 #                      the clone released to the Q term gradually)
+#   demo50_bc100_cart_pot300_logwdc3_decay500  demo50_bc100_cart_offsets_slot_keep's clone
+#                      (50 greedy episodes, β = 100, observe.wn_offsets, observe.slot_index)
+#                      released over 500 episodes (sac.bc_decay_episodes = 500) under
+#                      cart_pot300_logwdc3's reward (log data term, ξ2 = 3, κ = 300)
 # EPISODES (default 2000) sets the training episodes.
 # Evaluation (10 test episodes, the seeds of §4):
 #   mahdrl eval --config runs/study_var/V/seed1/config.toml --checkpoint runs/study_var/V \
@@ -136,6 +143,8 @@ case $variant in
   pot300_logwdc3) SETS=(--set 'reward.xi=[2000,3,1e-6,1]' --set sac.n_step=3 --set reward.potential_weight=300 --set 'reward.wdc_form="log"') ;;
   cart_pot100_logwdc3) SETS=(--set 'reward.xi=[2000,3,1e-6,1]' --set sac.n_step=3 --set reward.potential_weight=100 --set 'reward.wdc_form="log"' --set 'sac.speed_map="cartesian"') ;;
   cart_pot300_logwdc3) SETS=(--set 'reward.xi=[2000,3,1e-6,1]' --set sac.n_step=3 --set reward.potential_weight=300 --set 'reward.wdc_form="log"' --set 'sac.speed_map="cartesian"') ;;
+  cart_pot300_logwdc3_credit1) SETS=(--set 'reward.xi=[2000,3,1e-6,1]' --set sac.n_step=3 --set reward.potential_weight=300 --set 'reward.wdc_form="log"' --set 'sac.speed_map="cartesian"' --set 'reward.cmin_form="credit"' --set reward.cmin_penalty=1) ;;
+  demo50_bc100_cart_pot300_logwdc3_decay500) SETS=(--set 'reward.xi=[2000,3,1e-6,1]' --set sac.n_step=3 --set reward.potential_weight=300 --set 'reward.wdc_form="log"' --set 'sac.speed_map="cartesian"' --set train.random_steps=15000 --set 'train.warm_up_policy="greedy"' --set sac.bc_weight=100 --set observe.wn_offsets=true --set observe.slot_index=true --set sac.buffer=600000 --set sac.bc_decay_episodes=500) ;;
   cart_pot500_logwdc3) SETS=(--set 'reward.xi=[2000,3,1e-6,1]' --set sac.n_step=3 --set reward.potential_weight=500 --set 'reward.wdc_form="log"' --set 'sac.speed_map="cartesian"') ;;
   layout2_cart) SETS=(--set 'reward.xi=[2000,0.01,1e-6,1]' --set sac.n_step=3 --set scenario.seed=2 --set 'sac.speed_map="cartesian"') ;;
   layout3_cart) SETS=(--set 'reward.xi=[2000,0.01,1e-6,1]' --set sac.n_step=3 --set scenario.seed=3 --set 'sac.speed_map="cartesian"') ;;
