@@ -109,7 +109,7 @@ impl std::fmt::Display for Interrupted {
 
 impl std::error::Error for Interrupted {}
 
-/// This process's command line with `--resume` added (quoted for a POSIX shell).
+/// This process's command line as [`resume_args`] makes it, quoted for a POSIX shell.
 pub fn resume_command() -> String {
     let quote = |a: &str| {
         let plain = !a.is_empty()
@@ -121,9 +121,45 @@ pub fn resume_command() -> String {
             format!("'{}'", a.replace('\'', r"'\''"))
         }
     };
-    let mut args: Vec<String> = std::env::args().collect();
+    resume_args(std::env::args().collect())
+        .iter()
+        .map(|a| quote(a))
+        .collect::<Vec<_>>()
+        .join(" ")
+}
+
+/// A `train` command line that continues the run: `--force` (which would delete the run, and
+/// which `train` refuses beside `--resume`) dropped, `--resume` added once.
+pub fn resume_args(mut args: Vec<String>) -> Vec<String> {
+    args.retain(|a| a != "--force");
     if !args.iter().any(|a| a == "--resume") {
         args.push("--resume".to_string());
     }
-    args.iter().map(|a| quote(a)).collect::<Vec<_>>().join(" ")
+    args
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn args(line: &str) -> Vec<String> {
+        line.split(' ').map(String::from).collect()
+    }
+
+    #[test]
+    fn the_resume_command_drops_force_and_adds_resume_once() {
+        assert_eq!(
+            resume_args(args("mahdrl train --seed 1 --out r --force")),
+            args("mahdrl train --seed 1 --out r --resume")
+        );
+        assert_eq!(
+            resume_args(args("mahdrl train --out r --resume")),
+            args("mahdrl train --out r --resume")
+        );
+        // Only the flag itself goes: a value spelled like it stays.
+        assert_eq!(
+            resume_args(args("mahdrl train --set x=--force --force --out force")),
+            args("mahdrl train --set x=--force --out force --resume")
+        );
+    }
 }
