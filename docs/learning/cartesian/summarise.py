@@ -8,8 +8,11 @@ earlier sections), seeds 1-6 where they exist:
   test_summary.csv    mean ± 95 % Student-t half-width over seeds, per run (mahdrl rows)
   blocks_of_200.csv   training means over blocks of 200 episodes (own runs)
 and copies each own run's train.csv as {variant}_seed{s}_train.csv. pandas only.
-Usage: summarise.py (from the repository root).
+Usage: summarise.py (from the repository root). Other sections reuse it with their own folder,
+runs and test folders: summarise.py --here DIR --runs V... [--refs LABEL=PATTERN...], PATTERN
+a test folder with {s} for the seed (e.g. runs/study_var/V/seed{s}_eval_sample).
 """
+import argparse
 import os
 import shutil
 
@@ -30,6 +33,15 @@ REFS = {
 COLS = ["c_total", "return_sac", "r_wet", "r_wdc", "entropy", "q_abs_mean",
         "uav_min_end_battery_j", "wn_min_data", "loss_bc"]
 T975 = {2: 12.706, 3: 4.303, 4: 3.182, 5: 2.776, 6: 2.571}
+
+cli = argparse.ArgumentParser()
+cli.add_argument("--here", default=HERE)
+cli.add_argument("--runs", nargs="+", default=RUNS)
+cli.add_argument("--refs", nargs="*", metavar="LABEL=PATTERN")
+args = cli.parse_args()
+if args.here != HERE:
+    HERE, RUNS = args.here, args.runs
+    REFS = dict(r.split("=", 1) for r in args.refs or [])
 
 tests, wns, blocks = [], [], []
 runs = [(v, f"runs/study_var/{v}/seed{{s}}_eval") for v in RUNS] + list(REFS.items())

@@ -96,6 +96,8 @@
 #                      (50 greedy episodes, β = 100, observe.wn_offsets, observe.slot_index)
 #                      released over 500 episodes (sac.bc_decay_episodes = 500) under
 #                      cart_pot300_logwdc3's reward (log data term, ξ2 = 3, κ = 300)
+#   demo50_bc100_cart_pot300_logwdc3_decay500_sd20  the previous with ξ4 = 20 (a slot with
+#                      another UAV closer than d_min costs 20, not 1: about two slots' reward)
 # EPISODES (default 2000) sets the training episodes.
 # Evaluation (10 test episodes, the seeds of §4):
 #   mahdrl eval --config runs/study_var/V/seed1/config.toml --checkpoint runs/study_var/V \
@@ -145,6 +147,7 @@ case $variant in
   cart_pot300_logwdc3) SETS=(--set 'reward.xi=[2000,3,1e-6,1]' --set sac.n_step=3 --set reward.potential_weight=300 --set 'reward.wdc_form="log"' --set 'sac.speed_map="cartesian"') ;;
   cart_pot300_logwdc3_credit1) SETS=(--set 'reward.xi=[2000,3,1e-6,1]' --set sac.n_step=3 --set reward.potential_weight=300 --set 'reward.wdc_form="log"' --set 'sac.speed_map="cartesian"' --set 'reward.cmin_form="credit"' --set reward.cmin_penalty=1) ;;
   demo50_bc100_cart_pot300_logwdc3_decay500) SETS=(--set 'reward.xi=[2000,3,1e-6,1]' --set sac.n_step=3 --set reward.potential_weight=300 --set 'reward.wdc_form="log"' --set 'sac.speed_map="cartesian"' --set train.random_steps=15000 --set 'train.warm_up_policy="greedy"' --set sac.bc_weight=100 --set observe.wn_offsets=true --set observe.slot_index=true --set sac.buffer=600000 --set sac.bc_decay_episodes=500) ;;
+  demo50_bc100_cart_pot300_logwdc3_decay500_sd20) SETS=(--set 'reward.xi=[2000,3,1e-6,20]' --set sac.n_step=3 --set reward.potential_weight=300 --set 'reward.wdc_form="log"' --set 'sac.speed_map="cartesian"' --set train.random_steps=15000 --set 'train.warm_up_policy="greedy"' --set sac.bc_weight=100 --set observe.wn_offsets=true --set observe.slot_index=true --set sac.buffer=600000 --set sac.bc_decay_episodes=500) ;;
   cart_pot500_logwdc3) SETS=(--set 'reward.xi=[2000,3,1e-6,1]' --set sac.n_step=3 --set reward.potential_weight=500 --set 'reward.wdc_form="log"' --set 'sac.speed_map="cartesian"') ;;
   layout2_cart) SETS=(--set 'reward.xi=[2000,0.01,1e-6,1]' --set sac.n_step=3 --set scenario.seed=2 --set 'sac.speed_map="cartesian"') ;;
   layout3_cart) SETS=(--set 'reward.xi=[2000,0.01,1e-6,1]' --set sac.n_step=3 --set scenario.seed=3 --set 'sac.speed_map="cartesian"') ;;

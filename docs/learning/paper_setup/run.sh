@@ -1,22 +1,27 @@
 #!/bin/bash
-# The paper's setup (configs/paper.toml: 4 UAVs, 10 WNs, 400 m × 400 m, T = 300) with the
-# default learners, 2000 episodes. Usage: run.sh SEED... (one --threads 1 run per seed,
-# outputs runs/paper/seedS). Re-run to resume from the newest checkpoint.
-# Binary: $MAHDRL, default target/release/mahdrl. EPISODES (default 2000) sets the budget.
-# Evaluation (10 test episodes, the seeds of §4), with greedy and random on the same episodes:
-#   mahdrl --threads 1 eval --config configs/paper.toml --checkpoint runs/paper/seed1 \
-#     --schemes mahdrl,greedy,random --seed 77 --episodes 10 --out runs/paper/seed1_eval
+# The paper's setup (configs/paper.toml: 4 UAVs, 10 WNs, 400 m × 400 m, T = 300), 2000
+# episodes. Usage: run.sh VARIANT SEED... (one --threads 1 run per seed, nice 19, outputs
+# runs/paper/seedS for the defaults, runs/paper/VARIANT/seedS otherwise). Re-run to resume
+# from the newest checkpoint. Binary: $MAHDRL, default target/release/mahdrl. EPISODES
+# (default 2000) sets the budget.
+#   defaults             the default learners, no --set
+#   cart_pot300_logwdc3  the network example's best setting of §21: reward.xi = [2e3, 3, 1e-6, 1],
+#                        reward.wdc_form = "log", reward.potential_weight = 300,
+#                        sac.speed_map = "cartesian"
+# Evaluation: evaluate.sh.
 set -u
 M=${MAHDRL:-target/release/mahdrl}
 EPISODES=${EPISODES:-2000}
+variant=$1; shift
+case $variant in
+  defaults) SETS=(); dir=runs/paper ;;
+  cart_pot300_logwdc3) SETS=(--set 'reward.xi=[2000,3,1e-6,1]' --set reward.potential_weight=300 --set 'reward.wdc_form="log"' --set 'sac.speed_map="cartesian"'); dir=runs/paper/$variant ;;
+  *) echo "unknown variant $variant" >&2; exit 2 ;;
+esac
+mkdir -p $dir
 for s in "$@"; do
-  out=runs/paper/seed$s
-  mkdir -p runs/paper
-  if [ -f "$out/train.csv" ]; then
-    args=(--resume)
-  else
-    args=(--force)
-  fi
-  nohup nice -n 19 "$M" --threads 1 train --config configs/paper.toml --episodes "$EPISODES" \
-    --seed "$s" --out "$out" "${args[@]}" > "runs/paper/seed$s.log" 2>&1 &
+  out=$dir/seed$s
+  if [ -f "$out/train.csv" ]; then args=(--resume); else args=(--force); fi
+  nohup nice -n 19 "$M" --threads 1 train --config configs/paper.toml "${SETS[@]}" \
+    --episodes "$EPISODES" --seed "$s" --out "$out" "${args[@]}" > "$out.log" 2>&1 &
 done
