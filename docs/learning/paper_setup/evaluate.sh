@@ -1,0 +1,35 @@
+#!/bin/bash
+# Tests every run of run.sh (both variants; docs/learning.md §22) on the 10 episodes of
+# --seed 77, deterministic test stage, with greedy and random on the same episodes, into
+# runs/paper/…/seed<S>_eval (an unfinished run at its newest checkpoint, into …_eval_ep<N>);
+# then the gate table (0.8 × greedy's mean C_total, and the share of test episodes that meet
+# every constraint: all 10 WNs at C_min, every UAV above B_U^min, no safety violation) and
+# copies of train.csv and eval.csv. Binary: $MAHDRL (default target/release/mahdrl). From the
+# repository root.
+M=${MAHDRL:-target/release/mahdrl}
+D=docs/learning/paper_setup
+G=docs/learning/example_2000ep_variants/gate.py
+labels=()
+for variant in defaults cart_pot300_logwdc3; do
+ dir=runs/paper/$variant; [ $variant = defaults ] && dir=runs/paper
+ for s in 1 2 3 4 5 6; do
+  r=$dir/seed$s
+  [ -f $r/train.csv ] || continue
+  done_=$(tail -1 $r/train.csv | cut -d, -f2)
+  ev=${r}_eval tag=""
+  # an unfinished run is tested as it stands, at its newest checkpoint
+  [ "$done_" = "${EPISODES:-2000}" ] || { ev=${r}_eval_ep$done_; tag=_ep$done_; }
+  [ -f $ev/episodes.csv ] || $M --threads 1 eval --config $r/config.toml --checkpoint $r \
+    --schemes mahdrl,greedy,random --seed 77 --episodes 10 --out $ev --force > /dev/null
+  cp $r/train.csv $D/${variant}_seed${s}_train.csv
+  cp $ev/eval.csv $D/${variant}_seed${s}${tag}_eval_seed77.csv
+  labels+=("${variant}_seed$s$tag=$ev")
+  first=$ev
+ done
+done
+[ ${#labels[@]} -gt 0 ] || exit 0
+target=$(python3 -c "
+import csv; r=[float(x['c_total']) for x in csv.DictReader(open('$first/episodes.csv')) if x['scheme']=='greedy']
+print(0.8*sum(r)/len(r))")
+python3 $G 10 $target "${labels[@]}" "greedy=$first@greedy" "random=$first@random" > $D/gate_seed77.csv
+cat $D/gate_seed77.csv
