@@ -11,13 +11,7 @@ D=docs/learning/cart_logwdc
 G=docs/learning/example_2000ep_variants/gate.py
 RUNS="cart_pot300_logwdc3 cart_pot300_logwdc3_credit1 demo50_bc100_cart_pot300_logwdc3_decay500
       demo50_bc100_cart_pot300_logwdc3_decay500_sd20"
-finished() {  # run folder: all planned episodes trained
-  local r=$1 planned done_
-  [ -f $r/train.csv ] || return 1
-  planned=$(python3 -c "import json;print(json.load(open('$r/checkpoints/'+open('$r/checkpoints/LATEST').read().strip()+'/state.json'))['total_episodes'])" 2>/dev/null)
-  done_=$(tail -1 $r/train.csv | cut -d, -f2)
-  [ "$done_" = "$planned" ] || { echo "skip $r: $done_ of $planned episodes" >&2; return 1; }
-}
+. docs/learning/example_2000ep_variants/finished.sh
 mean=() sample=() refs=()
 for run in $RUNS; do
   for s in 1 2 3 4 5 6; do

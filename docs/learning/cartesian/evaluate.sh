@@ -8,13 +8,7 @@
 M=${MAHDRL:-runs/study_var/mahdrl}
 D=docs/learning/cartesian
 G=docs/learning/example_2000ep_variants/gate.py
-finished() {  # run folder: all planned episodes trained
-  local r=$1 planned done_
-  [ -f $r/train.csv ] || return 1
-  planned=$(python3 -c "import json;print(json.load(open('$r/checkpoints/'+open('$r/checkpoints/LATEST').read().strip()+'/state.json'))['total_episodes'])" 2>/dev/null)
-  done_=$(tail -1 $r/train.csv | cut -d, -f2)
-  [ "$done_" = "$planned" ] || { echo "skip $r: $done_ of $planned episodes" >&2; return 1; }
-}
+. docs/learning/example_2000ep_variants/finished.sh
 example=() layout2=() layout3=()
 for run in cart_pot100_logwdc3 cart_pot300_logwdc3 cart_pot500_logwdc3 demo50_bc100_cart_offsets_slot_keep_decay1000 \
            layout2_cart layout3_cart; do
