@@ -240,7 +240,9 @@ pub const RUN_FILES: &[&str] = &[
     "eval.csv",
     "phase_split.csv",
     "train.csv",
+    "validate.csv",
     "checkpoints",
+    "best",
 ];
 
 /// The entries of `dir` that a run wrote: [`RUN_FILES`] and their `.partial` names, in

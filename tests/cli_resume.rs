@@ -417,6 +417,59 @@ fn a_signal_saves_a_checkpoint_and_resume_is_exact() {
     }
 }
 
+/// With validations (`train.validate_every`), a run stopped by a signal and resumed writes
+/// the uninterrupted run's `validate.csv` and `best/` byte for byte: the checkpoint carries
+/// the best record, and the resumed validations replay the same policies.
+#[test]
+fn a_resumed_run_validates_as_the_uninterrupted_one() {
+    let tmp = tempfile::tempdir().unwrap();
+    let sets: Vec<&str> = SLOW
+        .iter()
+        .copied()
+        .chain([
+            "train.checkpoint_every=1000",
+            "train.validate_every=2",
+            "train.validate_episodes=1",
+            "train.validate_score=\"c_total\"",
+        ])
+        .collect();
+    let n = 12;
+    let a = tmp.path().join("a");
+    ok(&train(&sets, n, &a, &[]));
+    let b = tmp.path().join("b");
+    let mut child = spawn(&train(&sets, n, &b, &[]));
+    let lines = stderr_lines(&mut child);
+    wait_for(&mut child, "3 rows", || {
+        data_rows(&b.join("train.csv")) >= 3
+    });
+    send("USR1", &child);
+    let (code, e) = finish(child, lines);
+    assert_eq!(code, Some(130), "{e}");
+    let k = data_rows(&b.join("train.csv"));
+    assert!((3..n).contains(&k), "stopped after {k} episodes");
+    assert_eq!(data_rows(&b.join("validate.csv")), k / 2);
+    let best = state(&b.join("checkpoints").join(format!("ep{k:06}")))["best"].clone();
+    assert!(best["episode"].as_u64().is_some_and(|e| e >= 2), "{best}");
+    ok(&train(&sets, n, &b, &["--resume"]));
+    assert_eq!(read(&b.join("validate.csv")), read(&a.join("validate.csv")));
+    // Validations after episodes 2, 4, …, 12.
+    assert_eq!(data_rows(&a.join("validate.csv")), n / 2);
+    for f in [
+        "best.json",
+        "uav1_tier1.safetensors",
+        "uav2_dqn.safetensors",
+    ] {
+        assert!(
+            bytes(&a.join("best").join(f)) == bytes(&b.join("best").join(f)),
+            "best/{f} differs"
+        );
+    }
+    assert_same_checkpoint(
+        &a.join("checkpoints/ep000012"),
+        &b.join("checkpoints/ep000012"),
+    );
+}
+
 /// A second SIGINT while the run finishes its episode exits at once with status 131,
 /// writing nothing more: the periodic checkpoint before it stays, and `--resume` from it is
 /// exact.

@@ -14,12 +14,12 @@ use std::path::Path;
 
 /// `eval.csv`: the statistics of each evaluated scheme or run, then the trained run's folder
 /// relative to `--checkpoint` and its training progress (empty for `greedy` and `random`).
-pub const EVAL_HEADER: &str = "scheme,episodes,c_total_mean,c_total_std,c_total_ci95,wn_cmin_met_mean,uav_battery_ok_rate,safety_violations_mean,phase_split,run,episodes_trained,episodes_planned";
+pub const EVAL_HEADER: &str = "scheme,episodes,c_total_mean,c_total_std,c_total_ci95,wn_cmin_met_mean,uav_battery_ok_rate,safety_violations_mean,phase_split,run,episodes_trained,episodes_planned,policy_episode";
 
 /// `phase_split.csv`: one row per T̄ of a phase-division search, on the episodes T̄ is
 /// chosen on (seeds `first_seed` onwards).
 pub const PHASE_SPLIT_HEADER: &str =
-    "phase_split,episodes,c_total_mean,c_total_std,c_total_ci95,run,episodes_trained,episodes_planned,first_seed";
+    "phase_split,episodes,c_total_mean,c_total_std,c_total_ci95,run,episodes_trained,episodes_planned,policy_episode,first_seed";
 
 /// Per-scheme statistics of `eval.csv`.
 #[derive(Debug, Clone, PartialEq)]
@@ -78,16 +78,21 @@ impl EvalStats {
     }
 }
 
-/// `run,episodes_trained,episodes_planned` of a trained run (empty for a reference policy).
+/// `run,episodes_trained,episodes_planned,policy_episode` of a trained run (empty for a
+/// reference policy); `policy_episode`: the training episodes behind the policy played
+/// (`schemes.test_checkpoint`).
 fn run_columns(run: Option<(&str, &TrainedRun)>) -> String {
     match run {
         Some((label, r)) => format!(
-            "{},{},{}",
+            "{},{},{},{}",
             csv_field(label),
             r.episodes_done,
-            r.episodes_planned
+            r.episodes_planned,
+            r.policy_episode()
+                .map(|e| e.to_string())
+                .unwrap_or_default()
         ),
-        None => ",,".to_string(),
+        None => ",,,".to_string(),
     }
 }
 
@@ -179,7 +184,7 @@ pub fn run(
     if !checkpoint.is_dir() {
         bail!("{}: checkpoint folder not found", checkpoint.display());
     }
-    let runs = find_runs(checkpoint)?;
+    let runs = find_runs(checkpoint, cfg.schemes.test_checkpoint)?;
     let wanted: Vec<Scheme> = match schemes {
         Some(list) => {
             let mut v: Vec<Scheme> = Vec::new();
@@ -267,6 +272,16 @@ pub fn run(
         })
         .collect();
     for r in &learned {
+        if let (crate::config::TestCheckpoint::Best, Some(b)) = (r.plays, r.best) {
+            eprintln!(
+                "note: {}: plays the policy its validations scored best, after episode {} of {} (score {:.1}, C_total {:.1}; eval.csv: policy_episode)",
+                run_label(checkpoint, r),
+                b.episode,
+                r.episodes_done,
+                b.score,
+                b.c_total
+            );
+        }
         if !r.is_finished() {
             eprintln!(
                 "note: {}: unfinished run, trained {} of {} episodes; evaluated as it stands (eval.csv: episodes_trained, episodes_planned)",

@@ -2,11 +2,12 @@
 
 use super::interrupt::{self, Interrupted};
 use super::progress::Progress;
-use crate::config::Config;
+use crate::config::{Config, TestCheckpoint};
 use crate::output::{check_out_dir, create_out_dir, prepare_out_dir, write_atomic};
 use crate::schemes::kind::{Mask, Scheme};
 use crate::train::checkpoint::{holds_checkpoint, latest_checkpoint, resume_checkpoint};
 use crate::train::row::TrainRow;
+use crate::train::validation::{validates_after, VALIDATE_HEADER};
 use crate::train::Trainer;
 use anyhow::{bail, Context, Result};
 use std::collections::VecDeque;
@@ -192,6 +193,23 @@ fn truncate_train_csv(path: &Path, done: usize) -> Result<()> {
     write_atomic(path, kept.as_bytes())
 }
 
+/// Keeps the header and the rows of validations after episodes ≤ `done` (the ones the
+/// checkpoint covers) of `validate.csv`, created when missing.
+fn truncate_validate_csv(path: &Path, done: usize) -> Result<()> {
+    let mut kept = String::from(VALIDATE_HEADER);
+    kept.push('\n');
+    if let Ok(text) = std::fs::read_to_string(path) {
+        for line in text.lines().skip(1) {
+            let ep = line.split(',').next().and_then(|e| e.parse::<usize>().ok());
+            if matches!(ep, Some(e) if e <= done) {
+                kept.push_str(line);
+                kept.push('\n');
+            }
+        }
+    }
+    write_atomic(path, kept.as_bytes())
+}
+
 /// One training run in `dir`. `episodes`/`seed` default to `train.episodes`/`train.seed`
 /// for a new run and to the run's own values on `--resume`.
 pub fn train_one(
@@ -203,6 +221,11 @@ pub fn train_one(
     resume: bool,
     force: bool,
 ) -> Result<()> {
+    if cfg.schemes.test_checkpoint == TestCheckpoint::Best && cfg.train.validate_every == 0 {
+        bail!(
+            "schemes.test_checkpoint = \"best\" tests the policy the run's validations score best, but train.validate_every = 0 (no validation): set train.validate_every > 0 or schemes.test_checkpoint = \"last\""
+        );
+    }
     if !resume {
         if !force {
             check_new_run_dir(dir)?;
@@ -295,6 +318,24 @@ pub fn train_one(
         .append(true)
         .open(&csv_path)
         .with_context(|| format!("{}: cannot open for appending", csv_path.display()))?;
+    let validate_path = dir.join("validate.csv");
+    let mut validate_csv = match trainer.cfg().train.validate_every {
+        0 => None,
+        _ => {
+            truncate_validate_csv(&validate_path, trainer.episodes_done())?;
+            let f = OpenOptions::new()
+                .append(true)
+                .open(&validate_path)
+                .with_context(|| {
+                    format!("{}: cannot open for appending", validate_path.display())
+                })?;
+            Some(f)
+        }
+    };
+    let mut validated = match trainer.best() {
+        Some(b) => format!(" best val {:.1}@{}", b.score, b.episode),
+        None => String::new(),
+    };
     let started = Instant::now();
     let progress = Progress::new(trainer.total_episodes() as u64, "ep");
     progress.set_prefix(label.clone());
@@ -325,10 +366,30 @@ pub fn train_one(
             recent.pop_front();
         }
         let avg = recent.iter().sum::<f64>() / recent.len() as f64;
+        if let Some(vcsv) = validate_csv.as_mut().filter(|_| {
+            validates_after(
+                trainer.cfg(),
+                trainer.episodes_done(),
+                trainer.total_episodes(),
+            )
+        }) {
+            let v = trainer
+                .validate()
+                .with_context(|| format!("{label}: validation after episode {}", row.episode))?;
+            let best = v.beats(trainer.best().as_ref());
+            if best {
+                trainer.save_best(dir, &v)?;
+            }
+            writeln!(vcsv, "{}", v.row(best))?;
+            vcsv.flush()?;
+            if let Some(b) = trainer.best() {
+                validated = format!(" val {:.1} best {:.1}@{}", v.score, b.score, b.episode);
+            }
+        }
         progress.update(
             trainer.episodes_done() as u64,
             &format!(
-                "C_total {:.1} avg20 {:.1} α {:.3} ε {:.3}",
+                "C_total {:.1} avg20 {:.1} α {:.3} ε {:.3}{validated}",
                 row.c_total, avg, row.alpha, row.epsilon
             ),
         );

@@ -564,6 +564,37 @@ pub struct TrainConfig {
     /// and makes no gradient step (as SB3's `learning_starts`); 0: none, the paper's.
     pub random_steps: usize,
     pub warm_up_policy: WarmUpPolicy,
+    /// Our addition (as SB3's `EvalCallback`): every this many training episodes, and after
+    /// the last, the test stage is played on `validate_episodes` episodes of seeds
+    /// `validate_seed`, `validate_seed + 1`, …, and the best policy so far is kept in the
+    /// run's `best/` folder; 0: never, the paper's.
+    pub validate_every: usize,
+    pub validate_episodes: usize,
+    pub validate_seed: u64,
+    /// What "best" means (`train.validate_score`).
+    pub validate_score: ValidateScore,
+}
+
+/// How a validation is scored (`train.validate_score`); ties go to the higher mean
+/// C_total, then to the earlier validation.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ValidateScore {
+    /// The mean over the validation episodes of C_total where every constraint holds (all
+    /// W WNs at C_min, every UAV at or above B_U^min, no safety violation) and 0 where not.
+    Constrained,
+    /// The mean C_total, constraints ignored.
+    CTotal,
+}
+
+impl ValidateScore {
+    /// The key's value as the TOML spells it.
+    pub fn name(self) -> &'static str {
+        match self {
+            ValidateScore::Constrained => "constrained",
+            ValidateScore::CTotal => "c_total",
+        }
+    }
 }
 
 impl Default for TrainConfig {
@@ -576,6 +607,10 @@ impl Default for TrainConfig {
             backend: Backend::Fused,
             random_steps: 0,
             warm_up_policy: WarmUpPolicy::Uniform,
+            validate_every: 0,
+            validate_episodes: 5,
+            validate_seed: 2_000_001,
+            validate_score: ValidateScore::Constrained,
         }
     }
 }
@@ -609,6 +644,18 @@ pub struct SchemesConfig {
     pub phase_split_grid: Vec<usize>,
     pub test_tier1: TestTier1,
     pub test_tier2: TestTier2,
+    /// Which policy of a trained run the test stage plays (`schemes.test_checkpoint`).
+    pub test_checkpoint: TestCheckpoint,
+}
+
+/// Which policy of a trained run the test stage plays (`schemes.test_checkpoint`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TestCheckpoint {
+    /// The newest checkpoint's, as MODEL.md §10 (the policy after the last training episode).
+    Last,
+    /// The one the run's validations scored best (`train.validate_every`): our addition.
+    Best,
 }
 
 impl Default for SchemesConfig {
@@ -617,6 +664,7 @@ impl Default for SchemesConfig {
             phase_split_grid: vec![50, 100, 150, 200, 250],
             test_tier1: TestTier1::Mean,
             test_tier2: TestTier2::Learned,
+            test_checkpoint: TestCheckpoint::Last,
         }
     }
 }

@@ -158,6 +158,7 @@ impl Config {
         for (key, seed) in [
             ("scenario.seed", self.scenario.seed),
             ("train.seed", self.train.seed),
+            ("train.validate_seed", self.train.validate_seed),
         ] {
             ensure(seed <= MAX_SEED, &[key], || {
                 format!(
@@ -172,6 +173,15 @@ impl Config {
             self.train.episodes,
         )
         .map_err(|m| invalid(&["train.seed", "train.episodes"], m))?;
+        if self.train.validate_every > 0 {
+            check_run_seeds(
+                "train.validate_seed",
+                self.train.validate_seed,
+                "train.validate_episodes",
+                self.train.validate_episodes,
+            )
+            .map_err(|m| invalid(&["train.validate_seed", "train.validate_episodes"], m))?;
+        }
         let as_value = Value::try_from(self).map_err(|e| {
             invalid(
                 &[],
@@ -455,6 +465,7 @@ impl Config {
         at_least_one("train.episodes", t.episodes)?;
         at_least_one("train.updates_per_slot", t.updates_per_slot)?;
         at_least_one("train.checkpoint_every", t.checkpoint_every)?;
+        at_least_one("train.validate_episodes", t.validate_episodes)?;
 
         let grid = &self.schemes.phase_split_grid;
         let key = "schemes.phase_split_grid";

@@ -2,10 +2,11 @@
 //! exact resume, and the trained runs `eval` finds.
 
 use super::learners::{tier1_file, tier2_file, Learners};
+use super::validation::{verified_best_dir, BestRecord};
 use super::Trainer;
 use crate::agents::ckpt::Checkpoint;
 use crate::agents::reward_norm::{ReturnNormalizer, ReturnStats};
-use crate::config::Config;
+use crate::config::{Config, TestCheckpoint};
 use crate::output::write_atomic;
 use crate::schemes::kind::{Mask, Scheme};
 use crate::schemes::learned::LearnedController;
@@ -121,6 +122,9 @@ pub(crate) struct TrainState {
     /// in checkpoints of earlier versions, which then start them afresh.
     #[serde(default)]
     return_stats: Option<Vec<ReturnStats>>,
+    /// The best validation so far (`train.validate_every`); absent when none.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    best: Option<BestRecord>,
     /// SHA-256 (hex) of every other file of the checkpoint folder, by file name.
     #[serde(default)]
     sha256: BTreeMap<String, String>,
@@ -184,6 +188,7 @@ impl Trainer {
                     .map(|n| n.stats())
                     .collect(),
             ),
+            best: self.best(),
             sha256,
         };
         write_atomic(
@@ -276,6 +281,7 @@ impl Trainer {
             t.env.p.constraints.reserve = reserve;
         }
         l.elapsed_before_s = state.elapsed_s;
+        l.best = state.best;
         Ok(t)
     }
 }
@@ -296,7 +302,7 @@ fn read_state(dir: &Path) -> Result<TrainState> {
 }
 
 /// Lower-case hex SHA-256 of a file's contents.
-fn sha256_of(path: &Path) -> Result<String> {
+pub(crate) fn sha256_of(path: &Path) -> Result<String> {
     let mut file =
         std::fs::File::open(path).with_context(|| format!("{}: cannot read", path.display()))?;
     let mut hash = Sha256::new();
@@ -477,16 +483,42 @@ pub struct TrainedRun {
     /// The episodes the run was started for (more than `episodes_done`: unfinished).
     pub episodes_planned: usize,
     pub shape: Shape,
+    /// The best validation its newest checkpoint records (`train.validate_every`).
+    pub best: Option<BestRecord>,
+    /// Which of its policies the test stage plays (`schemes.test_checkpoint`).
+    pub plays: TestCheckpoint,
 }
 
 impl TrainedRun {
     pub fn is_finished(&self) -> bool {
         self.episodes_done >= self.episodes_planned
     }
+
+    /// The training episodes behind the policy it plays (`None`: `best` without a
+    /// validation, which [`load_controller`] refuses).
+    pub fn policy_episode(&self) -> Option<usize> {
+        match self.plays {
+            TestCheckpoint::Last => Some(self.episodes_done),
+            TestCheckpoint::Best => self.best.map(|b| b.episode),
+        }
+    }
+
+    /// The folder of the weights it plays, verified.
+    fn policy_dir(&self) -> Result<PathBuf> {
+        match self.plays {
+            TestCheckpoint::Last => {
+                let dir = latest_checkpoint(&self.run_dir)?;
+                verify_checkpoint(&dir, Coverage::Agents)?;
+                Ok(dir)
+            }
+            TestCheckpoint::Best => verified_best_dir(&self.run_dir, self.best.as_ref()),
+        }
+    }
 }
 
-/// Reads the scheme, T̄, progress and shape of the run in `run_dir`.
-pub fn inspect_run(run_dir: &Path) -> Result<TrainedRun> {
+/// Reads the scheme, T̄, progress and shape of the run in `run_dir`, which is to play
+/// `plays`.
+pub fn inspect_run(run_dir: &Path, plays: TestCheckpoint) -> Result<TrainedRun> {
     let dir = latest_checkpoint(run_dir)?;
     let state = verify_checkpoint(&dir, Coverage::Agents)?;
     Ok(TrainedRun {
@@ -496,15 +528,22 @@ pub fn inspect_run(run_dir: &Path) -> Result<TrainedRun> {
         episodes_done: state.episodes_done,
         episodes_planned: state.total_episodes,
         shape: state.shape,
+        best: state.best,
+        plays,
     })
 }
 
 /// Every trained run at or below `dir`, up to three folders down (`DIR`, `DIR/<scheme>`,
-/// `DIR/<scheme>/T<n>`, and one level above such a folder).
-pub fn find_runs(dir: &Path) -> Result<Vec<TrainedRun>> {
-    fn walk(dir: &Path, depth: usize, out: &mut Vec<TrainedRun>) -> Result<()> {
+/// `DIR/<scheme>/T<n>`, and one level above such a folder), each to play `plays`.
+pub fn find_runs(dir: &Path, plays: TestCheckpoint) -> Result<Vec<TrainedRun>> {
+    fn walk(
+        dir: &Path,
+        depth: usize,
+        plays: TestCheckpoint,
+        out: &mut Vec<TrainedRun>,
+    ) -> Result<()> {
         if dir.join("checkpoints").join("LATEST").is_file() {
-            out.push(inspect_run(dir)?);
+            out.push(inspect_run(dir, plays)?);
             return Ok(());
         }
         if depth == 0 {
@@ -517,12 +556,12 @@ pub fn find_runs(dir: &Path) -> Result<Vec<TrainedRun>> {
             .collect();
         entries.sort();
         for p in entries {
-            walk(&p, depth - 1, out)?;
+            walk(&p, depth - 1, plays, out)?;
         }
         Ok(())
     }
     let mut out = Vec::new();
-    walk(dir, 3, &mut out)?;
+    walk(dir, 3, plays, &mut out)?;
     Ok(out)
 }
 
@@ -536,9 +575,7 @@ pub fn load_controller(run: &TrainedRun, cfg: &Config) -> Result<LearnedControll
     }
     let cfg = run.scheme.adjust_config(cfg);
     let mut learners = Learners::new(&cfg, run.scheme, 0)?;
-    let dir = latest_checkpoint(&run.run_dir)?;
-    verify_checkpoint(&dir, Coverage::Agents)?;
-    learners.load(&dir)?;
+    learners.load(&run.policy_dir()?)?;
     let mask = Mask::new(run.scheme, run.phase_split);
     LearnedController::new(
         mask,

@@ -8,6 +8,7 @@ pub mod checkpoint;
 pub mod dual;
 pub mod learners;
 pub mod row;
+pub mod validation;
 
 use crate::agents::dqn::DqnStats;
 use crate::agents::fused::ContinuousSlices;
@@ -59,6 +60,8 @@ pub(crate) struct Learning {
     pub(crate) elapsed_before_s: f64,
     /// The warm-up's demonstrator (`train.warm_up_policy = "greedy"`).
     demonstrator: Option<GreedyPolicy>,
+    /// The best validation so far (`train.validate_every`).
+    pub(crate) best: Option<validation::BestRecord>,
     scratch: Scratch,
 }
 
@@ -214,6 +217,7 @@ impl Trainer {
                 seed,
                 elapsed_before_s: 0.0,
                 demonstrator: None,
+                best: None,
             },
             env,
         })

@@ -14,9 +14,9 @@ use std::process::{Command, Output, Stdio};
 /// `train.csv` (MODEL.md §14).
 pub const TRAIN_HEADER: &str = "scheme,episode,c_total,return_sac,return_dqn,alpha,loss_q,loss_v,loss_actor,loss_dqn,epsilon,elapsed_s,r_wet,r_wdc,r_es,r_sd,entropy,q_abs_mean,q_abs_max,dqn_q_abs_mean,dqn_q_abs_max,grad_norm_q,grad_norm_v,grad_norm_actor,grad_norm_dqn,r_bat,r_cmin,r_res,wn_min_data,uav_min_end_battery_j,xi_cmin,xi_res,r_pot,return_std,loss_bc";
 /// `eval.csv`.
-pub const EVAL_HEADER: &str = "scheme,episodes,c_total_mean,c_total_std,c_total_ci95,wn_cmin_met_mean,uav_battery_ok_rate,safety_violations_mean,phase_split,run,episodes_trained,episodes_planned";
+pub const EVAL_HEADER: &str = "scheme,episodes,c_total_mean,c_total_std,c_total_ci95,wn_cmin_met_mean,uav_battery_ok_rate,safety_violations_mean,phase_split,run,episodes_trained,episodes_planned,policy_episode";
 /// `phase_split.csv`.
-pub const PHASE_SPLIT_HEADER: &str = "phase_split,episodes,c_total_mean,c_total_std,c_total_ci95,run,episodes_trained,episodes_planned,first_seed";
+pub const PHASE_SPLIT_HEADER: &str = "phase_split,episodes,c_total_mean,c_total_std,c_total_ci95,run,episodes_trained,episodes_planned,policy_episode,first_seed";
 /// `episodes.csv`.
 pub const EPISODES_HEADER: &str = "scheme,seed,episode,c_total,wn_min_data,wn_cmin_met,uav_min_end_battery_j,uav_battery_ok,safety_violations";
 /// `slots.csv`.

@@ -98,6 +98,12 @@
 #                      cart_pot300_logwdc3's reward (log data term, ξ2 = 3, κ = 300)
 #   demo50_bc100_cart_pot300_logwdc3_decay500_sd20  the previous with ξ4 = 20 (a slot with
 #                      another UAV closer than d_min costs 20, not 1: about two slots' reward)
+#   <variant>_val      any variant above with a validation every 10 episodes on 20 episodes
+#                      (train.validate_every = 10, train.validate_episodes = 20, seeds
+#                      2000001–2000020, the constrained score) and schemes.test_checkpoint =
+#                      "best": the training is the variant's own, bit for bit; eval with the
+#                      run's config.toml plays the best validated policy, and with
+#                      --set 'schemes.test_checkpoint="last"' the last one
 # EPISODES (default 2000) sets the training episodes.
 # Evaluation (10 test episodes, the seeds of §4):
 #   mahdrl eval --config runs/study_var/V/seed1/config.toml --checkpoint runs/study_var/V \
@@ -105,7 +111,8 @@
 M=${MAHDRL:-/work/main/runs/study_var/mahdrl}
 CFG=/work/main/configs/example.toml
 variant=$1; shift
-case $variant in
+base=${variant%_val}
+case $base in
   battery20) SETS=(--set 'reward.xi=[20000,0.01,1e-6,1]' --set reward.battery_penalty=20) ;;
   xi1_2e3)   SETS=(--set 'reward.xi=[2000,0.01,1e-6,1]') ;;
   battery20_slot) SETS=(--set 'reward.xi=[20000,0.01,1e-6,1]' --set reward.battery_penalty=20 --set observe.slot_index=true) ;;
@@ -155,6 +162,9 @@ case $variant in
   battery20_xi1_2e3) SETS=(--set reward.battery_penalty=20 --set 'reward.xi=[2000,0.01,1e-6,1]') ;;
   *) echo "unknown variant $variant" >&2; exit 2 ;;
 esac
+if [ "$base" != "$variant" ]; then
+  SETS+=(--set train.validate_every=10 --set train.validate_episodes=20 --set 'schemes.test_checkpoint="best"')
+fi
 # sac.n_step = 1 (the default until §13) unless the variant sets it: a later --set wins.
 SETS=(--set sac.n_step=1 "${SETS[@]}")
 for s in "$@"; do
