@@ -122,12 +122,12 @@ fn every_run_of_a_seed_study_gets_its_own_row_named_by_its_path() {
             "random"
         ]
     );
-    assert_eq!(rows[0][9..], ["seed1/mahdrl", "2", "2"]);
-    assert_eq!(rows[1][9..], ["seed2/mahdrl", "2", "2"]);
+    assert_eq!(rows[0][9..], ["seed1/mahdrl", "2", "2", "2"]);
+    assert_eq!(rows[1][9..], ["seed2/mahdrl", "2", "2", "2"]);
     for (r, dir) in [(&rows[2], "seed1"), (&rows[3], "seed2")] {
         assert_eq!(r[9], format!("{dir}/phase-division/T{}", r[8]), "{r:?}");
     }
-    assert_eq!(rows[4][8..], ["", "", "", ""], "greedy: no run");
+    assert_eq!(rows[4][8..], ["", "", "", "", ""], "greedy: no run");
 
     // phase_split.csv: each search's T̄ runs, every one named.
     let (h, splits) = csv(&all.join("phase_split.csv"));
@@ -213,9 +213,11 @@ fn an_unfinished_run_is_noted_on_stderr_and_in_eval_csv() {
     );
     let (_, rows) = csv(&out.join("eval.csv"));
     assert_eq!(rows[0][0], "mahdrl");
-    assert_eq!(rows[0][9..], [".", &done.to_string(), "1000"]);
+    // policy_episode: the checkpoint's episodes.
+    let done = done.to_string();
+    assert_eq!(rows[0][9..], [".", &done, "1000", &done]);
     assert_eq!(rows[1][0], "greedy");
-    assert_eq!(rows[1][9..], ["", "", ""]);
+    assert_eq!(rows[1][9..], ["", "", "", ""]);
 }
 
 #[test]
@@ -332,7 +334,7 @@ fn phase_division_chooses_t_on_validation_episodes_and_reports_it_on_the_evaluat
     let ts: Vec<&str> = splits.iter().map(|r| r[0].as_str()).collect();
     assert_eq!(ts, ["4", "8"]);
     for r in &splits {
-        assert_eq!((r[1].as_str(), r[8].as_str()), ("2", "1000003"), "{r:?}");
+        assert_eq!((r[1].as_str(), r[9].as_str()), ("2", "1000003"), "{r:?}");
     }
     // The first T̄ with the highest validation mean is reported, under its own run.
     let mean = |r: &Vec<String>| r[2].parse::<f64>().unwrap();
@@ -375,7 +377,7 @@ fn phase_division_chooses_t_on_validation_episodes_and_reports_it_on_the_evaluat
         .fold(&old_splits[0], |b, r| if mean(r) > mean(b) { r } else { b });
     assert_eq!(old[8], old_best[0]);
     assert_eq!(old[1..5], old_best[1..5]);
-    assert!(old_splits.iter().all(|r| r[8] == "1000001"));
+    assert!(old_splits.iter().all(|r| r[9] == "1000001"));
     // A different validation count.
     let (_, three) = eval_phase_division(
         &run,
@@ -383,7 +385,7 @@ fn phase_division_chooses_t_on_validation_episodes_and_reports_it_on_the_evaluat
         &["--episodes", "2", "--validation-episodes", "3"],
     );
     assert!(
-        three.iter().all(|r| r[1] == "3" && r[8] == "1000003"),
+        three.iter().all(|r| r[1] == "3" && r[9] == "1000003"),
         "{three:?}"
     );
     // No room for the validation seeds: refused, unless T̄ is chosen on the evaluation
