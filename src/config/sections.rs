@@ -646,6 +646,9 @@ pub struct SchemesConfig {
     pub test_tier2: TestTier2,
     /// Which policy of a trained run the test stage plays (`schemes.test_checkpoint`).
     pub test_checkpoint: TestCheckpoint,
+    /// Our addition: the learned schemes' tier-1 actions pass the separation shield
+    /// (`schemes::shield`) in training and test; false: the paper's (ξ4·b_SD only).
+    pub separation_shield: bool,
 }
 
 /// Which policy of a trained run the test stage plays (`schemes.test_checkpoint`).
@@ -665,6 +668,7 @@ impl Default for SchemesConfig {
             test_tier1: TestTier1::Mean,
             test_tier2: TestTier2::Learned,
             test_checkpoint: TestCheckpoint::Last,
+            separation_shield: false,
         }
     }
 }

@@ -2,7 +2,8 @@
 //! deterministically (SAC: tanh(mean); DDPG: μ(o); or, with `schemes.test_tier1 =
 //! "sample"`, as in training, from a stream per episode and UAV), tier 2 follows the scheme's rule
 //! (greedy DQN or random orders; with `schemes.test_tier2 = "random"` random orders for every
-//! scheme), and the scheme's masks apply. Training (Algorithm 1)
+//! scheme), and the scheme's masks apply, then, where `schemes.separation_shield` is on,
+//! the separation shield ([`super::shield`]). Training (Algorithm 1)
 //! lives in `crate::train`, which builds the learners this controller is given.
 
 use super::kind::{Mask, Tier2Kind, Tier2Rule};
@@ -52,6 +53,9 @@ pub struct LearnedController {
     obs: Vec<f32>,
     q: Vec<f32>,
     squashed: [f32; ACTION_DIM],
+    /// Whether the separation shield applies (`schemes.separation_shield`), and its output.
+    shield: bool,
+    replaced: Vec<Option<[f32; ACTION_DIM]>>,
     /// The stream of the random tier-2 rule (`random-wdc`).
     rng: ChaCha8Rng,
 }
@@ -66,6 +70,7 @@ impl LearnedController {
         tier2: Vec<Box<dyn Tier2Learner>>,
         test_tier1: TestTier1,
         test_tier2: TestTier2,
+        separation_shield: bool,
     ) -> Result<Self> {
         let Some(own_tier2) = mask.scheme.tier2() else {
             bail!("scheme `{}` has no learners", mask.scheme);
@@ -86,6 +91,8 @@ impl LearnedController {
             obs: Vec::new(),
             q: Vec::new(),
             squashed: [0.0; ACTION_DIM],
+            shield: separation_shield,
+            replaced: Vec::new(),
             rng: ChaCha8Rng::seed_from_u64(0),
         })
     }
@@ -119,6 +126,10 @@ impl Controller for LearnedController {
             .with_context(|| format!("UAV {}", u + 1))?;
         }
         self.mask.tier1(env, actions);
+        if self.shield {
+            self.replaced.resize(actions.len(), None);
+            super::shield::separate(env, actions, &mut self.replaced);
+        }
         Ok(())
     }
 

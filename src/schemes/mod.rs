@@ -12,6 +12,7 @@ pub mod heuristics;
 pub mod kind;
 pub mod learned;
 pub mod ordered;
+pub mod shield;
 pub mod trace;
 
 use crate::config::Config;

@@ -80,6 +80,8 @@ struct Scratch {
     /// Q-values of one tier-2 observation.
     q: Vec<f32>,
     squashed: Vec<[f32; ACTION_DIM]>,
+    /// The separation shield's replacements of the slot (`schemes.separation_shield`).
+    replaced: Vec<Option<[f32; ACTION_DIM]>>,
     /// Confirmed associations of the slot: (u, k, w, reward).
     pending: Vec<(usize, usize, usize, f32)>,
     epsilon: f64,
@@ -105,6 +107,7 @@ impl Scratch {
             next2: vec![0.0; env.tier2_obs_len()],
             q: vec![0.0; env.p.wns],
             squashed: vec![[0.0; ACTION_DIM]; u_n],
+            replaced: vec![None; u_n],
             pending: Vec::with_capacity(k_n * u_n),
             epsilon: 0.0,
             ret_sac: 0.0,
@@ -497,7 +500,7 @@ impl Controller for Learning {
     /// Algorithm 1, line 6: the central state, then each UAV's exploring action (during the
     /// first `train.random_steps` slots of the run a uniform draw in (−1, 1)³ from the
     /// trainer's RNG, or the greedy reference's action as its squashed pre-image), then the
-    /// scheme's mask.
+    /// scheme's mask and, where on, the separation shield (its replacement is stored).
     fn tier1(&mut self, env: &Env, actions: &mut [Tier1Action]) -> Result<()> {
         let sc = &mut self.scratch;
         let o1 = env.tier1_obs_len();
@@ -536,6 +539,15 @@ impl Controller for Learning {
             }
         }
         self.mask.tier1(env, actions);
+        if self.cfg.schemes.separation_shield {
+            crate::schemes::shield::separate(env, actions, &mut sc.replaced);
+            for (u, r) in sc.replaced.iter().enumerate() {
+                if let Some(s) = r {
+                    // The flown replacement is stored, with the actor's own WET entry.
+                    sc.squashed[u] = [s[0], s[1], sc.squashed[u][2]];
+                }
+            }
+        }
         sc.pending.clear();
         Ok(())
     }
