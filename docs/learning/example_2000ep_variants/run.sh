@@ -98,6 +98,8 @@
 #                      cart_pot300_logwdc3's reward (log data term, ξ2 = 3, κ = 300)
 #   demo50_bc100_cart_pot300_logwdc3_decay500_sd20  the previous with ξ4 = 20 (a slot with
 #                      another UAV closer than d_min costs 20, not 1: about two slots' reward)
+#   <variant>_shield   any variant above with schemes.separation_shield = true (a UAV that would
+#                      come within d_min of a lower-index one is turned or stopped)
 #   <variant>_val      any variant above with a validation every 10 episodes on 20 episodes
 #                      (train.validate_every = 10, train.validate_episodes = 20, seeds
 #                      2000001–2000020, the constrained score) and schemes.test_checkpoint =
@@ -111,7 +113,12 @@
 M=${MAHDRL:-/work/main/runs/study_var/mahdrl}
 CFG=/work/main/configs/example.toml
 variant=$1; shift
+# Suffixes, in this order: _shield, then _val.
 base=${variant%_val}
+validate=$([ "$base" != "$variant" ] && echo 1)
+shielded=${base%_shield}
+shield=$([ "$shielded" != "$base" ] && echo 1)
+base=$shielded
 case $base in
   battery20) SETS=(--set 'reward.xi=[20000,0.01,1e-6,1]' --set reward.battery_penalty=20) ;;
   xi1_2e3)   SETS=(--set 'reward.xi=[2000,0.01,1e-6,1]') ;;
@@ -162,7 +169,10 @@ case $base in
   battery20_xi1_2e3) SETS=(--set reward.battery_penalty=20 --set 'reward.xi=[2000,0.01,1e-6,1]') ;;
   *) echo "unknown variant $variant" >&2; exit 2 ;;
 esac
-if [ "$base" != "$variant" ]; then
+if [ -n "$shield" ]; then
+  SETS+=(--set schemes.separation_shield=true)
+fi
+if [ -n "$validate" ]; then
   SETS+=(--set train.validate_every=10 --set train.validate_episodes=20 --set 'schemes.test_checkpoint="best"')
 fi
 # sac.n_step = 1 (the default until §13) unless the variant sets it: a later --set wins.

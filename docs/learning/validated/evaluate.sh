@@ -1,0 +1,66 @@
+#!/bin/bash
+# Tests every finished run of docs/learning.md §23 (network example, validation during
+# training) on the 10 episodes of --seed 77 with the run's own config.toml, twice: the best
+# validated policy (the runs' schemes.test_checkpoint = "best") into
+# runs/study_var/<variant>/seed<S>_eval_best, and the last one
+# (--set 'schemes.test_checkpoint="last"') into …_eval_last. Then the gate tables of both, the
+# check that validation left training unchanged (train.csv against §21's and §22's runs of
+# the same variant without validation), summarise.py's tables, and the curves.
+# Binary: $MAHDRL (default runs/bin/mahdrl_v3). From the repository root.
+M=${MAHDRL:-runs/bin/mahdrl_v3}
+D=docs/learning/validated
+G=docs/learning/example_2000ep_variants/gate.py
+RUNS="cart_pot300_logwdc3_val demo50_bc100_cart_pot300_logwdc3_decay500_val
+      cart_pot300_logwdc3_shield_val demo50_bc100_cart_pot300_logwdc3_decay500_shield_val"
+. docs/learning/example_2000ep_variants/finished.sh
+best=() last=()
+for run in $RUNS; do
+  for s in 1 2 3 4 5 6; do
+    r=runs/study_var/$run/seed$s
+    finished $r || continue
+    [ -f ${r}_eval_best/episodes.csv ] || $M --threads 1 eval --config $r/config.toml \
+      --checkpoint $r --schemes mahdrl --seed 77 --episodes 10 --out ${r}_eval_best --force > /dev/null
+    [ -f ${r}_eval_last/episodes.csv ] || $M --threads 1 eval --config $r/config.toml \
+      --set 'schemes.test_checkpoint="last"' --checkpoint $r --schemes mahdrl --seed 77 \
+      --episodes 10 --out ${r}_eval_last --force > /dev/null
+    best+=("${run}_seed$s=${r}_eval_best")
+    last+=("${run}_seed$s=${r}_eval_last")
+    cp $r/train.csv $D/${run}_seed${s}_train.csv
+    cp $r/validate.csv $D/${run}_seed${s}_validate.csv
+    cp ${r}_eval_best/eval.csv $D/${run}_seed${s}_eval_best_seed77.csv
+    cp ${r}_eval_last/eval.csv $D/${run}_seed${s}_eval_last_seed77.csv
+  done
+done
+python3 $G 4 2123 "${best[@]}" > $D/gate_best_seed77.csv
+python3 $G 4 2123 "${last[@]}" > $D/gate_last_seed77.csv
+cat $D/gate_*_seed77.csv
+# The runs without validation of §21 (cartesian/) and §22 (cart_logwdc/): every column of
+# train.csv but elapsed_s must be equal, compared as text (a NaN cell equals a NaN cell).
+python3 - <<'PY' | tee $D/unchanged_training.txt
+import os
+import pandas as pd
+pairs = {"cart_pot300_logwdc3_val": "docs/learning/cartesian/cart_pot300_logwdc3",
+         "demo50_bc100_cart_pot300_logwdc3_decay500_val":
+             "docs/learning/cart_logwdc/demo50_bc100_cart_pot300_logwdc3_decay500"}
+for run, old in pairs.items():
+    for s in range(1, 7):
+        new, ref = f"docs/learning/validated/{run}_seed{s}_train.csv", f"{old}_seed{s}_train.csv"
+        if not (os.path.exists(new) and os.path.exists(ref)):
+            continue
+        a, b = (pd.read_csv(p, dtype=str, keep_default_na=False).drop(columns="elapsed_s") for p in (new, ref))
+        same = (a == b).all(axis=1) if len(a) == len(b) else pd.Series([False])
+        print(f"{run} seed {s}: {same.sum()} of {len(b)} episodes identical to {ref} in every column but elapsed_s")
+PY
+python3 $D/summarise.py $RUNS
+# Training curves, one line per variant (mean over seeds, 95 % band).
+P=$(mktemp -d)
+for run in $RUNS; do
+  for f in $D/${run}_seed*_train.csv; do
+    [ -f $f ] || continue
+    s=${f%_train.csv}; s=${s##*_seed}
+    mkdir -p $P/${run}_seed$s
+    sed "2,\$s/^mahdrl,/$run,/" $f > $P/${run}_seed$s/train.csv
+  done
+done
+$M plot curves --input $P --window 50 --out $D/training_curves.png
+rm -r $P
