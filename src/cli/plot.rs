@@ -37,12 +37,16 @@ pub enum PlotCommand {
         /// train.csv files.
         #[arg(long, value_name = "RUN_OR_DIR", required = true, num_args = 1..)]
         input: Vec<PathBuf>,
-        /// The train.csv column to draw.
+        /// The column to draw.
         #[arg(long, default_value = "c_total")]
         column: String,
-        /// Episodes of the rolling mean.
+        /// Rows (episodes, or validations) of the rolling mean.
         #[arg(long, default_value_t = 20)]
         window: usize,
+        /// The file of each run: train.csv (training episodes) or validate.csv (the test
+        /// stage on the validation episodes, train.validate_every).
+        #[arg(long, value_enum, default_value = "train")]
+        source: plot::CurveSource,
         #[command(flatten)]
         figure: FigureArgs,
     },
@@ -126,9 +130,10 @@ pub fn run(cmd: PlotCommand) -> Result<()> {
             input,
             column,
             window,
+            source,
             figure,
         } => {
-            let curves = plot::read_curves(&input, &column, window)?;
+            let curves = plot::read_curves(&input, &column, window, source)?;
             plot::draw_curves(&curves, &figure.figure())?;
             figure.out
         }

@@ -1,7 +1,7 @@
 //! One drawing function per figure, each taking the series of [`super::read`].
 
 use super::read::{
-    BandSeries, Bar, Bars, Curves, NodeTraces, SlotCurves, SweepLines, Trajectories,
+    BandSeries, Bar, Bars, CurveSource, Curves, NodeTraces, SlotCurves, SweepLines, Trajectories,
 };
 use super::{write_figure, Figure, FAMILY};
 use anyhow::{anyhow, bail, Result};
@@ -248,13 +248,21 @@ fn column_label(column: &str) -> String {
 pub fn draw_curves(curves: &Curves, fig: &Figure) -> Result<()> {
     let caption = format!(
         "Line: mean across seeds (runs) of each run's rolling mean of {} over the last {} \
-         episodes. Band: 95 % Student-t interval of that mean across seeds, \
+         {}. Band: 95 % Student-t interval of that mean across seeds, \
          t(0.975, n−1)·s/√n with n seeds and s their sample standard deviation.{}",
         curves.column,
         curves.window,
+        match curves.source {
+            CurveSource::Train => "episodes",
+            CurveSource::Validate =>
+                "validations (validate.csv: the test stage on the validation episodes)",
+        },
         no_band_note(&curves.series, "seed")
     );
-    let title = format!("Training: {} per episode", curves.column);
+    let title = match curves.source {
+        CurveSource::Train => format!("Training: {} per episode", curves.column),
+        CurveSource::Validate => format!("Validation: {} of the test stage", curves.column),
+    };
     render!(fig, |root| {
         let area = with_caption(root, &caption)?;
         band_chart(

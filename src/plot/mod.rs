@@ -8,8 +8,8 @@ pub mod read;
 pub use draw::{draw_bars, draw_curves, draw_nodes, draw_slots, draw_sweep, draw_trajectories};
 pub use read::{
     read_bars, read_curves, read_nodes, read_slots, read_sweep, read_trajectories, BandPoint,
-    BandSeries, Bar, Bars, Curves, NodeTrace, NodeTraces, SlotCurves, SweepLines, Trajectories,
-    UavPath,
+    BandSeries, Bar, Bars, CurveSource, Curves, NodeTrace, NodeTraces, SlotCurves, SweepLines,
+    Trajectories, UavPath,
 };
 
 use anyhow::{bail, Context, Result};

@@ -63,4 +63,15 @@ for run in $RUNS; do
   done
 done
 $M plot curves --input $P --window 50 --out $D/training_curves.png
+# Validation curves (the test stage on the 20 validation episodes every 10 training episodes)
+for run in $RUNS; do
+  for f in $D/${run}_seed*_validate.csv; do
+    [ -f $f ] || continue
+    s=${f%_validate.csv}; s=${s##*_seed}
+    cp $f $P/${run}_seed$s/validate.csv
+  done
+done
+$M plot curves --source validate --input $P --window 5 --out $D/validation_curves.png
+$M plot curves --source validate --input $P --column constraints_met --window 5 \
+  --out $D/validation_curves_constraints_met.png
 rm -r $P

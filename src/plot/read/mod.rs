@@ -41,7 +41,29 @@ pub struct BandSeries {
 pub struct Curves {
     pub column: String,
     pub window: usize,
+    /// What the curves are of: the training episodes or the validations.
+    pub source: CurveSource,
     pub series: Vec<BandSeries>,
+}
+
+/// The file of a run that learning curves are read from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum CurveSource {
+    /// `train.csv`: one point per training episode (episodes 1, 2, … in order).
+    Train,
+    /// `validate.csv` (`train.validate_every`): one point per validation, at the training
+    /// episodes it followed; the scheme is the one of the run's `train.csv`.
+    Validate,
+}
+
+impl CurveSource {
+    /// The file's name in a run folder.
+    pub fn file(self) -> &'static str {
+        match self {
+            CurveSource::Train => "train.csv",
+            CurveSource::Validate => "validate.csv",
+        }
+    }
 }
 
 /// C_total accumulated over the slots of the test stage (Fig. 5), mean over episodes.
@@ -260,8 +282,13 @@ impl ByScheme {
 /// Every `train.csv` at or below each input (a run folder, a folder above runs, or the file
 /// itself), in path order; `checkpoints/` folders are not searched.
 pub fn find_train_csvs(inputs: &[PathBuf]) -> Result<Vec<PathBuf>> {
-    fn walk(dir: &Path, out: &mut Vec<PathBuf>) -> Result<()> {
-        let csv = dir.join("train.csv");
+    find_run_csvs(inputs, "train.csv")
+}
+
+/// Every file named `name` at or below each input, as [`find_train_csvs`].
+fn find_run_csvs(inputs: &[PathBuf], name: &str) -> Result<Vec<PathBuf>> {
+    fn walk(dir: &Path, name: &str, out: &mut Vec<PathBuf>) -> Result<()> {
+        let csv = dir.join(name);
         if csv.is_file() {
             out.push(csv);
             return Ok(());
@@ -273,7 +300,7 @@ pub fn find_train_csvs(inputs: &[PathBuf]) -> Result<Vec<PathBuf>> {
             .collect();
         subdirs.sort();
         for d in subdirs {
-            walk(&d, out)?;
+            walk(&d, name, out)?;
         }
         Ok(())
     }
@@ -283,9 +310,9 @@ pub fn find_train_csvs(inputs: &[PathBuf]) -> Result<Vec<PathBuf>> {
             out.push(input.clone());
         } else if input.is_dir() {
             let before = out.len();
-            walk(input, &mut out)?;
+            walk(input, name, &mut out)?;
             if out.len() == before {
-                bail!("{}: no train.csv at or below this folder", input.display());
+                bail!("{}: no {name} at or below this folder", input.display());
             }
         } else {
             bail!("{}: no such file or folder", input.display());
@@ -294,25 +321,57 @@ pub fn find_train_csvs(inputs: &[PathBuf]) -> Result<Vec<PathBuf>> {
     Ok(out)
 }
 
-/// Learning curves of `column` from the `train.csv` files at or below `inputs`: each run's
-/// rolling mean over the last `window` episodes (fewer at the start; non-finite values are
-/// left out of a window), then per scheme and episode the mean and 95 % t interval across
-/// runs (the seeds).
-pub fn read_curves(inputs: &[PathBuf], column: &str, window: usize) -> Result<Curves> {
+/// The scheme of the run whose `validate.csv` is `path`: its `train.csv`'s first row's.
+fn scheme_beside(path: &Path) -> Result<String> {
+    let train = path.with_file_name("train.csv");
+    let mut t = Table::open(&train)
+        .with_context(|| format!("{}: the scheme of its run", path.display()))?;
+    let c = t.column("scheme")?;
+    let mut scheme = None;
+    t.for_each(|row| {
+        if scheme.is_none() {
+            scheme = Some(row.str(c).to_string());
+        }
+        Ok(())
+    })?;
+    scheme.with_context(|| format!("{}: no rows, so no scheme", train.display()))
+}
+
+/// Learning curves of `column` from the `source` files (`train.csv` or `validate.csv`) at
+/// or below `inputs`: each run's rolling mean over its last `window` rows (fewer at the
+/// start; non-finite values are left out of a window), then per scheme and episode the
+/// mean and 95 % t interval across runs (the seeds).
+pub fn read_curves(
+    inputs: &[PathBuf],
+    column: &str,
+    window: usize,
+    source: CurveSource,
+) -> Result<Curves> {
     if window == 0 {
         bail!("--window must be at least 1");
     }
     let mut acc = ByScheme::default();
     let mut recent = std::collections::VecDeque::with_capacity(window);
-    for path in find_train_csvs(inputs)? {
+    for path in find_run_csvs(inputs, source.file())? {
         let mut t = Table::open(&path)?;
-        let (c_scheme, c_episode, c_value) =
-            (t.column("scheme")?, t.column("episode")?, t.column(column)?);
+        let beside = match source {
+            CurveSource::Train => None,
+            CurveSource::Validate => Some(scheme_beside(&path)?),
+        };
+        let c_scheme = match beside {
+            None => Some(t.column("scheme")?),
+            Some(_) => None,
+        };
+        let (c_episode, c_value) = (t.column("episode")?, t.column(column)?);
         let mut run_scheme: Option<(usize, String)> = None;
         let mut last_episode = 0;
         recent.clear();
         t.for_each(|row| {
-            let scheme = row.str(c_scheme);
+            let scheme = match (c_scheme, &beside) {
+                (Some(c), _) => row.str(c),
+                (None, Some(s)) => s.as_str(),
+                (None, None) => unreachable!("a column or the scheme beside"),
+            };
             let s = match &run_scheme {
                 Some((s, name)) if name == scheme => *s,
                 Some((_, name)) => bail!(
@@ -328,12 +387,19 @@ pub fn read_curves(inputs: &[PathBuf], column: &str, window: usize) -> Result<Cu
                 }
             };
             let episode = row.index(c_episode)?;
-            if episode != last_episode + 1 {
+            let in_order = match source {
+                CurveSource::Train => episode == last_episode + 1,
+                CurveSource::Validate => episode > last_episode,
+            };
+            if !in_order {
+                let expected = match source {
+                    CurveSource::Train => format!("expected {}", last_episode + 1),
+                    CurveSource::Validate => format!("expected more than {last_episode}"),
+                };
                 bail!(
-                    "{}: line {}: episode {episode} follows episode {last_episode} (expected {})",
+                    "{}: line {}: episode {episode} follows episode {last_episode} ({expected})",
                     path.display(),
-                    row.line(),
-                    last_episode + 1
+                    row.line()
                 );
             }
             last_episode = episode;
@@ -350,11 +416,15 @@ pub fn read_curves(inputs: &[PathBuf], column: &str, window: usize) -> Result<Cu
     }
     let series = acc.into_series();
     if series.iter().all(|s| s.points.is_empty()) {
-        bail!("no finite value of column `{column}` in the train.csv files found");
+        bail!(
+            "no finite value of column `{column}` in the {} files found",
+            source.file()
+        );
     }
     Ok(Curves {
         column: column.to_string(),
         window,
+        source,
         series,
     })
 }

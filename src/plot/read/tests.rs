@@ -39,7 +39,7 @@ fn rolling_mean_and_band_across_seeds_by_hand() {
         "s1/b/checkpoints/train.csv",
         &train_csv("b", &[99.0]),
     );
-    let c = read_curves(&[d.path().to_path_buf()], "c_total", 2).unwrap();
+    let c = read_curves(&[d.path().to_path_buf()], "c_total", 2, CurveSource::Train).unwrap();
     assert_eq!(c.series.len(), 2);
     // Order of first appearance in path order: s1/a, s1/b, s2/a.
     let (a, b) = (&c.series[0], &c.series[1]);
@@ -71,17 +71,17 @@ fn nan_values_are_left_out_of_the_window_and_all_nan_is_refused() {
         "r/train.csv",
         "scheme,episode,c_total\na,1,NaN\na,2,4\na,3,6\n",
     );
-    let c = read_curves(&[d.path().join("r")], "c_total", 2).unwrap();
+    let c = read_curves(&[d.path().join("r")], "c_total", 2, CurveSource::Train).unwrap();
     // Episode 1: nothing finite → no point; 2: mean(4) = 4; 3: mean(4, 6) = 5.
     let pts: Vec<(f64, f64)> = c.series[0].points.iter().map(|p| (p.x, p.mean)).collect();
     assert_eq!(pts, vec![(2.0, 4.0), (3.0, 5.0)]);
-    let e = read_curves(&[d.path().join("r")], "missing", 2).unwrap_err();
+    let e = read_curves(&[d.path().join("r")], "missing", 2, CurveSource::Train).unwrap_err();
     assert!(
         format!("{e:#}").contains("train.csv: no column `missing`"),
         "{e:#}"
     );
     write(d.path(), "n/train.csv", &train_csv("a", &[1.0, 2.0]));
-    let e = read_curves(&[d.path().join("n")], "alpha", 3).unwrap_err();
+    let e = read_curves(&[d.path().join("n")], "alpha", 3, CurveSource::Train).unwrap_err();
     assert!(
         format!("{e:#}").contains("no finite value of column `alpha`"),
         "{e:#}"
@@ -96,14 +96,14 @@ fn out_of_order_episodes_and_bad_numbers_name_the_line() {
         "train.csv",
         "scheme,episode,c_total\na,1,1\na,3,2\n",
     );
-    let e = read_curves(std::slice::from_ref(&p), "c_total", 2).unwrap_err();
+    let e = read_curves(std::slice::from_ref(&p), "c_total", 2, CurveSource::Train).unwrap_err();
     let msg = format!("{e:#}");
     assert!(
         msg.ends_with("train.csv: line 3: episode 3 follows episode 1 (expected 2)"),
         "{msg}"
     );
     write(d.path(), "train.csv", "scheme,episode,c_total\na,1,x\n");
-    let e = read_curves(&[p], "c_total", 2).unwrap_err();
+    let e = read_curves(&[p], "c_total", 2, CurveSource::Train).unwrap_err();
     assert!(format!("{e:#}").ends_with("train.csv: line 2: column `c_total`: `x` is not a number"));
 }
 
@@ -214,4 +214,59 @@ fn bars_use_the_row_interval_for_one_row_and_t_across_rows_for_several() {
     assert!(close(m.mean, 12.0) && close(m.half.unwrap(), 2.0 * 12.706204736174698));
     assert_eq!((two.bars[1].name.as_str(), two.bars[1].rows), ("g", 1));
     drop(b);
+}
+
+#[test]
+fn validation_curves_take_the_scheme_of_the_run_and_its_validation_episodes() {
+    let d = tempfile::tempdir().unwrap();
+    let header = "episode,c_total,wn_min_data,wn_cmin_met,uav_min_end_battery_j,uav_battery_ok,safety_violations,constraints_met,score,best";
+    for (run, values) in [("s1", [100.0, 300.0, 200.0]), ("s2", [300.0, 500.0, 600.0])] {
+        write(
+            d.path(),
+            &format!("{run}/train.csv"),
+            &train_csv("mahdrl", &[1.0; 25]),
+        );
+        let mut v = format!("{header}\n");
+        for (i, c) in values.iter().enumerate() {
+            v += &format!("{},{c},0,0,0,1,0,0,0,0\n", 10 * (i + 1));
+        }
+        write(d.path(), &format!("{run}/validate.csv"), &v);
+    }
+    let c = read_curves(
+        &[d.path().to_path_buf()],
+        "c_total",
+        2,
+        CurveSource::Validate,
+    )
+    .unwrap();
+    assert_eq!(c.series.len(), 1);
+    assert_eq!(
+        (c.series[0].name.as_str(), c.series[0].samples),
+        ("mahdrl", 2)
+    );
+    // Rolling means over 2 validations: s1 → 100, 200, 250; s2 → 300, 400, 550; across
+    // the seeds 200, 300, 400 at training episodes 10, 20, 30.
+    let pts: Vec<(f64, f64)> = c.series[0].points.iter().map(|p| (p.x, p.mean)).collect();
+    assert_eq!(pts, vec![(10.0, 200.0), (20.0, 300.0), (30.0, 400.0)]);
+    // Out of order, and without a train.csv beside it: refused, naming the file.
+    write(d.path(), "s3/train.csv", &train_csv("mahdrl", &[1.0]));
+    write(
+        d.path(),
+        "s3/validate.csv",
+        &format!("{header}\n20,1,0,0,0,1,0,0,0,0\n10,1,0,0,0,1,0,0,0,0\n"),
+    );
+    let e = read_curves(&[d.path().join("s3")], "c_total", 2, CurveSource::Validate).unwrap_err();
+    assert!(
+        format!("{e:#}").contains(
+            "validate.csv: line 3: episode 10 follows episode 20 (expected more than 20)"
+        ),
+        "{e:#}"
+    );
+    write(
+        d.path(),
+        "s4/validate.csv",
+        &format!("{header}\n10,1,0,0,0,1,0,0,0,0\n"),
+    );
+    let e = read_curves(&[d.path().join("s4")], "c_total", 2, CurveSource::Validate).unwrap_err();
+    assert!(format!("{e:#}").contains("the scheme of its run"), "{e:#}");
 }
