@@ -6,8 +6,8 @@
 # (--set 'schemes.test_checkpoint="last"') into …_eval_last. Then the gate tables of both, the
 # check that validation left training unchanged (train.csv against §21's and §22's runs of
 # the same variant without validation), summarise.py's tables, and the curves.
-# Binary: $MAHDRL (default runs/bin/mahdrl_v3). From the repository root.
-M=${MAHDRL:-runs/bin/mahdrl_v3}
+# Binary: $MAHDRL (default runs/bin/mahdrl_v4, a copy of this commit's build). From the repository root.
+M=${MAHDRL:-runs/bin/mahdrl_v4}
 D=docs/learning/validated
 G=docs/learning/example_2000ep_variants/gate.py
 RUNS="cart_pot300_logwdc3_val demo50_bc100_cart_pot300_logwdc3_decay500_val
