@@ -8,16 +8,25 @@
 #   cart_pot300_logwdc3  the network example's best setting of §21: reward.xi = [2e3, 3, 1e-6, 1],
 #                        reward.wdc_form = "log", reward.potential_weight = 300,
 #                        sac.speed_map = "cartesian"
+#   <variant>_val        the variant with a validation every 10 episodes on 20 episodes
+#                        (train.validate_every = 10, train.validate_episodes = 20, seeds
+#                        2000001–2000020) and schemes.test_checkpoint = "best" (docs/learning.md
+#                        §23): the variant's training, bit for bit
 # Evaluation: evaluate.sh.
 set -u
 M=${MAHDRL:-target/release/mahdrl}
 EPISODES=${EPISODES:-2000}
 variant=$1; shift
-case $variant in
+base=${variant%_val}
+case $base in
   defaults) SETS=(); dir=runs/paper ;;
   cart_pot300_logwdc3) SETS=(--set 'reward.xi=[2000,3,1e-6,1]' --set reward.potential_weight=300 --set 'reward.wdc_form="log"' --set 'sac.speed_map="cartesian"'); dir=runs/paper/$variant ;;
   *) echo "unknown variant $variant" >&2; exit 2 ;;
 esac
+if [ "$base" != "$variant" ]; then
+  SETS+=(--set train.validate_every=10 --set train.validate_episodes=20 --set 'schemes.test_checkpoint="best"')
+  dir=runs/paper/$variant
+fi
 mkdir -p $dir
 for s in "$@"; do
   out=$dir/seed$s
