@@ -11,7 +11,7 @@ M=${MAHDRL:-runs/bin/mahdrl_v4}
 D=docs/learning/validated
 G=docs/learning/example_2000ep_variants/gate.py
 RUNS="cart_pot300_logwdc3_val demo50_bc100_cart_pot300_logwdc3_decay500_val
-      cart_pot300_logwdc3_shield_val demo50_bc100_cart_pot300_logwdc3_decay500_shield_val"
+      demo50_bc100_cart_pot300_logwdc3_decay500_shield_val"
 . docs/learning/example_2000ep_variants/finished.sh
 best=() last=()
 for run in $RUNS; do
