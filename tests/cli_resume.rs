@@ -182,6 +182,22 @@ fn finish(mut child: Child, lines: mpsc::Receiver<String>) -> (Option<i32>, Stri
     (st.code(), rest.join("\n"))
 }
 
+/// Starts `cmd` (a run of `n` episodes into `run`), sends `signal` once train.csv holds
+/// `rows` rows, and returns the episodes it stopped after (status 130, fewer than `n`).
+fn stop_after_rows(cmd: &[String], run: &Path, rows: usize, signal: &str, n: usize) -> usize {
+    let mut child = spawn(cmd);
+    let lines = stderr_lines(&mut child);
+    wait_for(&mut child, &format!("{rows} rows"), || {
+        data_rows(&run.join("train.csv")) >= rows
+    });
+    send(signal, &child);
+    let (code, e) = finish(child, lines);
+    assert_eq!(code, Some(130), "{e}");
+    let k = data_rows(&run.join("train.csv"));
+    assert!((rows..n).contains(&k), "stopped after {k} episodes");
+    k
+}
+
 // ---------------------------------------------------------------- resume fallback
 
 /// `LATEST` missing, `LATEST` naming a folder that is not there, and `LATEST` naming a
@@ -437,16 +453,7 @@ fn a_resumed_run_validates_as_the_uninterrupted_one() {
     let a = tmp.path().join("a");
     ok(&train(&sets, n, &a, &[]));
     let b = tmp.path().join("b");
-    let mut child = spawn(&train(&sets, n, &b, &[]));
-    let lines = stderr_lines(&mut child);
-    wait_for(&mut child, "3 rows", || {
-        data_rows(&b.join("train.csv")) >= 3
-    });
-    send("USR1", &child);
-    let (code, e) = finish(child, lines);
-    assert_eq!(code, Some(130), "{e}");
-    let k = data_rows(&b.join("train.csv"));
-    assert!((3..n).contains(&k), "stopped after {k} episodes");
+    let k = stop_after_rows(&train(&sets, n, &b, &[]), &b, 3, "USR1", n);
     assert_eq!(data_rows(&b.join("validate.csv")), k / 2);
     let best = state(&b.join("checkpoints").join(format!("ep{k:06}")))["best"].clone();
     assert!(best["episode"].as_u64().is_some_and(|e| e >= 2), "{best}");
@@ -634,16 +641,7 @@ fn a_run_with_every_dqn_stabiliser_resumes_exactly() {
         assert!(xs.windows(2).any(|w| w[0] != w[1]), "{name} fixed: {xs:?}");
     }
     let b = tmp.path().join("b");
-    let mut child = spawn(&train(&sets, n, &b, &[]));
-    let lines = stderr_lines(&mut child);
-    wait_for(&mut child, "2 rows", || {
-        data_rows(&b.join("train.csv")) >= 2
-    });
-    send("INT", &child);
-    let (code, e) = finish(child, lines);
-    assert_eq!(code, Some(130), "{e}");
-    let k = data_rows(&b.join("train.csv"));
-    assert!((2..n).contains(&k), "stopped after {k} episodes");
+    stop_after_rows(&train(&sets, n, &b, &[]), &b, 2, "INT", n);
     ok(&train(&sets, n, &b, &["--resume"]));
     assert_eq!(without_elapsed(&b.join("train.csv")), want);
     let last = format!("checkpoints/ep{n:06}");

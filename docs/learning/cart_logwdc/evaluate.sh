@@ -46,17 +46,9 @@ for s in range(1, 7):
     print(f"seed {s}: {same.sum()} of {n} episodes identical in every column but elapsed_s")
 PY
 python3 docs/learning/cartesian/summarise.py --here $D --runs $RUNS --refs "${refs[@]}"
-# Curves: each run's train.csv with its scheme column renamed to the variant, so that
-# `plot curves` draws one line (mean over seeds, 95 % band) per variant.
-P=$(mktemp -d)
-for run in $RUNS; do
-  for f in $D/${run}_seed*_train.csv; do
-    [ -f $f ] || continue
-    s=${f%_train.csv}; s=${s##*_seed}
-    mkdir -p $P/${run}_seed$s
-    sed "2,\$s/^mahdrl,/$run,/" $f > $P/${run}_seed$s/train.csv
-  done
-done
+# Training curves, one line per variant (mean over seeds, 95 % band).
+. docs/learning/example_2000ep_variants/curves.sh
+P=$(curves_input $D $RUNS)
 $M plot curves --input $P --window 50 --out $D/training_curves.png
 $M plot curves --input $P --column wn_min_data --window 50 --out $D/training_curves_wn_min_data.png
 rm -r $P

@@ -1,5 +1,6 @@
 #!/bin/bash
-# Tests every run of run.sh (both variants; docs/learning.md §22) on the 10 episodes of
+# Tests every run of run.sh (docs/learning.md §22, and §23's cart_pot300_logwdc3_val, whose
+# test stage plays its best validated policy) on the 10 episodes of
 # --seed 77, deterministic test stage, with greedy and random on the same episodes, into
 # runs/paper/…/seed<S>_eval (an unfinished run at its newest checkpoint, into …_eval_ep<N>);
 # then the gate table (0.8 × greedy's mean C_total, and the share of test episodes that meet
@@ -10,7 +11,7 @@ M=${MAHDRL:-target/release/mahdrl}
 D=docs/learning/paper_setup
 G=docs/learning/example_2000ep_variants/gate.py
 labels=()
-for variant in defaults cart_pot300_logwdc3; do
+for variant in defaults cart_pot300_logwdc3 cart_pot300_logwdc3_val; do
  dir=runs/paper/$variant; [ $variant = defaults ] && dir=runs/paper
  for s in 1 2 3 4 5 6; do
   r=$dir/seed$s
@@ -22,6 +23,7 @@ for variant in defaults cart_pot300_logwdc3; do
   [ -f $ev/episodes.csv ] || $M --threads 1 eval --config $r/config.toml --checkpoint $r \
     --schemes mahdrl,greedy,random --seed 77 --episodes 10 --out $ev --force > /dev/null
   cp $r/train.csv $D/${variant}_seed${s}_train.csv
+  [ -f $r/validate.csv ] && cp $r/validate.csv $D/${variant}_seed${s}_validate.csv
   cp $ev/eval.csv $D/${variant}_seed${s}${tag}_eval_seed77.csv
   labels+=("${variant}_seed$s$tag=$ev")
   first=$ev

@@ -53,15 +53,8 @@ for run, old in pairs.items():
 PY
 python3 $D/summarise.py $RUNS
 # Training curves, one line per variant (mean over seeds, 95 % band).
-P=$(mktemp -d)
-for run in $RUNS; do
-  for f in $D/${run}_seed*_train.csv; do
-    [ -f $f ] || continue
-    s=${f%_train.csv}; s=${s##*_seed}
-    mkdir -p $P/${run}_seed$s
-    sed "2,\$s/^mahdrl,/$run,/" $f > $P/${run}_seed$s/train.csv
-  done
-done
+. docs/learning/example_2000ep_variants/curves.sh
+P=$(curves_input $D $RUNS)
 $M plot curves --input $P --window 50 --out $D/training_curves.png
 # Validation curves (the test stage on the 20 validation episodes every 10 training episodes)
 for run in $RUNS; do
