@@ -172,15 +172,16 @@ fn check_train_csv(path: &Path, done: usize, ckpt: &Path) -> Result<()> {
     Ok(())
 }
 
-/// Keeps the header and the rows of episodes ≤ `done` (the ones the checkpoint covers).
-fn truncate_train_csv(path: &Path, done: usize) -> Result<()> {
-    let mut kept = String::from(TRAIN_HEADER);
+/// Rewrites `path` (created when missing) as `header` and the rows whose episode, field
+/// `episode_field`, is ≤ `done` (the ones the checkpoint covers); a row with fewer fields
+/// than `header` is padded with NaN (never recorded).
+fn keep_rows_through(path: &Path, header: &str, episode_field: usize, done: usize) -> Result<()> {
+    let mut kept = String::from(header);
     kept.push('\n');
     if let Ok(text) = std::fs::read_to_string(path) {
-        // Rows of an older mahdrl lack the diagnostic columns: NaN, never recorded.
-        let width = TRAIN_HEADER.split(',').count();
+        let width = header.split(',').count();
         for line in text.lines().skip(1) {
-            let ep = line.split(',').nth(1).and_then(|e| e.parse::<usize>().ok());
+            let ep = (line.split(',').nth(episode_field)).and_then(|e| e.parse::<usize>().ok());
             if matches!(ep, Some(e) if e <= done) {
                 kept.push_str(line);
                 for _ in line.split(',').count()..width {
@@ -193,21 +194,10 @@ fn truncate_train_csv(path: &Path, done: usize) -> Result<()> {
     write_atomic(path, kept.as_bytes())
 }
 
-/// Keeps the header and the rows of validations after episodes ≤ `done` (the ones the
-/// checkpoint covers) of `validate.csv`, created when missing.
-fn truncate_validate_csv(path: &Path, done: usize) -> Result<()> {
-    let mut kept = String::from(VALIDATE_HEADER);
-    kept.push('\n');
-    if let Ok(text) = std::fs::read_to_string(path) {
-        for line in text.lines().skip(1) {
-            let ep = line.split(',').next().and_then(|e| e.parse::<usize>().ok());
-            if matches!(ep, Some(e) if e <= done) {
-                kept.push_str(line);
-                kept.push('\n');
-            }
-        }
-    }
-    write_atomic(path, kept.as_bytes())
+/// Keeps train.csv's header and rows of episodes ≤ `done`; rows of an older mahdrl, which
+/// lack the diagnostic columns, get NaN there.
+fn truncate_train_csv(path: &Path, done: usize) -> Result<()> {
+    keep_rows_through(path, TRAIN_HEADER, 1, done)
 }
 
 /// One training run in `dir`. `episodes`/`seed` default to `train.episodes`/`train.seed`
@@ -322,7 +312,7 @@ pub fn train_one(
     let mut validate_csv = match trainer.cfg().train.validate_every {
         0 => None,
         _ => {
-            truncate_validate_csv(&validate_path, trainer.episodes_done())?;
+            keep_rows_through(&validate_path, VALIDATE_HEADER, 0, trainer.episodes_done())?;
             let f = OpenOptions::new()
                 .append(true)
                 .open(&validate_path)

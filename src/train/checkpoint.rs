@@ -390,18 +390,25 @@ fn verify_checkpoint(dir: &Path, coverage: Coverage) -> Result<TrainState> {
                 state_path.display()
             );
         };
-        if !path.is_file() {
-            bail!("{}: missing", path.display());
-        }
-        let got = sha256_of(&path)?;
-        if &got != want {
-            bail!(
-                "{}: damaged: its SHA-256 is {got}, state.json records {want}",
-                path.display()
-            );
-        }
+        check_sha256(&path, want, "state.json")?;
     }
     Ok(state)
+}
+
+/// Refuses `path` when it is missing or its SHA-256 is not `want`, which `record` (the
+/// file that holds it) records.
+pub(crate) fn check_sha256(path: &Path, want: &str, record: &str) -> Result<()> {
+    if !path.is_file() {
+        bail!("{}: missing", path.display());
+    }
+    let got = sha256_of(path)?;
+    if got != want {
+        bail!(
+            "{}: damaged: its SHA-256 is {got}, {record} records {want}",
+            path.display()
+        );
+    }
+    Ok(())
 }
 
 /// Whether `run_dir` holds a checkpoint of a run (`LATEST` or any `epNNNNNN/` folder).

@@ -132,13 +132,21 @@ impl Learners {
         Ok(Self { tier1, tier2 })
     }
 
-    /// Every agent with its file under `dir`: tier-1 learners first, then the DQNs.
-    fn files(&self, dir: &Path) -> Vec<(PathBuf, &dyn Checkpoint)> {
-        let tier1 = (self.tier1.iter().enumerate())
-            .map(|(u, a)| (dir.join(tier1_file(u)), a.as_checkpoint()));
-        let tier2 = (self.tier2.iter().enumerate())
-            .map(|(u, a)| (dir.join(tier2_file(u)), a.as_checkpoint()));
+    /// The agents' file names, as [`Learners::save`] writes them: tier-1 learners first,
+    /// then the DQNs.
+    pub fn file_names(&self) -> Vec<String> {
+        let tier1 = (0..self.tier1.len()).map(tier1_file);
+        let tier2 = (0..self.tier2.len()).map(tier2_file);
         tier1.chain(tier2).collect()
+    }
+
+    /// Every agent with its file under `dir`, in [`Learners::file_names`]' order.
+    fn files(&self, dir: &Path) -> Vec<(PathBuf, &dyn Checkpoint)> {
+        let agents = (self.tier1.iter().map(|a| a.as_checkpoint()))
+            .chain(self.tier2.iter().map(|a| a.as_checkpoint()));
+        (self.file_names().into_iter().map(|f| dir.join(f)))
+            .zip(agents)
+            .collect()
     }
 
     pub fn save(&self, dir: &Path) -> Result<()> {

@@ -6,7 +6,8 @@
 //! A validation plays copies of the learners, so the training run is the same with
 //! validation on or off.
 
-use super::learners::{tier1_file, tier2_file, Learners};
+use super::checkpoint::{check_sha256, sha256_of};
+use super::learners::Learners;
 use super::Trainer;
 use crate::agents::ckpt::TensorFile;
 use crate::config::{Config, ValidateScore};
@@ -195,11 +196,8 @@ impl Trainer {
             .with_context(|| format!("{}: cannot create", tmp.display()))?;
         self.learning.learners.save(&tmp)?;
         let mut sha256 = BTreeMap::new();
-        for file in agent_files(&self.learning.learners) {
-            sha256.insert(
-                file.clone(),
-                super::checkpoint::sha256_of(&tmp.join(&file))?,
-            );
+        for file in self.learning.learners.file_names() {
+            sha256.insert(file.clone(), sha256_of(&tmp.join(&file))?);
         }
         let record = BestRecord {
             episode: v.episode,
@@ -228,13 +226,6 @@ impl Trainer {
         self.learning.best = Some(record);
         Ok(dest)
     }
-}
-
-/// The weight files of `learners` (as [`Learners::save`] names them).
-fn agent_files(learners: &Learners) -> Vec<String> {
-    let tier1 = (0..learners.tier1.len()).map(tier1_file);
-    let tier2 = (0..learners.tier2.len()).map(tier2_file);
-    tier1.chain(tier2).collect()
 }
 
 /// The folder of a run's best validated policy, checked: `best/best.json` must record the
@@ -269,18 +260,7 @@ pub fn verified_best_dir(run_dir: &Path, expected: Option<&BestRecord>) -> Resul
         bail!("{}: records no weight files", path.display());
     }
     for (name, want) in &file.sha256 {
-        let p = dir.join(name);
-        if !p.is_file() {
-            bail!("{}: missing", p.display());
-        }
-        let got = super::checkpoint::sha256_of(&p)?;
-        if &got != want {
-            bail!(
-                "{}: damaged: its SHA-256 is {got}, {} records {want}",
-                p.display(),
-                path.display()
-            );
-        }
+        check_sha256(&dir.join(name), want, &path.display().to_string())?;
     }
     Ok(dir)
 }
