@@ -1,6 +1,7 @@
 //! The separation shield (`schemes.separation_shield`) end to end: a run trained with it,
 //! tested with the training stage's sampled actions (near-random this early), keeps the
-//! UAVs apart where the same run without it does not.
+//! UAVs apart where the same run without it does not, and the mutual rule at least as well
+//! as the ordered one.
 
 mod common;
 
@@ -28,10 +29,11 @@ fn the_shield_removes_most_safety_violations_of_a_sampled_test_stage() {
         &sets,
         &["--episodes", "3", "--out", &p(&run)],
     ));
-    let violations = |shield: bool| {
-        let out = tmp.path().join(format!("eval-{shield}"));
+    let violations = |shield: bool, rule: &str| {
+        let out = tmp.path().join(format!("eval-{shield}-{rule}"));
         let cfg = p(&run.join("config.toml"));
         let set = format!("schemes.separation_shield={shield}");
+        let rule = format!("schemes.shield_rule=\"{rule}\"");
         let a = [
             "--threads",
             "1",
@@ -40,6 +42,8 @@ fn the_shield_removes_most_safety_violations_of_a_sampled_test_stage() {
             &cfg,
             "--set",
             &set,
+            "--set",
+            &rule,
             "--set",
             "schemes.test_tier1=\"sample\"",
             "--checkpoint",
@@ -57,9 +61,19 @@ fn the_shield_removes_most_safety_violations_of_a_sampled_test_stage() {
             .parse::<f64>()
             .unwrap()
     };
-    let (with, without) = (violations(true), violations(false));
-    // Measured: 0.1 with the shield, 2.2 without (a violation the shield leaves is UAV 2
-    // boxed in, every turn and hovering as close, or grounded: UAV 1 never yields).
+    let without = violations(false, "ordered");
+    let (ordered, mutual) = (violations(true, "ordered"), violations(true, "mutual"));
+    // Measured (AVX2): 2.2 without the shield, 0.1 ordered (a violation it leaves is UAV 2
+    // boxed in, every turn and hovering as close, or grounded: UAV 1 never yields), 0
+    // mutual. The flights differ between the rules, so the mutual one is allowed one
+    // violation in the 20 episodes more than the ordered one.
     assert!(without >= 1.0, "without the shield: {without}");
-    assert!(with <= 0.25 * without, "with {with}, without {without}");
+    assert!(
+        ordered <= 0.25 * without,
+        "ordered {ordered}, without {without}"
+    );
+    assert!(
+        mutual <= ordered + 0.05,
+        "mutual {mutual}, ordered {ordered}"
+    );
 }

@@ -649,6 +649,27 @@ pub struct SchemesConfig {
     /// Our addition: the learned schemes' tier-1 actions pass the separation shield
     /// (`schemes::shield`) in training and test; false: the paper's (ξ4·b_SD only).
     pub separation_shield: bool,
+    /// Who yields under the shield (`schemes.shield_rule`).
+    pub shield_rule: ShieldRule,
+}
+
+impl SchemesConfig {
+    /// The shield's rule where `schemes.separation_shield` is on, else `None`.
+    pub fn shield(&self) -> Option<ShieldRule> {
+        self.separation_shield.then_some(self.shield_rule)
+    }
+}
+
+/// Who yields under the separation shield (`schemes.shield_rule`, our addition).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ShieldRule {
+    /// UAVs in index order, each against the lower-index ones' planned positions: UAV 1
+    /// never yields, and a boxed-in UAV keeps its action.
+    Ordered,
+    /// `Ordered`, then each lower-index UAV still too close to a boxed-in one is turned or
+    /// stopped where that clears every other UAV's planned position.
+    Mutual,
 }
 
 /// Which policy of a trained run the test stage plays (`schemes.test_checkpoint`).
@@ -669,6 +690,7 @@ impl Default for SchemesConfig {
             test_tier2: TestTier2::Learned,
             test_checkpoint: TestCheckpoint::Last,
             separation_shield: false,
+            shield_rule: ShieldRule::Ordered,
         }
     }
 }

@@ -9,7 +9,7 @@
 use super::kind::{Mask, Tier2Kind, Tier2Rule};
 use super::Controller;
 use crate::agents::learner::{Mode, Tier1Learner, Tier2Learner, ACTION_DIM};
-use crate::config::{TestTier1, TestTier2};
+use crate::config::{ShieldRule, TestTier1, TestTier2};
 use crate::env::{Env, Params, PreferenceOrders, Tier1Action};
 use anyhow::{bail, Context, Result};
 use rand::{Rng, SeedableRng};
@@ -54,7 +54,7 @@ pub struct LearnedController {
     q: Vec<f32>,
     squashed: [f32; ACTION_DIM],
     /// Whether the separation shield applies (`schemes.separation_shield`), and its output.
-    shield: bool,
+    shield: Option<ShieldRule>,
     replaced: Vec<Option<[f32; ACTION_DIM]>>,
     /// The stream of the random tier-2 rule (`random-wdc`).
     rng: ChaCha8Rng,
@@ -70,7 +70,7 @@ impl LearnedController {
         tier2: Vec<Box<dyn Tier2Learner>>,
         test_tier1: TestTier1,
         test_tier2: TestTier2,
-        separation_shield: bool,
+        shield: Option<ShieldRule>,
     ) -> Result<Self> {
         let Some(own_tier2) = mask.scheme.tier2() else {
             bail!("scheme `{}` has no learners", mask.scheme);
@@ -91,7 +91,7 @@ impl LearnedController {
             obs: Vec::new(),
             q: Vec::new(),
             squashed: [0.0; ACTION_DIM],
-            shield: separation_shield,
+            shield,
             replaced: Vec::new(),
             rng: ChaCha8Rng::seed_from_u64(0),
         })
@@ -126,9 +126,9 @@ impl Controller for LearnedController {
             .with_context(|| format!("UAV {}", u + 1))?;
         }
         self.mask.tier1(env, actions);
-        if self.shield {
+        if let Some(rule) = self.shield {
             self.replaced.resize(actions.len(), None);
-            super::shield::separate(env, actions, &mut self.replaced);
+            super::shield::separate(env, actions, &mut self.replaced, rule);
         }
         Ok(())
     }

@@ -539,8 +539,8 @@ impl Controller for Learning {
             }
         }
         self.mask.tier1(env, actions);
-        if self.cfg.schemes.separation_shield {
-            crate::schemes::shield::separate(env, actions, &mut sc.replaced);
+        if let Some(rule) = self.cfg.schemes.shield() {
+            crate::schemes::shield::separate(env, actions, &mut sc.replaced, rule);
             for (u, r) in sc.replaced.iter().enumerate() {
                 if let Some(s) = r {
                     // The flown replacement is stored, with the actor's own WET entry.

@@ -98,8 +98,15 @@
 #                      cart_pot300_logwdc3's reward (log data term, ξ2 = 3, κ = 300)
 #   demo50_bc100_cart_pot300_logwdc3_decay500_sd20  the previous with ξ4 = 20 (a slot with
 #                      another UAV closer than d_min costs 20, not 1: about two slots' reward)
+#   cart_pot300_logwdc3_keep  cart_pot300_logwdc3 with sac.buffer = 600000 (every transition of
+#                      2000 episodes kept: the episodes that served WN 3 early are never
+#                      overwritten; the default 131072 holds the last ≈ 437 episodes)
+#   cart_pot300_logwdc3_offsets_slot  cart_pot300_logwdc3 with observe.wn_offsets and
+#                      observe.slot_index (the vector to every WN and t/T observed, no clone)
 #   <variant>_shield   any variant above with schemes.separation_shield = true (a UAV that would
 #                      come within d_min of a lower-index one is turned or stopped)
+#   <variant>_mshield  the same with schemes.shield_rule = "mutual" (a lower-index UAV turns or
+#                      stops where a higher-index one is boxed in)
 #   <variant>_val      any variant above with a validation every 10 episodes on 20 episodes
 #                      (train.validate_every = 10, train.validate_episodes = 20, seeds
 #                      2000001–2000020, the constrained score) and schemes.test_checkpoint =
@@ -113,12 +120,13 @@
 M=${MAHDRL:-/work/main/runs/study_var/mahdrl}
 CFG=/work/main/configs/example.toml
 variant=$1; shift
-# Suffixes, in this order: _shield, then _val.
+# Suffixes, in this order: _shield or _mshield, then _val.
 base=${variant%_val}
 validate=$([ "$base" != "$variant" ] && echo 1)
+mutual=${base%_mshield}
+if [ "$mutual" != "$base" ]; then shield=mutual; base=$mutual; fi
 shielded=${base%_shield}
-shield=$([ "$shielded" != "$base" ] && echo 1)
-base=$shielded
+if [ "$shielded" != "$base" ]; then shield=ordered; base=$shielded; fi
 case $base in
   battery20) SETS=(--set 'reward.xi=[20000,0.01,1e-6,1]' --set reward.battery_penalty=20) ;;
   xi1_2e3)   SETS=(--set 'reward.xi=[2000,0.01,1e-6,1]') ;;
@@ -162,6 +170,8 @@ case $base in
   cart_pot300_logwdc3_credit1) SETS=(--set 'reward.xi=[2000,3,1e-6,1]' --set sac.n_step=3 --set reward.potential_weight=300 --set 'reward.wdc_form="log"' --set 'sac.speed_map="cartesian"' --set 'reward.cmin_form="credit"' --set reward.cmin_penalty=1) ;;
   demo50_bc100_cart_pot300_logwdc3_decay500) SETS=(--set 'reward.xi=[2000,3,1e-6,1]' --set sac.n_step=3 --set reward.potential_weight=300 --set 'reward.wdc_form="log"' --set 'sac.speed_map="cartesian"' --set train.random_steps=15000 --set 'train.warm_up_policy="greedy"' --set sac.bc_weight=100 --set observe.wn_offsets=true --set observe.slot_index=true --set sac.buffer=600000 --set sac.bc_decay_episodes=500) ;;
   demo50_bc100_cart_pot300_logwdc3_decay500_sd20) SETS=(--set 'reward.xi=[2000,3,1e-6,20]' --set sac.n_step=3 --set reward.potential_weight=300 --set 'reward.wdc_form="log"' --set 'sac.speed_map="cartesian"' --set train.random_steps=15000 --set 'train.warm_up_policy="greedy"' --set sac.bc_weight=100 --set observe.wn_offsets=true --set observe.slot_index=true --set sac.buffer=600000 --set sac.bc_decay_episodes=500) ;;
+  cart_pot300_logwdc3_keep) SETS=(--set 'reward.xi=[2000,3,1e-6,1]' --set sac.n_step=3 --set reward.potential_weight=300 --set 'reward.wdc_form="log"' --set 'sac.speed_map="cartesian"' --set sac.buffer=600000) ;;
+  cart_pot300_logwdc3_offsets_slot) SETS=(--set 'reward.xi=[2000,3,1e-6,1]' --set sac.n_step=3 --set reward.potential_weight=300 --set 'reward.wdc_form="log"' --set 'sac.speed_map="cartesian"' --set observe.wn_offsets=true --set observe.slot_index=true) ;;
   cart_pot500_logwdc3) SETS=(--set 'reward.xi=[2000,3,1e-6,1]' --set sac.n_step=3 --set reward.potential_weight=500 --set 'reward.wdc_form="log"' --set 'sac.speed_map="cartesian"') ;;
   layout2_cart) SETS=(--set 'reward.xi=[2000,0.01,1e-6,1]' --set sac.n_step=3 --set scenario.seed=2 --set 'sac.speed_map="cartesian"') ;;
   layout3_cart) SETS=(--set 'reward.xi=[2000,0.01,1e-6,1]' --set sac.n_step=3 --set scenario.seed=3 --set 'sac.speed_map="cartesian"') ;;
@@ -170,7 +180,7 @@ case $base in
   *) echo "unknown variant $variant" >&2; exit 2 ;;
 esac
 if [ -n "$shield" ]; then
-  SETS+=(--set schemes.separation_shield=true)
+  SETS+=(--set schemes.separation_shield=true --set "schemes.shield_rule=\"$shield\"")
 fi
 if [ -n "$validate" ]; then
   SETS+=(--set train.validate_every=10 --set train.validate_episodes=20 --set 'schemes.test_checkpoint="best"')
