@@ -3,36 +3,17 @@
 # training) on the 10 episodes of --seed 77 with the run's own config.toml, twice: the best
 # validated policy (the runs' schemes.test_checkpoint = "best") into
 # runs/study_var/<variant>/seed<S>_eval_best, and the last one
-# (--set 'schemes.test_checkpoint="last"') into …_eval_last. Then the gate tables of both, the
+# (--set 'schemes.test_checkpoint="last"') into …_eval_last (test_best_last.sh, with the
+# runs' files, the per-WN data and the gate tables of both). Then the
 # check that validation left training unchanged (train.csv against §21's and §22's runs of
 # the same variant without validation), summarise.py's tables, and the curves.
 # Binary: $MAHDRL (default runs/bin/mahdrl_v4, a copy of this commit's build). From the repository root.
 M=${MAHDRL:-runs/bin/mahdrl_v4}
 D=docs/learning/validated
-G=docs/learning/example_2000ep_variants/gate.py
 RUNS="cart_pot300_logwdc3_val demo50_bc100_cart_pot300_logwdc3_decay500_val
       demo50_bc100_cart_pot300_logwdc3_decay500_shield_val"
-. docs/learning/example_2000ep_variants/finished.sh
-best=() last=()
-for run in $RUNS; do
-  for s in 1 2 3 4 5 6; do
-    r=runs/study_var/$run/seed$s
-    finished $r || continue
-    [ -f ${r}_eval_best/episodes.csv ] || $M --threads 1 eval --config $r/config.toml \
-      --checkpoint $r --schemes mahdrl --seed 77 --episodes 10 --out ${r}_eval_best --force > /dev/null
-    [ -f ${r}_eval_last/episodes.csv ] || $M --threads 1 eval --config $r/config.toml \
-      --set 'schemes.test_checkpoint="last"' --checkpoint $r --schemes mahdrl --seed 77 \
-      --episodes 10 --out ${r}_eval_last --force > /dev/null
-    best+=("${run}_seed$s=${r}_eval_best")
-    last+=("${run}_seed$s=${r}_eval_last")
-    cp $r/train.csv $D/${run}_seed${s}_train.csv
-    cp $r/validate.csv $D/${run}_seed${s}_validate.csv
-    cp ${r}_eval_best/eval.csv $D/${run}_seed${s}_eval_best_seed77.csv
-    cp ${r}_eval_last/eval.csv $D/${run}_seed${s}_eval_last_seed77.csv
-  done
-done
-python3 $G 4 2123 "${best[@]}" > $D/gate_best_seed77.csv
-python3 $G 4 2123 "${last[@]}" > $D/gate_last_seed77.csv
+. docs/learning/example_2000ep_variants/test_best_last.sh
+test_best_last $D $RUNS
 cat $D/gate_*_seed77.csv
 # The runs without validation of §21 (cartesian/) and §22 (cart_logwdc/): every column of
 # train.csv but elapsed_s must be equal, compared as text (a NaN cell equals a NaN cell).
@@ -51,7 +32,7 @@ for run, old in pairs.items():
         same = (a == b).all(axis=1) if len(a) == len(b) else pd.Series([False])
         print(f"{run} seed {s}: {same.sum()} of {len(b)} episodes identical to {ref} in every column but elapsed_s")
 PY
-python3 $D/summarise.py $RUNS
+python3 $D/summarise.py $D $RUNS
 # Training curves, one line per variant (mean over seeds, 95 % band).
 . docs/learning/example_2000ep_variants/curves.sh
 P=$(curves_input $D $RUNS)

@@ -1,6 +1,7 @@
 """docs/learning.md §23's tables from the files evaluate.sh wrote beside this script.
 
-Usage: python3 summarise.py VARIANT...  (run from the repository root)
+Usage: python3 summarise.py DIR VARIANT...  (run from the repository root; DIR the folder
+of the files, docs/learning/validated for §23)
 
 Writes test_summary.csv (one row per run: the test stage of the last and of the best
 validated policy on the 10 episodes of --seed 77, the best validation's episode and score)
@@ -12,7 +13,7 @@ import csv
 import math
 import sys
 
-HERE = "docs/learning/validated"
+HERE = sys.argv[1]
 T975 = {1: 12.706, 2: 4.303, 3: 3.182, 4: 2.776, 5: 2.571, 6: 2.447}
 TARGET = 2123.0
 
@@ -33,7 +34,7 @@ def interval(xs):
 
 best, last = gate_rows("gate_best_seed77.csv"), gate_rows("gate_last_seed77.csv")
 runs = []
-for variant in sys.argv[1:]:
+for variant in sys.argv[2:]:
     for s in range(1, 7):
         key = f"{variant}_seed{s}"
         if key not in best:
@@ -64,7 +65,7 @@ with open(f"{HERE}/test_summary.csv", "w", newline="") as f:
     w.writeheader()
     w.writerows(runs)
 rows = []
-for variant in sys.argv[1:]:
+for variant in sys.argv[2:]:
     rs = [r for r in runs if r["variant"] == variant]
     if not rs:
         continue

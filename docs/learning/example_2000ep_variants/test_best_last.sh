@@ -1,0 +1,44 @@
+# Sourced by the evaluate.sh scripts of docs/learning that test validated runs:
+# test_best_last DIR RUN... tests every finished runs/study_var/<RUN>/seed<S> (S = 1–6) on
+# the 10 episodes of --seed 77 with the run's own config.toml, twice: the best validated
+# policy (schemes.test_checkpoint = "best") into …/seed<S>_eval_best and the last one
+# (--set 'schemes.test_checkpoint="last"') into …/seed<S>_eval_last (each skipped where its
+# episodes.csv exists). It copies each run's train.csv, validate.csv and both eval.csv into
+# DIR as <RUN>_seed<S>_{train,validate,eval_best_seed77,eval_last_seed77}.csv, each test's
+# mean data per WN into DIR/wn_data_seed77.csv, and writes DIR/gate_best_seed77.csv and
+# DIR/gate_last_seed77.csv. Needs $M (the binary); run from the repository root.
+test_best_last() {
+  local D=$1 run s r best=() last=(); shift
+  . docs/learning/example_2000ep_variants/finished.sh
+  for run in "$@"; do
+    for s in 1 2 3 4 5 6; do
+      r=runs/study_var/$run/seed$s
+      finished $r || continue
+      [ -f ${r}_eval_best/episodes.csv ] || $M --threads 1 eval --config $r/config.toml \
+        --checkpoint $r --schemes mahdrl --seed 77 --episodes 10 --out ${r}_eval_best --force > /dev/null
+      [ -f ${r}_eval_last/episodes.csv ] || $M --threads 1 eval --config $r/config.toml \
+        --set 'schemes.test_checkpoint="last"' --checkpoint $r --schemes mahdrl --seed 77 \
+        --episodes 10 --out ${r}_eval_last --force > /dev/null
+      best+=("${run}_seed$s=${r}_eval_best")
+      last+=("${run}_seed$s=${r}_eval_last")
+      cp $r/train.csv $D/${run}_seed${s}_train.csv
+      cp $r/validate.csv $D/${run}_seed${s}_validate.csv
+      cp ${r}_eval_best/eval.csv $D/${run}_seed${s}_eval_best_seed77.csv
+      cp ${r}_eval_last/eval.csv $D/${run}_seed${s}_eval_last_seed77.csv
+    done
+  done
+  python3 docs/learning/example_2000ep_variants/gate.py 4 2123 "${best[@]}" > $D/gate_best_seed77.csv
+  python3 docs/learning/example_2000ep_variants/gate.py 4 2123 "${last[@]}" > $D/gate_last_seed77.csv
+  python3 - "${best[@]}" "${last[@]}" > $D/wn_data_seed77.csv <<'PY'
+import sys
+import pandas as pd
+print("run,policy,wn1,wn2,wn3,wn4")
+for arg in sys.argv[1:]:
+    label, path = arg.split("=", 1)
+    t = pd.read_csv(f"{path}/wn_trace.csv")
+    t = t[t.scheme == "mahdrl"]
+    per_wn = t.groupby(["episode", "wn"]).data.sum().groupby("wn").mean()
+    policy = path.rsplit("_", 1)[1]
+    print(label, policy, *(f"{per_wn.get(w, 0.0):.2f}" for w in range(1, 5)), sep=",")
+PY
+}
