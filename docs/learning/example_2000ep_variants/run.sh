@@ -105,6 +105,8 @@
 #                      observe.slot_index (the vector to every WN and t/T observed, no clone)
 #   <variant>_shield   any variant above with schemes.separation_shield = true (a UAV that would
 #                      come within d_min of a lower-index one is turned or stopped)
+#   layout<N>_<variant>  any variant above (but cart) on another WN layout, scenario.seed = N
+#                      (evaluate with the run's own config.toml)
 #   <variant>_mshield  the same with schemes.shield_rule = "mutual" (a lower-index UAV turns or
 #                      stops where a higher-index one is boxed in)
 #   <variant>_val      any variant above with a validation every 10 episodes on 20 episodes
@@ -120,13 +122,18 @@
 M=${MAHDRL:-/work/main/runs/study_var/mahdrl}
 CFG=/work/main/configs/example.toml
 variant=$1; shift
-# Suffixes, in this order: _shield or _mshield, then _val.
+# Prefix layout<N>_; suffixes, in this order: _shield or _mshield, then _val.
 base=${variant%_val}
 validate=$([ "$base" != "$variant" ] && echo 1)
 mutual=${base%_mshield}
 if [ "$mutual" != "$base" ]; then shield=mutual; base=$mutual; fi
 shielded=${base%_shield}
 if [ "$shielded" != "$base" ]; then shield=ordered; base=$shielded; fi
+# Prefix layout<N>_ on any variant but the explicit layout cases below: scenario.seed = N.
+layout=""
+if [[ $base =~ ^layout([0-9]+)_(.+)$ ]] && [ "${BASH_REMATCH[2]}" != cart ]; then
+  layout=${BASH_REMATCH[1]}; base=${BASH_REMATCH[2]}
+fi
 case $base in
   battery20) SETS=(--set 'reward.xi=[20000,0.01,1e-6,1]' --set reward.battery_penalty=20) ;;
   xi1_2e3)   SETS=(--set 'reward.xi=[2000,0.01,1e-6,1]') ;;
@@ -179,6 +186,9 @@ case $base in
   battery20_xi1_2e3) SETS=(--set reward.battery_penalty=20 --set 'reward.xi=[2000,0.01,1e-6,1]') ;;
   *) echo "unknown variant $variant" >&2; exit 2 ;;
 esac
+if [ -n "$layout" ]; then
+  SETS+=(--set scenario.seed=$layout)
+fi
 if [ -n "$shield" ]; then
   SETS+=(--set schemes.separation_shield=true --set "schemes.shield_rule=\"$shield\"")
 fi
