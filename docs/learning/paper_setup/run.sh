@@ -8,6 +8,8 @@
 #   cart_pot300_logwdc3  the network example's best setting of §21: reward.xi = [2e3, 3, 1e-6, 1],
 #                        reward.wdc_form = "log", reward.potential_weight = 300,
 #                        sac.speed_map = "cartesian"
+#   cart_pot300_logwdc3_offsets_slot  cart_pot300_logwdc3 with observe.wn_offsets and
+#                        observe.slot_index (the vector to every WN and t/T observed)
 #   <variant>_val        the variant with a validation every 10 episodes on 20 episodes
 #                        (train.validate_every = 10, train.validate_episodes = 20, seeds
 #                        2000001–2000020) and schemes.test_checkpoint = "best" (docs/learning.md
@@ -21,6 +23,7 @@ base=${variant%_val}
 case $base in
   defaults) SETS=(); dir=runs/paper ;;
   cart_pot300_logwdc3) SETS=(--set 'reward.xi=[2000,3,1e-6,1]' --set reward.potential_weight=300 --set 'reward.wdc_form="log"' --set 'sac.speed_map="cartesian"'); dir=runs/paper/$variant ;;
+  cart_pot300_logwdc3_offsets_slot) SETS=(--set 'reward.xi=[2000,3,1e-6,1]' --set reward.potential_weight=300 --set 'reward.wdc_form="log"' --set 'sac.speed_map="cartesian"' --set observe.wn_offsets=true --set observe.slot_index=true); dir=runs/paper/$variant ;;
   *) echo "unknown variant $variant" >&2; exit 2 ;;
 esac
 if [ "$base" != "$variant" ]; then

@@ -1,0 +1,40 @@
+#!/bin/bash
+# docs/learning.md §24: the learning check (configs/learning_check.toml, 800 episodes, the
+# test stage on its 20 default episodes against random) over 11 training seeds, with the
+# WNs' offsets and t/T observed (observe.wn_offsets, observe.slot_index) or not, under
+# either speed map. Writes observe_by_seed.csv beside this script (the check: MAHDRL > 1.5 ×
+# random and > random + 40). Runs in runs/lc_observe/. Binary: $MAHDRL (default
+# runs/bin/mahdrl_v5). From the repository root.
+M=${MAHDRL:-runs/bin/mahdrl_v5}
+C=configs/learning_check.toml
+O=runs/lc_observe
+declare -A SETS=(
+  [affine]=""
+  [affine_offsets_slot]="--set observe.wn_offsets=true --set observe.slot_index=true"
+  [cartesian]="--set sac.speed_map=\"cartesian\""
+  [cartesian_offsets_slot]="--set sac.speed_map=\"cartesian\" --set observe.wn_offsets=true --set observe.slot_index=true"
+)
+for v in affine affine_offsets_slot cartesian cartesian_offsets_slot; do
+  for s in $(seq 1 11); do
+    r=$O/$v/s$s
+    [ -f $r/eval/eval.csv ] && continue
+    eval nice -n 19 $M --threads 1 train --config $C ${SETS[$v]} --seed $s --out $r/train --force > /dev/null 2>&1
+    eval nice -n 19 $M --threads 1 eval --config $C ${SETS[$v]} --checkpoint $r/train \
+      --schemes mahdrl,random --episodes 20 --out $r/eval --force > /dev/null 2>&1
+  done
+done
+python3 - <<'PY'
+import pandas as pd
+rows = []
+for v in ["affine", "affine_offsets_slot", "cartesian", "cartesian_offsets_slot"]:
+    for s in range(1, 12):
+        e = pd.read_csv(f"runs/lc_observe/{v}/s{s}/eval/eval.csv").set_index("scheme").c_total_mean
+        m, r = e["mahdrl"], e["random"]
+        rows.append({"variant": v, "seed": s, "mahdrl_c_total": m, "random_c_total": r,
+                     "passes_check": int(m > 1.5 * r and m > r + 40)})
+d = pd.DataFrame(rows)
+d.to_csv("docs/learning/learning_check/observe_by_seed.csv", index=False, float_format="%.2f")
+g = d.groupby("variant", sort=False).mahdrl_c_total
+print(pd.DataFrame({"mean": g.mean(), "ci95": 2.228 * g.std() / 11 ** 0.5, "lowest": g.min(),
+                    "failing": d.groupby("variant", sort=False).passes_check.apply(lambda p: (p == 0).sum())}).round(1))
+PY
