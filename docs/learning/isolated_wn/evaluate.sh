@@ -2,17 +2,65 @@
 # Tests every finished run of docs/learning.md §24 (network example, the isolated WN 3:
 # cart_pot300_logwdc3 with the replay kept whole, or with the WNs' offsets and t/T
 # observed; validation as in §23) on the 10 episodes of --seed 77, the best validated and
-# the last policy (test_best_last.sh: files, per-WN data, gate tables), then
+# the last policy (test_best_last.sh: files, per-WN data, gate tables), both again with the
+# mutual separation shield applied at test time only (gate_*_mshield_at_test_seed77.csv), and
+# the same on layouts 2 and 3 (gate_layout*_seed77.csv), then
 # summarise.py's tables with §23's cart_pot300_logwdc3_val as the paired reference, and the
-# curves. Binary: $MAHDRL (default runs/bin/mahdrl_v5, a copy of this commit's build). From
+# curves. Binary: $MAHDRL (default runs/bin/mahdrl_v6, a build of commit 0ca5c0d or later). From
 # the repository root.
-M=${MAHDRL:-runs/bin/mahdrl_v5}
+M=${MAHDRL:-runs/bin/mahdrl_v6}
 D=docs/learning/isolated_wn
 RUNS="cart_pot300_logwdc3_keep_val cart_pot300_logwdc3_offsets_slot_val
       cart_pot300_logwdc3_offsets_slot_mshield_val"
 . docs/learning/example_2000ep_variants/test_best_last.sh
 test_best_last $D cart_pot300_logwdc3_val $RUNS
-for f in train validate; do rm -f $D/cart_pot300_logwdc3_val_seed*_$f.csv; done   # in validated/
+rm -f $D/cart_pot300_logwdc3_val_seed*_train.csv   # in validated/
+# The mutual shield at test time only (the policies trained without it): best and last.
+. docs/learning/example_2000ep_variants/finished.sh
+for policy in best last; do
+  labels=()
+  for run in cart_pot300_logwdc3_val cart_pot300_logwdc3_offsets_slot_val; do
+    for s in 1 2 3 4 5 6; do
+      r=runs/study_var/$run/seed$s
+      finished $r 2> /dev/null || continue
+      o=${r}_eval_${policy}_mshield
+      [ -f $o/episodes.csv ] || $M --threads 1 eval --config $r/config.toml \
+        --set "schemes.test_checkpoint=\"$policy\"" --set schemes.separation_shield=true \
+        --set 'schemes.shield_rule="mutual"' --checkpoint $r --schemes mahdrl --seed 77 \
+        --episodes 10 --out $o --force 2> /dev/null > /dev/null
+      labels+=("${run}_seed$s=$o")
+    done
+  done
+  python3 docs/learning/example_2000ep_variants/gate.py 4 2123 "${labels[@]}" \
+    > $D/gate_${policy}_mshield_at_test_seed77.csv
+done
+# The other layouts (scenario.seed = 2, 3; the gate there: 0.9 × greedy on the same test
+# episodes), best and last policy, each with greedy beside it, and the mutual shield at test.
+for l in 2 3; do
+  run=layout${l}_cart_pot300_logwdc3_offsets_slot_val
+  labels=()
+  for s in 1 2 3 4 5 6; do
+    r=runs/study_var/$run/seed$s
+    finished $r 2> /dev/null || continue
+    for policy in best last; do
+      for shield in "" _mshield; do
+        o=${r}_eval_${policy}$shield
+        sets=(--set "schemes.test_checkpoint=\"$policy\"")
+        [ -n "$shield" ] && sets+=(--set schemes.separation_shield=true --set 'schemes.shield_rule="mutual"')
+        [ -f $o/episodes.csv ] || $M --threads 1 eval --config $r/config.toml "${sets[@]}" \
+          --checkpoint $r --schemes mahdrl,greedy --seed 77 --episodes 10 --out $o --force \
+          2> /dev/null > /dev/null
+        labels+=("${run}_seed${s}_$policy$shield=$o")
+      done
+    done
+    cp $r/train.csv $D/${run}_seed${s}_train.csv
+    cp $r/validate.csv $D/${run}_seed${s}_validate.csv
+  done
+  [ ${#labels[@]} -gt 0 ] || continue
+  greedy=$(python3 -c "import pandas as p; e=p.read_csv('${labels[0]#*=}/episodes.csv'); print(e[e.scheme=='greedy'].c_total.mean())")
+  python3 docs/learning/example_2000ep_variants/gate.py 4 $(python3 -c "print(0.9*$greedy)") \
+    "${labels[@]}" "greedy=${labels[0]#*=}@greedy" > $D/gate_layout${l}_seed77.csv
+done
 cat $D/gate_*_seed77.csv
 python3 docs/learning/validated/summarise.py $D cart_pot300_logwdc3_val $RUNS
 python3 $D/paired.py

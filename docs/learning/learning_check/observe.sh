@@ -2,7 +2,9 @@
 # docs/learning.md §24: the learning check (configs/learning_check.toml, 800 episodes, the
 # test stage on its 20 default episodes against random) over 11 training seeds, with the
 # WNs' offsets and t/T observed (observe.wn_offsets, observe.slot_index) or not, under
-# either speed map. Writes observe_by_seed.csv beside this script (the check: MAHDRL > 1.5 ×
+# either speed map, and with the network example's data term and shaping
+# (reward.wdc_form = "log", reward.potential_weight = 300) on top (the check's own ξ kept).
+# Writes observe_by_seed.csv beside this script (the check: MAHDRL > 1.5 ×
 # random and > random + 40). Runs in runs/lc_observe/. Binary: $MAHDRL (default
 # runs/bin/mahdrl_v5). From the repository root.
 M=${MAHDRL:-runs/bin/mahdrl_v5}
@@ -13,8 +15,12 @@ declare -A SETS=(
   [affine_offsets_slot]="--set observe.wn_offsets=true --set observe.slot_index=true"
   [cartesian]="--set sac.speed_map=\"cartesian\""
   [cartesian_offsets_slot]="--set sac.speed_map=\"cartesian\" --set observe.wn_offsets=true --set observe.slot_index=true"
+  [affine_offsets_slot_logwdc_pot300]="--set observe.wn_offsets=true --set observe.slot_index=true --set reward.wdc_form=\"log\" --set reward.potential_weight=300"
+  [cartesian_offsets_slot_logwdc_pot300]="--set sac.speed_map=\"cartesian\" --set observe.wn_offsets=true --set observe.slot_index=true --set reward.wdc_form=\"log\" --set reward.potential_weight=300"
 )
-for v in affine affine_offsets_slot cartesian cartesian_offsets_slot; do
+VARIANTS="affine affine_offsets_slot cartesian cartesian_offsets_slot affine_offsets_slot_logwdc_pot300
+          cartesian_offsets_slot_logwdc_pot300"
+for v in $VARIANTS; do
   for s in $(seq 1 11); do
     r=$O/$v/s$s
     [ -f $r/eval/eval.csv ] && continue
@@ -23,10 +29,10 @@ for v in affine affine_offsets_slot cartesian cartesian_offsets_slot; do
       --schemes mahdrl,random --episodes 20 --out $r/eval --force > /dev/null 2>&1
   done
 done
-python3 - <<'PY'
+python3 - <<PY
 import pandas as pd
 rows = []
-for v in ["affine", "affine_offsets_slot", "cartesian", "cartesian_offsets_slot"]:
+for v in """$VARIANTS""".split():
     for s in range(1, 12):
         e = pd.read_csv(f"runs/lc_observe/{v}/s{s}/eval/eval.csv").set_index("scheme").c_total_mean
         m, r = e["mahdrl"], e["random"]
