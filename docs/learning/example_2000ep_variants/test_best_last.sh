@@ -7,6 +7,14 @@
 # DIR as <RUN>_seed<S>_{train,validate,eval_best_seed77,eval_last_seed77}.csv, each test's
 # mean data per WN into DIR/wn_data_seed77.csv, and writes DIR/gate_best_seed77.csv and
 # DIR/gate_last_seed77.csv. Needs $M (the binary); run from the repository root.
+# test_once RUN_DIR OUT SCHEMES [ARG...]: the test stage of RUN_DIR on the 10 episodes of
+# --seed 77 with its own config.toml and ARG... (e.g. --set …) into OUT, unless
+# OUT/episodes.csv exists.
+test_once() {
+  local r=$1 o=$2 schemes=$3; shift 3
+  [ -f $o/episodes.csv ] || $M --threads 1 eval --config $r/config.toml "$@" --checkpoint $r \
+    --schemes $schemes --seed 77 --episodes 10 --out $o --force > /dev/null
+}
 test_best_last() {
   local D=$1 run s r best=() last=(); shift
   . docs/learning/example_2000ep_variants/finished.sh
@@ -14,11 +22,8 @@ test_best_last() {
     for s in 1 2 3 4 5 6; do
       r=runs/study_var/$run/seed$s
       finished $r || continue
-      [ -f ${r}_eval_best/episodes.csv ] || $M --threads 1 eval --config $r/config.toml \
-        --checkpoint $r --schemes mahdrl --seed 77 --episodes 10 --out ${r}_eval_best --force > /dev/null
-      [ -f ${r}_eval_last/episodes.csv ] || $M --threads 1 eval --config $r/config.toml \
-        --set 'schemes.test_checkpoint="last"' --checkpoint $r --schemes mahdrl --seed 77 \
-        --episodes 10 --out ${r}_eval_last --force > /dev/null
+      test_once $r ${r}_eval_best mahdrl
+      test_once $r ${r}_eval_last mahdrl --set 'schemes.test_checkpoint="last"'
       best+=("${run}_seed$s=${r}_eval_best")
       last+=("${run}_seed$s=${r}_eval_last")
       cp $r/train.csv $D/${run}_seed${s}_train.csv

@@ -24,10 +24,8 @@ for policy in best last; do
       r=runs/study_var/$run/seed$s
       finished $r 2> /dev/null || continue
       o=${r}_eval_${policy}_mshield
-      [ -f $o/episodes.csv ] || $M --threads 1 eval --config $r/config.toml \
-        --set "schemes.test_checkpoint=\"$policy\"" --set schemes.separation_shield=true \
-        --set 'schemes.shield_rule="mutual"' --checkpoint $r --schemes mahdrl --seed 77 \
-        --episodes 10 --out $o --force 2> /dev/null > /dev/null
+      test_once $r $o mahdrl --set "schemes.test_checkpoint=\"$policy\"" \
+        --set schemes.separation_shield=true --set 'schemes.shield_rule="mutual"' 2> /dev/null
       labels+=("${run}_seed$s=$o")
     done
   done
@@ -47,9 +45,7 @@ for l in 2 3; do
         o=${r}_eval_${policy}$shield
         sets=(--set "schemes.test_checkpoint=\"$policy\"")
         [ -n "$shield" ] && sets+=(--set schemes.separation_shield=true --set 'schemes.shield_rule="mutual"')
-        [ -f $o/episodes.csv ] || $M --threads 1 eval --config $r/config.toml "${sets[@]}" \
-          --checkpoint $r --schemes mahdrl,greedy --seed 77 --episodes 10 --out $o --force \
-          2> /dev/null > /dev/null
+        test_once $r $o mahdrl,greedy "${sets[@]}" 2> /dev/null
         labels+=("${run}_seed${s}_$policy$shield=$o")
       done
     done
