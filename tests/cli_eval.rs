@@ -190,21 +190,35 @@ fn an_unfinished_run_is_noted_on_stderr_and_in_eval_csv() {
     assert!((2..1000).contains(&done), "{done}");
     assert_eq!(state["total_episodes"], 1000);
 
+    // Stopped before its first validation (every 10 episodes): the default, the best
+    // validated policy, is refused, naming the key that plays the last one.
     let out = tmp.path().join("e");
-    let err = ok(&args(
-        "eval",
-        SLOW,
-        &[
-            "--checkpoint",
-            &p(&run),
-            "--schemes",
-            "mahdrl,greedy",
-            "--episodes",
-            "1",
-            "--out",
-            &p(&out),
-        ],
-    ));
+    let eval_args = |sets: &[&str]| {
+        args(
+            "eval",
+            sets,
+            &[
+                "--checkpoint",
+                &p(&run),
+                "--schemes",
+                "mahdrl,greedy",
+                "--episodes",
+                "1",
+                "--out",
+                &p(&out),
+            ],
+        )
+    };
+    let err = fails(&eval_args(SLOW));
+    assert!(
+        err.contains("no validated policy")
+            && err.contains("evaluate it with schemes.test_checkpoint = \"last\""),
+        "{err}"
+    );
+    assert!(!out.exists());
+    let mut last = SLOW.to_vec();
+    last.push("schemes.test_checkpoint=\"last\"");
+    let err = ok(&eval_args(&last));
     assert!(
         err.contains(&format!(
             "note: .: unfinished run, trained {done} of 1000 episodes; evaluated as it stands"
@@ -553,7 +567,10 @@ fn a_rectified_speed_map_hovers_for_every_non_positive_speed_output() {
             &p(&tmp.path().join("eval_mismatch")),
         ],
     ));
-    assert!(err.contains("sac.speed_map rectified vs affine"), "{err}");
+    assert!(
+        err.contains("sac.speed_map rectified vs cartesian"),
+        "{err}"
+    );
     // The Cartesian map: every speed within [0, V_max], and its runs refused under another.
     let cartesian = speeds("cartesian");
     assert!(
@@ -619,8 +636,9 @@ fn a_random_tier_2_at_test_is_random_wdc_flown_by_the_schemes_own_tier_1() {
     std::fs::write(to.join("state.json"), state.to_string()).unwrap();
 
     let eval_with = |checkpoint: &Path, scheme: &str, tier2: &str, out: &Path| -> String {
+        // the hand-built random-wdc run has only the last policy
         let set = format!("schemes.test_tier2=\"{tier2}\"");
-        let sets = tiny_and(&[set.as_str()]);
+        let sets = tiny_and(&[set.as_str(), "schemes.test_checkpoint=\"last\""]);
         ok(&args(
             "eval",
             &sets,

@@ -413,7 +413,17 @@ fn train_into_an_occupied_folder_needs_force_which_starts_afresh() {
     std::fs::write(run_dir.join("eval.csv"), "old\n").unwrap();
     ok("train", &["--episodes", "1", "--force", "--out", &r]);
     assert_eq!(data_rows(&run_dir.join("train.csv")), 1);
-    assert_eq!(names(&run_dir), ["checkpoints", "config.toml", "train.csv"]);
+    // best/ and validate.csv: the validation after the last episode (train.validate_every)
+    assert_eq!(
+        names(&run_dir),
+        [
+            "best",
+            "checkpoints",
+            "config.toml",
+            "train.csv",
+            "validate.csv"
+        ]
+    );
     assert_eq!(
         names(&run_dir.join("checkpoints")),
         ["LATEST", "ep000001"],

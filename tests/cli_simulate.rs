@@ -21,8 +21,14 @@ const FILES: [&str; 6] = [
 ];
 /// The tiny configuration used throughout: configs/example.toml (2 UAVs, 4 WNs, K = 4)
 /// with 10 slots (shorter than the default phase-split grid, which only phase-division
-/// checks) and the paper's ξ, which the hand-computed rewards use.
-const TINY: [&str; 2] = ["scenario.slots=10", "reward.xi=[20.0,0.01,1e-6,1.0]"];
+/// checks) and the paper's reward (ξ, the cumulative b_WDC, no shaping), which the
+/// hand-computed rewards use.
+const TINY: [&str; 4] = [
+    "scenario.slots=10",
+    "reward.xi=[20.0,0.01,1e-6,1.0]",
+    "reward.wdc_form=\"cumulative\"",
+    "reward.potential_weight=0",
+];
 const TINY_U: usize = 2;
 const TINY_W: usize = 4;
 const TINY_K: usize = 4;
@@ -285,7 +291,7 @@ fn hand_computed_trace_one_uav_above_one_wn() {
         &cfg_path,
         "[scenario]\nuavs = 1\nwns = 1\narea_m = [20.0, 20.0]\nslots = 5\nsubslots = 4\n\
          wn_positions = [[10.0, 10.0]]\nuav_start = [[10.0, 10.0]]\nwn_battery0_j = [2e-3]\n\
-         [reward]\nxi = [20.0, 0.01, 1e-6, 1.0]\n",
+         [reward]\nxi = [20.0, 0.01, 1e-6, 1.0]\nwdc_form = \"cumulative\"\npotential_weight = 0.0\n",
     )
     .unwrap();
     let trace = tmp.path().join("trace");

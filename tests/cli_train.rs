@@ -272,9 +272,11 @@ fn train_all_writes_every_learning_scheme_with_its_columns() {
             last_elapsed = el;
             // The weighted reward terms are per-slot means over the T slots and U UAVs, and
             // return_sac is the UAVs' mean return: return_sac = T·(r_wet + … + r_pot).
-            for t in ["r_bat", "r_cmin", "r_res", "xi_cmin", "xi_res", "r_pot"] {
+            // The shaping's r_pot is on by default (κ = 300), the penalties are off.
+            for t in ["r_bat", "r_cmin", "r_res", "xi_cmin", "xi_res"] {
                 assert_eq!(r[c(t)], "0", "{what}: no {t} penalty by default");
             }
+            finite(&what, &r[c("r_pot")]);
             let min_data = finite(&what, &r[c("wn_min_data")]);
             assert!(
                 min_data >= 0.0 && min_data <= num(&r[c("c_total")]),
@@ -1250,13 +1252,16 @@ fn non_finite_loss_later_keeps_the_last_good_checkpoint_loadable() {
     let ck = latest(&out);
     assert_eq!(ck.file_name().unwrap(), "ep000001");
     assert_eq!(state(&ck)["episodes_done"], 1);
-    // The checkpoint loads: eval runs it.
+    // The checkpoint loads: eval runs it (its last policy: no validation came before the
+    // failure).
     let e = tmp.path().join("e");
     let (ec, nc) = (p(&e), p(&out));
+    let mut last = sets.clone();
+    last.push("schemes.test_checkpoint=\"last\"");
     ok(&args(
         None,
         "eval",
-        &sets,
+        &last,
         &[
             "--checkpoint",
             &nc,

@@ -715,6 +715,22 @@ fn departures(c: &Config) -> Vec<(&'static str, String)> {
         ("dqn.grad_clip_norm", format!("{:?}", c.dqn.grad_clip_norm)),
         ("dqn.double", format!("{:?}", c.dqn.double)),
         ("dqn.target_actions", format!("{:?}", c.dqn.target_actions)),
+        ("reward.wdc_form", format!("{:?}", c.reward.wdc_form)),
+        (
+            "reward.potential_weight",
+            format!("{:?}", c.reward.potential_weight),
+        ),
+        ("sac.speed_map", format!("{:?}", c.sac.speed_map)),
+        ("observe.slot_index", format!("{:?}", c.observe.slot_index)),
+        ("observe.wn_offsets", format!("{:?}", c.observe.wn_offsets)),
+        (
+            "train.validate_every",
+            format!("{:?}", c.train.validate_every),
+        ),
+        (
+            "schemes.test_checkpoint",
+            format!("{:?}", c.schemes.test_checkpoint),
+        ),
     ]
 }
 
@@ -723,7 +739,8 @@ fn paper_literal_restores_every_departure_and_nothing_else() {
     let literal = Config::load(Some(&config_file("paper_literal.toml")), &[]).unwrap();
     // MODEL.md §8: ξ = (20, 0.01, 1e-6, 1); §9: 3 × 256 hidden units, α auto-tuned from 1 at
     // lr 2e-4, the one-step target, ½·MSE, no clipping, no double DQN, the target's max over
-    // all W actions.
+    // all W actions; §8's cumulative b_WDC with no shaping, §9's affine speed, §7's o_u^S
+    // with no extras, no validation and §10's test of the last policy.
     let want = [
         "[20.0, 0.01, 1e-6, 1.0]",
         "[256, 256, 256]",
@@ -735,6 +752,13 @@ fn paper_literal_restores_every_departure_and_nothing_else() {
         "0.0",
         "false",
         "All",
+        "Cumulative",
+        "0.0",
+        "Affine",
+        "false",
+        "false",
+        "0",
+        "Last",
     ];
     let got = departures(&literal);
     for ((key, value), want) in got.iter().zip(want) {
@@ -760,6 +784,12 @@ fn paper_literal_restores_every_departure_and_nothing_else() {
     back.dqn.grad_clip_norm = d.dqn.grad_clip_norm;
     back.dqn.double = d.dqn.double;
     back.dqn.target_actions = d.dqn.target_actions;
+    back.reward.wdc_form = d.reward.wdc_form;
+    back.reward.potential_weight = d.reward.potential_weight;
+    back.sac.speed_map = d.sac.speed_map;
+    back.observe = d.observe;
+    back.train.validate_every = d.train.validate_every;
+    back.schemes.test_checkpoint = d.schemes.test_checkpoint;
     assert_eq!(back, d);
     // example_literal.toml: the network example with the same literal learners.
     let ex = Config::load(Some(&config_file("example_literal.toml")), &[]).unwrap();

@@ -5,7 +5,7 @@
 // The checks index several parallel per-UAV / per-WN arrays by the same u, w, k.
 #![allow(clippy::needless_range_loop)]
 
-use mahdrl::config::{Config, HarvesterModel, TxEnergy, WetRatio};
+use mahdrl::config::{Config, HarvesterModel, ObserveConfig, TxEnergy, WdcForm, WetRatio};
 use mahdrl::env::{node, Env, PreferenceOrders, SlotRecord, Tier1Action};
 use mahdrl::schemes::greedy::GreedyPolicy;
 use mahdrl::schemes::heuristics::{HoverPolicy, RandomPolicy};
@@ -33,6 +33,8 @@ struct Scenario {
     wet_ratio_battery: bool,
     hoe: bool,
     battery0: [f64; 2],
+    wdc_form: WdcForm,
+    observe: ObserveConfig,
 }
 
 fn scenario() -> impl Strategy<Value = Scenario> {
@@ -49,6 +51,15 @@ fn scenario() -> impl Strategy<Value = Scenario> {
             any::<bool>(),
         ),
         (0.0f64..=1.0, 0.0f64..=1.0),
+        (
+            prop_oneof![
+                Just(WdcForm::Cumulative),
+                Just(WdcForm::Slot),
+                Just(WdcForm::Log)
+            ],
+            any::<bool>(),
+            any::<bool>(),
+        ),
     )
         .prop_map(
             |(
@@ -57,6 +68,7 @@ fn scenario() -> impl Strategy<Value = Scenario> {
                 (scenario_seed, env_seed, action_seed),
                 (small_uav_battery, tx_subslot, harvest_within_range, logistic, wrb, hoe),
                 (a, b),
+                (wdc_form, slot_index, wn_offsets),
             )| {
                 // A tiny area puts UAVs within WET range of the WNs.
                 let area = if tiny {
@@ -81,6 +93,11 @@ fn scenario() -> impl Strategy<Value = Scenario> {
                     wet_ratio_battery: wrb,
                     hoe,
                     battery0: [lo * 4e-3, hi * 4e-3],
+                    wdc_form,
+                    observe: ObserveConfig {
+                        slot_index,
+                        wn_offsets,
+                    },
                 }
             },
         )
@@ -111,6 +128,8 @@ fn config(s: &Scenario) -> Config {
         c.reward.wet_ratio = WetRatio::BatteryIncrease;
     }
     c.reward.hoe = s.hoe;
+    c.reward.wdc_form = s.wdc_form;
+    c.observe = s.observe;
     c.wn.battery0_range_j = s.battery0;
     c.validate().expect("generated config is valid");
     c
@@ -159,18 +178,20 @@ fn close(a: f64, b: f64, tol: f64, what: &str) {
 
 fn check_observations(env: &Env) {
     let (u, w, k) = (env.p.uavs, env.p.wns, env.p.subslots);
-    assert_eq!(env.tier1_obs_len(), 3 * w + 3);
-    assert_eq!(env.state_len(), u * (3 * w + 3));
+    // o_u^S (3W + 3, MODEL.md §7), then the [observe] extras (t/T, 2W offsets by default)
+    let n1 = 3 * w + 3 + env.p.observe.extra_len(w);
+    assert_eq!(env.tier1_obs_len(), n1);
+    assert_eq!(env.state_len(), u * n1);
     assert_eq!(env.tier2_obs_len(), w + 3);
-    let mut o1 = vec![f32::NAN; 3 * w + 3];
-    let mut s = vec![f32::NAN; u * (3 * w + 3)];
+    let mut o1 = vec![f32::NAN; n1];
+    let mut s = vec![f32::NAN; u * n1];
     let mut o2 = vec![f32::NAN; w + 3];
     env.central_state(&mut s);
     assert!(s.iter().all(|x| x.is_finite()), "central state {s:?}");
     for uu in 0..u {
         env.tier1_obs(uu, &mut o1);
         assert!(o1.iter().all(|x| x.is_finite()), "tier-1 obs {o1:?}");
-        assert_eq!(&o1[..], &s[uu * (3 * w + 3)..(uu + 1) * (3 * w + 3)]);
+        assert_eq!(&o1[..], &s[uu * n1..(uu + 1) * n1]);
         for kk in 1..=k {
             env.tier2_obs(uu, kk, &mut o2);
             assert!(o2.iter().all(|x| x.is_finite()), "tier-2 obs {o2:?}");
@@ -479,11 +500,22 @@ fn play_and_check_cov(s: &Scenario, cov: &mut Coverage) -> Vec<SlotRecord> {
         let acc: Vec<f64> = env.data_accumulated().to_vec(); // Σ_{t' ≤ t} C_w[t']
         for u in 0..nu {
             let parts = rec.parts[u];
-            // b_WDC = Σ_{I[t]} (Σ_{t'≤t} C_w − (t/T)·C_min)
-            let wdc: f64 = (0..nw)
-                .filter(|&w| f[w])
-                .map(|w| acc[w] - t as f64 / p.slots as f64 * p.c_min)
-                .sum();
+            let wdc: f64 = match p.wdc_form {
+                // b_WDC = Σ_{I[t]} (Σ_{t'≤t} C_w − (t/T)·C_min)
+                WdcForm::Cumulative => (0..nw)
+                    .filter(|&w| f[w])
+                    .map(|w| acc[w] - t as f64 / p.slots as f64 * p.c_min)
+                    .sum(),
+                // Σ_w C_w[t]
+                WdcForm::Slot => rec.wn_data.iter().sum(),
+                // Σ_w C_min·(ln(1 + C^cum[t]/C_min) − ln(1 + C^cum[t−1]/C_min))
+                WdcForm::Log => (0..nw)
+                    .map(|w| {
+                        let before = acc[w] - rec.wn_data[w];
+                        p.c_min * ((1.0 + acc[w] / p.c_min).ln() - (1.0 + before / p.c_min).ln())
+                    })
+                    .sum(),
+            };
             close(parts.b_wdc, wdc, 1e-12, "b_WDC");
             // b_WET = N_u · Σ_{E[t]} H_w·ΔB_w^u, ratio = e_{u,w}/E_har (or /ΔB)
             let (mut n_u, mut gain) = (0.0, 0.0);
@@ -516,7 +548,13 @@ fn play_and_check_cov(s: &Scenario, cov: &mut Coverage) -> Vec<SlotRecord> {
                 j != u && (q1[u][0] - q1[j][0]).hypot(q1[u][1] - q1[j][1]) < p.safe_distance_m
             });
             assert_eq!(parts.b_sd, if too_close { -1.0 } else { 0.0 });
-            close(rec.reward[u], parts.weighted(&p.xi), 1e-12, "reward");
+            // the paper's four terms plus the shaping (κ·b_POT, on by default)
+            close(
+                rec.reward[u],
+                parts.total(&p.xi, &p.constraints),
+                1e-12,
+                "reward",
+            );
             if p.wet_ratio == WetRatio::Harvested {
                 // N_u ≤ number of E-nodes; |b_WET| ≤ N_u · Σ H·|ΔB|
                 let max_h = rec.wn_hoe.iter().copied().max().unwrap_or(0).max(1) as f64;

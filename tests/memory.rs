@@ -34,25 +34,26 @@ fn parts(e: &Estimate) -> Vec<(&'static str, u128)> {
 }
 
 // Dimensions of the tiny config: U = 2, W = 4, K = 4, T = 10; tier-1 observation
-// O = 3·4 + 3 = 15, state S = 2·15 = 30, action A = 3, S + A = 33; tier-2 observation 4 + 3 = 7.
+// O = 3·4 + 3 = 15 plus the default extras t/T and 2·4 offsets = 24, state S = 2·24 = 48,
+// action A = 3, S + A = 51; tier-2 observation 4 + 3 = 7.
 //
 // SAC (hidden [16, 16]); an MLP's parameters are Σ (fan_in + 1)·fan_out:
-//   actor 15→16→16→6: 16·16 + 17·16 + 17·6 = 256 + 272 + 102 = 630
-//   V     30→16→16→1: 31·16 + 17·16 + 17   = 496 + 272 + 17  = 785 (V̄ the same, target)
-//   Q     33→16→16→1: 34·16 + 17·16 + 17   = 544 + 272 + 17  = 833 (Q1 and Q2)
-//   trained 630 + 785 + 2·833 = 3081, target 785
-//   activations 8 copies · 4 bytes · batch 8 · (16 + 16 + 33) = 256·65 = 16640
-//   bytes 20·3081 + 4·785 + 16640 = 61620 + 3140 + 16640 = 81400 per UAV
-//   file 4·(3·3081 + 785) = 4·10028 = 40112
+//   actor 24→16→16→6: 25·16 + 17·16 + 17·6 = 400 + 272 + 102 = 774
+//   V     48→16→16→1: 49·16 + 17·16 + 17   = 784 + 272 + 17  = 1073 (V̄ the same, target)
+//   Q     51→16→16→1: 52·16 + 17·16 + 17   = 832 + 272 + 17  = 1121 (Q1 and Q2)
+//   trained 774 + 1073 + 2·1121 = 4089, target 1073
+//   activations 8 copies · 4 bytes · batch 8 · (16 + 16 + 51) = 256·83 = 21248
+//   bytes 20·4089 + 4·1073 + 21248 = 81780 + 4292 + 21248 = 107320 per UAV
+//   file 4·(3·4089 + 1073) = 4·13340 = 53360
 // DQN 7→16→16→4: 8·16 + 17·16 + 17·4 = 128 + 272 + 68 = 468, trained and target
 //   activations 256·(16 + 16 + 7) = 9984
 //   bytes 20·468 + 4·468 + 9984 = 9360 + 1872 + 9984 = 21216 per UAV
 //   file 4·(3·468 + 468) = 7488
 // Replays: 1000 rows grow to 1024
-//   SAC row 2·30 + 2·15 + 3 + 1 + 1 = 95 floats: 1024·95·4 = 389120 per UAV
+//   SAC row 2·48 + 2·24 + 3 + 1 + 1 = 149 floats: 1024·149·4 = 610304 per UAV
 //   DQN row 2·7 + 3 = 17 values: 1024·17·4 = 69632 per UAV
 // Environment 64·U·W + 128·W + 256·U + 32·U·K = 512 + 512 + 512 + 256 = 1792;
-//   trainer scratch 4·(2·S + K·U·7) = 4·(60 + 56) = 464
+//   trainer scratch 4·(2·S + K·U·7) = 4·(96 + 56) = 608
 // One recorded episode: per slot 48 + 96·4 + 256·2 + 96·4·2 = 48 + 384 + 512 + 768 = 1712,
 //   10 slots and the episodes.csv row: 17120 + 160 = 17280
 const PROGRAM: u128 = 16 << 20; // 16777216
@@ -69,17 +70,17 @@ fn train_estimate_of_the_tiny_config_is_the_hand_computed_one() {
         parts(&e),
         vec![
             ("the program", PROGRAM),
-            ("SAC/DDPG networks", 2 * 81400),
+            ("SAC/DDPG networks", 2 * 107320),
             ("DQN networks", 2 * 21216),
-            ("SAC/DDPG replays at capacity", 2 * 389120),
+            ("SAC/DDPG replays at capacity", 2 * 610304),
             ("DQN replays at capacity", 2 * 69632),
-            // the largest file is a SAC replay: 3·389120
-            ("checkpoint copies of the largest file", 1167360),
-            ("environment", 1792 + 464),
+            // the largest file is a SAC replay: 3·610304
+            ("checkpoint copies of the largest file", 1830912),
+            ("environment", 1792 + 608),
         ]
     );
-    // 16777216 + 162800 + 42432 + 778240 + 139264 + 1167360 + 2256
-    assert_eq!(e.total(), 19069568);
+    // 16777216 + 214640 + 42432 + 1220608 + 139264 + 1830912 + 2400
+    assert_eq!(e.total(), 20227472);
 
     // random-wdc has no DQN: no DQN networks or replays.
     let e = Estimate::of(
@@ -88,7 +89,7 @@ fn train_estimate_of_the_tiny_config_is_the_hand_computed_one() {
             schemes: vec![Scheme::RandomWdc],
         },
     );
-    assert_eq!(e.total(), PROGRAM + 162800 + 778240 + 1167360 + 2256);
+    assert_eq!(e.total(), PROGRAM + 214640 + 1220608 + 1830912 + 2400);
 }
 
 #[test]
@@ -137,10 +138,10 @@ fn eval_estimate_counts_networks_per_worker_and_no_replay() {
         parts(&e),
         vec![
             ("the program", PROGRAM),
-            // 2 threads · 2 UAVs · (81400 + 21216)
-            ("networks (one copy per worker thread)", 410464),
-            // 2 threads · 2 copies · the SAC agent file 40112
-            ("checkpoint loading (per worker thread)", 160448),
+            // 2 threads · 2 UAVs · (107320 + 21216)
+            ("networks (one copy per worker thread)", 514144),
+            // 2 threads · 2 copies · the SAC agent file 53360
+            ("checkpoint loading (per worker thread)", 213440),
             ("environments (one per worker thread)", 2 * 1792),
             ("per-episode records", 8 * 17280),
             ("episode summaries", 10 * 4096),

@@ -48,14 +48,16 @@ fn extras_by_hand() {
         [100.0, 200.0],
     );
     assert_eq!(out, [0.3, 0.3, -0.1, -0.1]);
-    assert_eq!(ObserveConfig::default().extra_len(7), 0);
+    // both on by default; none in the paper's o_u^S
+    assert_eq!(ObserveConfig::default(), both);
+    assert_eq!(ObserveConfig::PAPER.extra_len(7), 0);
     assert_eq!(both.extra_len(7), 15);
 }
 
 #[test]
 fn the_paper_observation_comes_first_and_the_extras_follow() {
-    let plain = cfg(&[]);
-    let extra = cfg(&["observe.slot_index=true", "observe.wn_offsets=true"]);
+    let plain = cfg(&["observe.slot_index=false", "observe.wn_offsets=false"]);
+    let extra = cfg(&[]);
     // 3W + 3 = 12, + 1 + 2W = 19 per UAV
     assert_eq!(tier1_len_of(&plain), 12);
     assert_eq!(tier1_len_of(&extra), 19);
@@ -98,18 +100,18 @@ fn the_paper_observation_comes_first_and_the_extras_follow() {
 fn a_checkpoint_with_other_extras_is_refused_naming_the_key() {
     use mahdrl::train::checkpoint::Shape;
     let a = Shape::of(&cfg(&[]));
-    let b = Shape::of(&cfg(&["observe.slot_index=true"]));
+    let b = Shape::of(&cfg(&["observe.slot_index=false"]));
     assert_eq!(a.differences(&a), None);
     assert_eq!(
         a.differences(&b).unwrap(),
-        "observe.slot_index false vs true"
+        "observe.slot_index true vs false"
     );
     // The speed map changes what the actor's output means: refused as well, unless the
     // checkpoint predates recording it (None: not checked).
     let rect = Shape::of(&cfg(&["sac.speed_map=\"rectified\""]));
     assert_eq!(
         a.differences(&rect).unwrap(),
-        "sac.speed_map affine vs rectified"
+        "sac.speed_map cartesian vs rectified"
     );
     let unrecorded = Shape {
         speed_map: None,
@@ -117,4 +119,25 @@ fn a_checkpoint_with_other_extras_is_refused_naming_the_key() {
     };
     assert_eq!(unrecorded.differences(&rect), None);
     assert_eq!(rect.differences(&unrecorded), None);
+}
+
+#[test]
+fn a_state_json_without_observe_is_the_papers_observation() {
+    use mahdrl::train::checkpoint::Shape;
+    // Written with the extras off, `observe` is left out of state.json, as by a mahdrl that
+    // predates the extras; reading it back gives no extras, whatever the defaults.
+    let paper = Shape::of(&cfg(&[
+        "observe.slot_index=false",
+        "observe.wn_offsets=false",
+    ]));
+    let json = serde_json::to_value(&paper).unwrap();
+    assert!(json.get("observe").is_none(), "{json}");
+    let back: Shape = serde_json::from_value(json).unwrap();
+    assert_eq!(back.observe, ObserveConfig::PAPER);
+    // With the default extras it is written and read back.
+    let default = Shape::of(&cfg(&[]));
+    let json = serde_json::to_value(&default).unwrap();
+    assert_eq!(json["observe"]["wn_offsets"], true);
+    let back: Shape = serde_json::from_value(json).unwrap();
+    assert_eq!(back, default);
 }

@@ -18,6 +18,9 @@ use mahdrl::env::reward::{
 use mahdrl::env::schedule::{associate, data_bits_per_hz, sinr, PreferenceOrders};
 use mahdrl::env::{Env, Tier1Action};
 
+mod common;
+use common::model_config;
+
 /// `|actual − expected| ≤ rel·|expected| + abs`.
 #[track_caller]
 fn close(actual: f64, expected: f64, rel: f64, abs: f64) {
@@ -706,7 +709,7 @@ fn hover_three_slots(
 
 /// 1 UAV starting at `uav_start`, 1 WN at (30, 30) in a 40 × 40 m area, T = 3, K = 1.
 fn one_uav_one_wn(uav_start: [f64; 2]) -> Config {
-    let mut c = Config::default();
+    let mut c = model_config();
     c.scenario.uavs = 1;
     c.scenario.wns = 1;
     c.scenario.area_m = [40.0, 40.0];
@@ -769,7 +772,7 @@ fn cmin_and_reserve_penalties_weigh_the_shortfalls() {
         );
     }
     let want_res = [-0.118778, -0.269209, -0.034483];
-    let xi = Config::default().reward.xi;
+    let xi = model_config().reward.xi;
     for t in 0..3 {
         let parts = paper[t].0;
         close(parts.b_cmin, want_cmin[t], 0.0, 1e-12);
@@ -796,7 +799,8 @@ fn cmin_and_reserve_penalties_weigh_the_shortfalls() {
 /// b_POT through Env: [`hover_three_slots`] (40 × 40 m, D = 40√2 = 56.5685 m; the WN at
 /// (30, 30) never transmits, so it owes all of C_min). Hovering at (10, 10), 28.2843 m away:
 /// Φ = −0.5 in every slot, so b_POT = 0.99·(−0.5) + 0.5 = 0.005 (γ = `sac.gamma` = 0.99), and
-/// with κ = 4 the reward is 0.02 above the paper's. κ = 0 (the default) leaves b_POT at 0.
+/// with κ = 4 the reward is 0.02 above the paper's. κ = 0 (the paper's; the default is 300)
+/// leaves b_POT at 0.
 #[test]
 fn potential_shaping_through_env() {
     let paper = hover_three_slots(3000.0, |_| {});
@@ -846,7 +850,7 @@ fn potential_shaping_through_env() {
 ///      w1 = (25, 10) B = 4 mJ (I-node), w2 = (50, 30) B = 4 mJ (I-node).
 /// UAVs: u0 = (16, 10), u1 = (10, 18).
 fn e2e_config() -> Config {
-    let mut c = Config::default();
+    let mut c = model_config();
     // The hand-computed rewards below use the paper's ξ (README "Departures from the paper").
     c.reward.xi = [20.0, 0.01, 1e-6, 1.0];
     c.scenario.uavs = 2;
@@ -1200,7 +1204,7 @@ fn end_to_end_hand_built_slots() {
 /// Area 60 × 40, T = 10, K = 1, default UAV battery.
 #[test]
 fn end_to_end_reports_and_hoe() {
-    let mut c = Config::default();
+    let mut c = model_config();
     c.scenario.uavs = 1;
     c.scenario.wns = 2;
     c.scenario.area_m = [60.0, 40.0];
@@ -1274,7 +1278,7 @@ fn end_to_end_reports_and_hoe() {
 fn end_to_end_safety_and_tx_energy_subslot() {
     // Two UAVs 1 m apart (< d_min = 2 m) hovering; one I-node both ask for.
     // τ_tx = ρ = 0.25 s ("subslot"): I-node spends 1e−4·0.25 per transmitted sub-slot.
-    let mut c = Config::default();
+    let mut c = model_config();
     c.scenario.uavs = 2;
     c.scenario.wns = 1;
     c.scenario.area_m = [50.0, 50.0];

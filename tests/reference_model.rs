@@ -13,7 +13,9 @@ use std::path::Path;
 use std::process::Command;
 
 mod common;
-use common::{EPISODES_HEADER, SCHEDULE_HEADER, SLOTS_HEADER, UAV_TRACE_HEADER, WN_TRACE_HEADER};
+use common::{
+    model_config, EPISODES_HEADER, SCHEDULE_HEADER, SLOTS_HEADER, UAV_TRACE_HEADER, WN_TRACE_HEADER,
+};
 
 // ------------------------------------------------------------------------------------------
 // A small deterministic random number generator (SplitMix64), so the test needs no crate API.
@@ -872,7 +874,7 @@ fn run_case(
     opts: GenOpts,
 ) -> Coverage {
     let mut rng = SplitMix(seed.wrapping_mul(0x1234_5678_9ABC_DEF1) ^ 0xA5A5);
-    let mut cfg = Config::default();
+    let mut cfg = model_config();
     // Small, dense scenarios: UAVs come close to WNs and within d_cov often.
     cfg.scenario.uavs = 2;
     cfg.scenario.wns = 4;
@@ -993,7 +995,7 @@ fn sum(a: Coverage, b: Coverage) -> Coverage {
 #[test]
 fn reference_matches_model_md_quoted_numbers() {
     let ph = Physics {
-        cfg: Config::default(),
+        cfg: model_config(),
     };
     // §2: directly above a WN ≈ 9 dBm; the −10 dBm contour ≈ 12 m away horizontally.
     let above = w_to_dbm(ph.gain(0.0));
@@ -1016,7 +1018,7 @@ fn reference_matches_model_md_quoted_numbers() {
     let want = (0.56 + (0.52 - 0.56) * 2.0 / 3.0) * p_sat;
     assert!(close(ph.harvested_power(p_sat), want));
     assert_eq!(ph.harvested_power(dbm_to_w(-10.0001)), 0.0);
-    let mut cfg = Config::default();
+    let mut cfg = model_config();
     cfg.harvester.model = HarvesterModel::Logistic;
     let lg = Physics { cfg };
     assert!(lg.harvested_power(dbm_to_w(-10.0)).abs() < 1e-15);

@@ -63,6 +63,9 @@ fn without_elapsed(path: &Path) -> Vec<String> {
         .collect()
 }
 
+/// No validation and the last policy tested: the paper's (the defaults validate).
+const PLAIN: [&str; 2] = ["train.validate_every=0", "schemes.test_checkpoint=\"last\""];
+
 const VALIDATED: [&str; 3] = [
     "train.validate_every=2",
     "train.validate_episodes=3",
@@ -79,7 +82,7 @@ const VALIDATED: [&str; 3] = [
 fn validation_leaves_training_unchanged_and_eval_plays_the_best_policy() {
     let tmp = tempfile::tempdir().unwrap();
     let (plain, validated) = (tmp.path().join("plain"), tmp.path().join("validated"));
-    ok(&train(&[], 7, &plain));
+    ok(&train(&PLAIN, 7, &plain));
     ok(&train(&VALIDATED, 7, &validated));
     assert_eq!(
         without_elapsed(&plain.join("train.csv")),
@@ -151,14 +154,18 @@ fn validation_leaves_training_unchanged_and_eval_plays_the_best_policy() {
 fn the_best_policy_is_refused_where_it_is_missing_stale_or_damaged() {
     let tmp = tempfile::tempdir().unwrap();
     let best = "schemes.test_checkpoint=\"best\"";
-    let e = fails(&train(&[best], 2, &tmp.path().join("refused")));
+    let e = fails(&train(
+        &["train.validate_every=0", best],
+        2,
+        &tmp.path().join("refused"),
+    ));
     assert!(
         e.contains("train.validate_every = 0") && e.contains("schemes.test_checkpoint"),
         "{e}"
     );
 
     let plain = tmp.path().join("plain");
-    ok(&train(&[], 2, &plain));
+    ok(&train(&PLAIN, 2, &plain));
     let e = fails(&eval(&plain, &[best], 77, 1, &tmp.path().join("e1")));
     assert!(
         e.contains("no validated policy") && e.contains("schemes.test_checkpoint = \"last\""),
@@ -190,7 +197,8 @@ fn the_best_policy_is_refused_where_it_is_missing_stale_or_damaged() {
     let e = fails(&eval(&run, &[best], 77, 1, &tmp.path().join("e3")));
     assert!(e.contains("uav2_tier1.safetensors: damaged"), "{e}");
     // The last policy is unaffected.
-    ok(&eval(&run, &[], 77, 1, &tmp.path().join("e4")));
+    let last = "schemes.test_checkpoint=\"last\"";
+    ok(&eval(&run, &[last], 77, 1, &tmp.path().join("e4")));
 }
 
 /// A bad validation key is refused naming it.

@@ -228,19 +228,6 @@ pub fn run(
     for r in &learned {
         load_controller(r, cfg)?;
     }
-    if cfg.schemes.test_tier2 == crate::config::TestTier2::Random {
-        let with_dqn: Vec<String> = wanted
-            .iter()
-            .filter(|s| s.uses_dqn())
-            .map(|s| s.to_string())
-            .collect();
-        if !with_dqn.is_empty() {
-            eprintln!(
-                "note: schemes.test_tier2 = \"random\": the DQNs of {} are replaced by random orders in the test stage",
-                with_dqn.join(", ")
-            );
-        }
-    }
     let entries = entries(&wanted, &learned);
     let choose_on_test = validation_episodes == Some(0);
     // The episodes phase-division's T̄ is chosen on: (count, first seed).
@@ -261,6 +248,33 @@ pub fn run(
             }
         }
     };
+    if force {
+        let out_dir = out.canonicalize().ok();
+        if let Some(r) = learned
+            .iter()
+            .find(|r| out_dir.is_some() && r.run_dir.canonicalize().ok() == out_dir)
+        {
+            bail!(
+                "{}: --out is the training run being evaluated; --force would delete it, choose another --out",
+                r.run_dir.display()
+            );
+        }
+    }
+    prepare_out_dir(out, force)?;
+    // The notes come once --out is accepted, so that a refusal is the one line on stderr.
+    if cfg.schemes.test_tier2 == crate::config::TestTier2::Random {
+        let with_dqn: Vec<String> = wanted
+            .iter()
+            .filter(|s| s.uses_dqn())
+            .map(|s| s.to_string())
+            .collect();
+        if !with_dqn.is_empty() {
+            eprintln!(
+                "note: schemes.test_tier2 = \"random\": the DQNs of {} are replaced by random orders in the test stage",
+                with_dqn.join(", ")
+            );
+        }
+    }
     // Each scheme's first entry is the one recorded in the trace files.
     let mut traced: Vec<Scheme> = Vec::new();
     let record: Vec<bool> = entries
@@ -311,19 +325,6 @@ pub fn run(
             );
         }
     }
-    if force {
-        let out_dir = out.canonicalize().ok();
-        if let Some(r) = learned
-            .iter()
-            .find(|r| out_dir.is_some() && r.run_dir.canonicalize().ok() == out_dir)
-        {
-            bail!(
-                "{}: --out is the training run being evaluated; --force would delete it, choose another --out",
-                r.run_dir.display()
-            );
-        }
-    }
-    prepare_out_dir(out, force)?;
     let mut writer = RunWriter::create(out, &cfg.to_toml_string())?;
     let mut rows = vec![EVAL_HEADER.to_string()];
     let mut splits = vec![PHASE_SPLIT_HEADER.to_string()];

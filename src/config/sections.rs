@@ -3,9 +3,10 @@
 
 use serde::{Deserialize, Serialize};
 
-/// `[observe]`: our additions to the tier-1 observation of MODEL.md §7 (both off: the
-/// paper's `o_u^S`). They are appended after its 3W + 3 entries.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+/// `[observe]`: our additions to the tier-1 observation of MODEL.md §7, appended after its
+/// 3W + 3 entries. Both on by default, a departure; both off ([`ObserveConfig::PAPER`]) is
+/// the paper's `o_u^S`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ObserveConfig {
     /// The slot index t/T (b_WDC and the terminal at T depend on t).
@@ -14,7 +15,27 @@ pub struct ObserveConfig {
     pub wn_offsets: bool,
 }
 
+impl Default for ObserveConfig {
+    fn default() -> Self {
+        Self {
+            slot_index: true,
+            wn_offsets: true,
+        }
+    }
+}
+
 impl ObserveConfig {
+    /// No extras: the paper's `o_u^S` (MODEL.md §7).
+    pub const PAPER: Self = Self {
+        slot_index: false,
+        wn_offsets: false,
+    };
+
+    /// Whether this is the paper's `o_u^S`.
+    pub fn is_paper(&self) -> bool {
+        *self == Self::PAPER
+    }
+
     /// Entries added to `o_u^S` for `wns` WNs.
     pub fn extra_len(&self, wns: usize) -> usize {
         usize::from(self.slot_index) + if self.wn_offsets { 2 * wns } else { 0 }
@@ -284,8 +305,8 @@ pub enum CminForm {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct RewardConfig {
-    /// ξ1..ξ4. Default ξ1 = 2e3, a departure from the paper's 20 (README "Departures from
-    /// the paper"; `configs/paper_literal.toml` restores it).
+    /// ξ1..ξ4. Default ξ1 = 2e3 and ξ2 = 3, departures from the paper's 20 and 0.01 (README
+    /// "Departures from the paper"; `configs/paper_literal.toml` restores them).
     pub xi: [f64; 4],
     /// Our addition: ξ_B, the per-slot penalty `ξ_B·b_BAT` for a UAV whose battery is below
     /// B_U^min after the slot (0: none, the paper's reward).
@@ -309,19 +330,19 @@ pub struct RewardConfig {
     /// wind up while the learners cannot yet meet its constraint.
     pub dual_max: f64,
     /// Our addition: κ, the per-slot weight of b_POT, potential-based shaping towards the WNs
-    /// still short of C_min (0: none, the paper's reward).
+    /// still short of C_min. Default 300, a departure (0: none, the paper's reward).
     pub potential_weight: f64,
     pub hoe: bool,
     /// Our addition (MODEL.md §12's last row): which denominator the WET share uses.
     pub wet_ratio: WetRatio,
-    /// Our addition: the form of b_WDC (default the paper's cumulative one).
+    /// Our addition: the form of b_WDC. Default `log`, a departure (the paper's: `cumulative`).
     pub wdc_form: WdcForm,
 }
 
 impl Default for RewardConfig {
     fn default() -> Self {
         Self {
-            xi: [2e3, 0.01, 1e-6, 1.0],
+            xi: [2e3, 3.0, 1e-6, 1.0],
             battery_penalty: 0.0,
             cmin_penalty: 0.0,
             reserve_penalty: 0.0,
@@ -329,10 +350,10 @@ impl Default for RewardConfig {
             cmin_dual_lr: 0.0,
             reserve_dual_lr: 0.0,
             dual_max: 0.0,
-            potential_weight: 0.0,
+            potential_weight: 300.0,
             hoe: true,
             wet_ratio: WetRatio::Harvested,
-            wdc_form: WdcForm::Cumulative,
+            wdc_form: WdcForm::Log,
         }
     }
 }
@@ -405,7 +426,8 @@ pub struct SacConfig {
     /// paper; n > 1: Σ γ^i r_{t+i} over n steps, bootstrapped with γ^n; SAC and DDPG).
     /// Default 3, a departure (README "Departures from the paper").
     pub n_step: usize,
-    /// Tier 1's speed mapping (SAC and DDPG); default affine, the paper's.
+    /// Tier 1's speed mapping (SAC and DDPG). Default cartesian, a departure (the paper's:
+    /// affine).
     pub speed_map: SpeedMap,
     /// Tier-1 reward normalisation (SAC and DDPG); default none, the paper's.
     pub reward_norm: RewardNorm,
@@ -431,7 +453,7 @@ impl Default for SacConfig {
             bc_decay_episodes: 0,
             ddpg_noise_std: 0.1,
             n_step: 3,
-            speed_map: SpeedMap::Affine,
+            speed_map: SpeedMap::Cartesian,
             reward_norm: RewardNorm::None,
             reward_scale: 1.0,
         }
@@ -567,7 +589,7 @@ pub struct TrainConfig {
     /// Our addition (as SB3's `EvalCallback`): every this many training episodes, and after
     /// the last, the test stage is played on `validate_episodes` episodes of seeds
     /// `validate_seed`, `validate_seed + 1`, …, and the best policy so far is kept in the
-    /// run's `best/` folder; 0: never, the paper's.
+    /// run's `best/` folder. Default every 10 episodes, on 20; 0: never, the paper's.
     pub validate_every: usize,
     pub validate_episodes: usize,
     pub validate_seed: u64,
@@ -607,8 +629,8 @@ impl Default for TrainConfig {
             backend: Backend::Fused,
             random_steps: 0,
             warm_up_policy: WarmUpPolicy::Uniform,
-            validate_every: 0,
-            validate_episodes: 5,
+            validate_every: 10,
+            validate_episodes: 20,
             validate_seed: 2_000_001,
             validate_score: ValidateScore::Constrained,
         }
@@ -645,6 +667,7 @@ pub struct SchemesConfig {
     pub test_tier1: TestTier1,
     pub test_tier2: TestTier2,
     /// Which policy of a trained run the test stage plays (`schemes.test_checkpoint`).
+    /// Default the best validated one, a departure (the paper's: the last).
     pub test_checkpoint: TestCheckpoint,
     /// Our addition: the learned schemes' tier-1 actions pass the separation shield
     /// (`schemes::shield`) in training and test; false: the paper's (ξ4·b_SD only).
@@ -688,7 +711,7 @@ impl Default for SchemesConfig {
             phase_split_grid: vec![50, 100, 150, 200, 250],
             test_tier1: TestTier1::Mean,
             test_tier2: TestTier2::Learned,
-            test_checkpoint: TestCheckpoint::Last,
+            test_checkpoint: TestCheckpoint::Best,
             separation_shield: false,
             shield_rule: ShieldRule::Ordered,
         }

@@ -6,7 +6,7 @@ use super::validation::{verified_best_dir, BestRecord};
 use super::Trainer;
 use crate::agents::ckpt::Checkpoint;
 use crate::agents::reward_norm::{ReturnNormalizer, ReturnStats};
-use crate::config::{Config, TestCheckpoint};
+use crate::config::{Config, ObserveConfig, TestCheckpoint};
 use crate::output::write_atomic;
 use crate::schemes::kind::{Mask, Scheme};
 use crate::schemes::learned::LearnedController;
@@ -25,17 +25,21 @@ pub struct Shape {
     pub subslots: usize,
     pub sac_hidden: Vec<usize>,
     pub dqn_hidden: Vec<usize>,
-    /// The tier-1 observation extras (absent from `state.json` when off).
-    #[serde(default, skip_serializing_if = "is_default")]
-    pub observe: crate::config::ObserveConfig,
+    /// The tier-1 observation extras (absent from `state.json` when off, the paper's).
+    #[serde(
+        default = "observe_paper",
+        skip_serializing_if = "ObserveConfig::is_paper"
+    )]
+    pub observe: ObserveConfig,
     /// How the actor's speed output maps to V (`sac.speed_map`); `None` in the `state.json`
     /// of a mahdrl that did not record it, which is then not checked.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub speed_map: Option<crate::config::SpeedMap>,
 }
 
-fn is_default<T: Default + PartialEq>(v: &T) -> bool {
-    *v == T::default()
+/// What a `state.json` without `observe` recorded: no extras.
+fn observe_paper() -> ObserveConfig {
+    ObserveConfig::PAPER
 }
 
 impl Shape {

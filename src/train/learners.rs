@@ -192,8 +192,8 @@ mod tests {
         assert_eq!(Config::default().sac.ddpg_noise_std, 0.1);
         let c = cfg(&["sac.ddpg_noise_std=0.25"]).unwrap();
         assert_eq!(ddpg_params(&c, 7, 14).noise_std, 0.25);
-        // tier1_len(4) = 3·4 + 3 = 15 observation values
-        let obs = vec![0.5f32; observe::tier1_len(4)];
+        // tier1_len(4) = 3·4 + 3 = 15 observation values, then t/T and 2·4 offsets
+        let obs = vec![0.5f32; observe::tier1_len(4) + 1 + 2 * 4];
         for backend in ["fused", "candle"] {
             let set = format!("train.backend=\"{backend}\"");
             let act = |sigma: &str, mode: Mode| {

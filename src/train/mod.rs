@@ -688,6 +688,10 @@ mod tests {
             "dqn.batch=4",
             "sac.buffer=200",
             "dqn.buffer=400",
+            // the flights these tests were worked out on: the paper's o_u^S (the extras change
+            // the actor's initialisation and so where the UAVs fly)
+            "observe.wn_offsets=false",
+            "observe.slot_index=false",
         ]
         .iter()
         .map(|s| s.to_string())
@@ -888,7 +892,10 @@ mod tests {
             let mut t = Trainer::new(&cfg, Mask::new(Scheme::Mahdrl, None), 2, 3).unwrap();
             [t.train_episode().unwrap(), t.train_episode().unwrap()]
         };
-        let doubled = run(&["reward.xi=[4e3,0.02,2e-6,2.0]"]);
+        let doubled = run(&[
+            "reward.xi=[4e3,6.0,2e-6,2.0]",
+            "reward.potential_weight=600",
+        ]);
         let scaled = run(&["sac.reward_scale=2"]);
         let plain = run(&[]);
         for ((d, s), p) in doubled.iter().zip(&scaled).zip(&plain) {

@@ -339,7 +339,9 @@ mod tests {
     #[test]
     fn validations_follow_the_period_and_the_last_episode() {
         let mut cfg = Config::default();
-        assert!(!validates_after(&cfg, 50, 100));
+        assert!(validates_after(&cfg, 50, 100) && !validates_after(&cfg, 55, 100));
+        cfg.train.validate_every = 0;
+        assert!(!validates_after(&cfg, 50, 100) && !validates_after(&cfg, 100, 100));
         cfg.train.validate_every = 30;
         let at: Vec<usize> = (1..=100)
             .filter(|&e| validates_after(&cfg, e, 100))

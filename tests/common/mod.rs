@@ -7,6 +7,7 @@
 // every test binary uses its own subset
 #![allow(dead_code)]
 
+use mahdrl::config::{Config, ObserveConfig, WdcForm};
 use std::ffi::OsStr;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
@@ -28,6 +29,20 @@ pub const UAV_TRACE_HEADER: &str =
     "scheme,episode,slot,uav,x,y,speed,wet,battery_j,energy_j,b_wet,b_wdc,b_es,b_sd,reward";
 /// `schedule.csv`.
 pub const SCHEDULE_HEADER: &str = "scheme,episode,slot,subslot,uav,wn,sinr,data,dqn_reward";
+
+/// `Config::default()` with MODEL.md §7–§8's observation and reward: `o_u^S` without the
+/// `[observe]` extras, the cumulative b_WDC, ξ2 = 0.01 and no shaping. The hand computations
+/// and the reference model follow it; each departure is tested on its own.
+pub fn model_config() -> Config {
+    let mut c = Config {
+        observe: ObserveConfig::PAPER,
+        ..Config::default()
+    };
+    c.reward.wdc_form = WdcForm::Cumulative;
+    c.reward.xi[1] = 0.01;
+    c.reward.potential_weight = 0.0;
+    c
+}
 
 /// configs/example.toml (2 UAVs, 4 WNs, K = 4) shrunk: 12 slots, 16-unit networks, batches
 /// of 8 (the first gradient step is at slot 8 of episode 1), a 30 m × 30 m area so that WNs

@@ -10,6 +10,9 @@
 M=${MAHDRL:-runs/bin/mahdrl_v5}
 C=configs/learning_check.toml
 O=runs/lc_observe
+# The learner defaults before docs/learning.md §25 (the check sets its own ξ and, since §25,
+# no validation); each variant's own --set comes after and wins.
+PIN="--set sac.speed_map=\"affine\" --set observe.wn_offsets=false --set observe.slot_index=false --set reward.wdc_form=\"cumulative\" --set reward.potential_weight=0"
 declare -A SETS=(
   [affine]=""
   [affine_offsets_slot]="--set observe.wn_offsets=true --set observe.slot_index=true"
@@ -24,8 +27,8 @@ for v in $VARIANTS; do
   for s in $(seq 1 11); do
     r=$O/$v/s$s
     [ -f $r/eval/eval.csv ] && continue
-    eval nice -n 19 $M --threads 1 train --config $C ${SETS[$v]} --seed $s --out $r/train --force > /dev/null 2>&1
-    eval nice -n 19 $M --threads 1 eval --config $C ${SETS[$v]} --checkpoint $r/train \
+    eval nice -n 19 $M --threads 1 train --config $C $PIN ${SETS[$v]} --seed $s --out $r/train --force > /dev/null 2>&1
+    eval nice -n 19 $M --threads 1 eval --config $C $PIN ${SETS[$v]} --checkpoint $r/train \
       --schemes mahdrl,random --episodes 20 --out $r/eval --force > /dev/null 2>&1
   done
 done

@@ -4,7 +4,10 @@
 # runs/paper/seedS for the defaults, runs/paper/VARIANT/seedS otherwise). Re-run to resume
 # from the newest checkpoint. Binary: $MAHDRL, default target/release/mahdrl. EPISODES
 # (default 2000) sets the budget.
-#   defaults             the default learners, no --set
+#   defaults             the default learners before docs/learning.md §25 (§22's run):
+#                        ../pinned_defaults.sh
+#   (every variant starts from those pins; cart_pot300_logwdc3_offsets_slot_val is §25's
+#   defaults, so its run is what `train --config configs/paper.toml` trains today)
 #   cart_pot300_logwdc3  the network example's best setting of §21: reward.xi = [2e3, 3, 1e-6, 1],
 #                        reward.wdc_form = "log", reward.potential_weight = 300,
 #                        sac.speed_map = "cartesian"
@@ -26,6 +29,8 @@ case $base in
   cart_pot300_logwdc3_offsets_slot) SETS=(--set 'reward.xi=[2000,3,1e-6,1]' --set reward.potential_weight=300 --set 'reward.wdc_form="log"' --set 'sac.speed_map="cartesian"' --set observe.wn_offsets=true --set observe.slot_index=true); dir=runs/paper/$variant ;;
   *) echo "unknown variant $variant" >&2; exit 2 ;;
 esac
+source "$(dirname "$0")/../pinned_defaults.sh"
+SETS=("${DEFAULTS_BEFORE_S25[@]}" "${SETS[@]}")
 if [ "$base" != "$variant" ]; then
   SETS+=(--set train.validate_every=10 --set train.validate_episodes=20 --set 'schemes.test_checkpoint="best"')
   dir=runs/paper/$variant
