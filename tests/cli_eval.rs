@@ -571,10 +571,11 @@ fn a_rectified_speed_map_hovers_for_every_non_positive_speed_output() {
         err.contains("sac.speed_map rectified vs cartesian"),
         "{err}"
     );
-    // The Cartesian map: every speed within [0, V_max], and its runs refused under another.
+    // The Cartesian map: every speed within [0, V_max] (the recorded V_eff = ‖Δq‖/θ up to
+    // rounding: 30.000000000000004 after a shielded turn), and its runs refused under another.
     let cartesian = speeds("cartesian");
     assert!(
-        cartesian.iter().all(|v| (0.0..=30.0).contains(v)),
+        cartesian.iter().all(|v| (0.0..=30.0 + 1e-9).contains(v)),
         "{cartesian:?}"
     );
     let err = fails(&args(

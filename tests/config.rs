@@ -740,7 +740,7 @@ fn paper_literal_restores_every_departure_and_nothing_else() {
     // MODEL.md §8: ξ = (20, 0.01, 1e-6, 1); §9: 3 × 256 hidden units, α auto-tuned from 1 at
     // lr 2e-4, the one-step target, ½·MSE, no clipping, no double DQN, the target's max over
     // all W actions; §8's cumulative b_WDC with no shaping, §9's affine speed, §7's o_u^S
-    // with no extras, no validation and §10's test of the last policy.
+    // with no extras, no validation, §10's test of the last policy and no shield.
     let want = [
         "[20.0, 0.01, 1e-6, 1.0]",
         "[256, 256, 256]",
@@ -759,6 +759,7 @@ fn paper_literal_restores_every_departure_and_nothing_else() {
         "false",
         "0",
         "Last",
+        "false",
     ];
     let got = departures(&literal);
     for ((key, value), want) in got.iter().zip(want) {
@@ -790,6 +791,7 @@ fn paper_literal_restores_every_departure_and_nothing_else() {
     back.observe = d.observe;
     back.train.validate_every = d.train.validate_every;
     back.schemes.test_checkpoint = d.schemes.test_checkpoint;
+    back.schemes.separation_shield = d.schemes.separation_shield;
     assert_eq!(back, d);
     // example_literal.toml: the network example with the same literal learners.
     let ex = Config::load(Some(&config_file("example_literal.toml")), &[]).unwrap();

@@ -1,7 +1,8 @@
 //! The separation shield (`schemes.separation_shield`) end to end: a run trained with it,
 //! tested with the training stage's sampled actions (near-random this early), keeps the
 //! UAVs apart where the same run without it does not, and the mutual rule at least as well
-//! as the ordered one.
+//! as the ordered one; with `schemes.shield_stages = "test"` (the default) it leaves
+//! training and validation as they are without it.
 
 mod common;
 
@@ -22,6 +23,7 @@ fn the_shield_removes_most_safety_violations_of_a_sampled_test_stage() {
         "dqn.batch=8",
         "uav.safe_distance_m=5",
         "schemes.separation_shield=true",
+        "schemes.shield_stages=\"all\"",
     ];
     ok(&args(
         Some(1),
@@ -75,5 +77,100 @@ fn the_shield_removes_most_safety_violations_of_a_sampled_test_stage() {
     assert!(
         mutual <= ordered + 0.05,
         "mutual {mutual}, ordered {ordered}"
+    );
+}
+
+/// train.csv without `elapsed_s` (the 12th column), the one wall-clock quantity.
+fn train_rows(run: &std::path::Path) -> Vec<String> {
+    common::read(&run.join("train.csv"))
+        .lines()
+        .map(|l| {
+            let mut f: Vec<&str> = l.split(',').collect();
+            f.remove(11);
+            f.join(",")
+        })
+        .collect()
+}
+
+#[test]
+fn a_shield_at_test_only_leaves_training_and_validation_unchanged() {
+    let tmp = tempfile::tempdir().unwrap();
+    // The setting above, validated after every episode on 3 episodes.
+    let base = [
+        "scenario.slots=40",
+        "scenario.area_m=[30.0,30.0]",
+        "sac.hidden=[16,16]",
+        "dqn.hidden=[16,16]",
+        "sac.batch=8",
+        "dqn.batch=8",
+        "uav.safe_distance_m=5",
+        "train.validate_every=1",
+        "train.validate_episodes=3",
+    ];
+    let train = |name: &str, extra: &[&str]| {
+        let run = tmp.path().join(name);
+        let sets: Vec<&str> = base.iter().chain(extra).copied().collect();
+        ok(&args(
+            Some(1),
+            "train",
+            &sets,
+            &["--episodes", "3", "--out", &p(&run)],
+        ));
+        run
+    };
+    let off = train("off", &["schemes.separation_shield=false"]);
+    let test = train(
+        "test",
+        &[
+            "schemes.separation_shield=true",
+            "schemes.shield_stages=\"test\"",
+        ],
+    );
+    let all = train(
+        "all",
+        &[
+            "schemes.separation_shield=true",
+            "schemes.shield_stages=\"all\"",
+        ],
+    );
+    assert_eq!(train_rows(&off), train_rows(&test));
+    let validate = |run: &std::path::Path| common::read(&run.join("validate.csv"));
+    assert_eq!(validate(&off), validate(&test));
+    // In training the shield turns the near-random flights, so the run differs.
+    assert_ne!(train_rows(&off), train_rows(&all));
+    // eval's test stage of the "test" run applies the shield: fewer violations than the
+    // same policy unshielded (its own config.toml, the shield switched off by --set).
+    // Measured (AVX2): 0 against 2.8 an episode.
+    let violations = |extra: &[&str], out: &str| {
+        let out = tmp.path().join(out);
+        let cfg = p(&test.join("config.toml"));
+        let mut a = vec!["--threads", "1", "eval", "--config", &cfg];
+        for s in extra {
+            a.extend(["--set", s]);
+        }
+        let (ck, o) = (p(&test), p(&out));
+        a.extend([
+            "--set",
+            "schemes.test_tier1=\"sample\"",
+            "--checkpoint",
+            &ck,
+            "--schemes",
+            "mahdrl",
+            "--episodes",
+            "20",
+            "--out",
+            &o,
+        ]);
+        ok(&a);
+        let (_, rows) = csv(&out.join("eval.csv"));
+        rows[0][col(EVAL_HEADER, "safety_violations_mean")]
+            .parse::<f64>()
+            .unwrap()
+    };
+    let shielded = violations(&[], "e-shielded");
+    let unshielded = violations(&["schemes.separation_shield=false"], "e-unshielded");
+    assert!(
+        unshielded >= 1.0 && shielded <= 0.25 * unshielded,
+        "shielded {shielded}, unshielded {unshielded}"
     );
 }

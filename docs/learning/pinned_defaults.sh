@@ -1,15 +1,25 @@
-# The defaults before docs/learning.md §25 made §24's setting the default, as --set arguments.
-# The study scripts written before it (example_2000ep_variants/run.sh, paper_setup/run.sh)
-# put them before their variant's own, so that every variant trains what it trained then: a
-# later --set wins, so a variant that sets a key overrides its pin. Sourced, not run.
-DEFAULTS_BEFORE_S25=(
-  --set 'reward.xi=[2000,0.01,1e-6,1]'
-  --set 'reward.wdc_form="cumulative"'
-  --set reward.potential_weight=0
-  --set 'sac.speed_map="affine"'
-  --set observe.slot_index=false
-  --set observe.wn_offsets=false
-  --set train.validate_every=0
-  --set train.validate_episodes=5
-  --set 'schemes.test_checkpoint="last"'
-)
+# The defaults before docs/learning.md §25 made §24's setting the default: the twelve keys §25
+# changed, as --set arguments. The study scripts written before it (example_2000ep_variants/
+# run.sh, paper_setup/run.sh) put them before their variant's own, so that every variant
+# trains what it trained then: a later --set wins, so a variant that sets a key overrides its
+# pin. A binary that predates §25 (it does not know schemes.shield_stages) has these values
+# as its defaults and gets no pins. Sourced, not run: pinned_defaults BINARY sets
+# DEFAULTS_BEFORE_S25.
+pinned_defaults() {
+  DEFAULTS_BEFORE_S25=()
+  grep -qa shield_stages "$1" || return 0
+  DEFAULTS_BEFORE_S25=(
+    --set 'reward.xi=[2000,0.01,1e-6,1]'
+    --set 'reward.wdc_form="cumulative"'
+    --set reward.potential_weight=0
+    --set 'sac.speed_map="affine"'
+    --set observe.slot_index=false
+    --set observe.wn_offsets=false
+    --set train.validate_every=0
+    --set train.validate_episodes=5
+    --set 'schemes.test_checkpoint="last"'
+    --set schemes.separation_shield=false
+    --set 'schemes.shield_rule="ordered"'
+    --set 'schemes.shield_stages="all"'
+  )
+}

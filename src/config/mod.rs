@@ -21,9 +21,9 @@ pub use errors::ConfigError;
 pub use sections::{
     Airframe, Backend, ChannelConfig, CminForm, DqnConfig, HarvesterConfig, HarvesterModel,
     NextObs, ObserveConfig, PowerConfig, RewardConfig, RewardNorm, SacConfig, ScenarioConfig,
-    SchemesConfig, ShieldRule, SpeedMap, TargetActions, TestCheckpoint, TestTier1, TestTier2,
-    TrainConfig, TxEnergy, UavConfig, ValidateScore, WarmUpPolicy, WdcForm, WetRatio, WnConfig,
-    DEFAULT_EFFICIENCY_CURVE,
+    SchemesConfig, ShieldRule, ShieldStages, SpeedMap, TargetActions, TestCheckpoint, TestTier1,
+    TestTier2, TrainConfig, TxEnergy, UavConfig, ValidateScore, WarmUpPolicy, WdcForm, WetRatio,
+    WnConfig, DEFAULT_EFFICIENCY_CURVE,
 };
 pub use validate::{check_run_seeds, MAX_SEED};
 

@@ -670,17 +670,40 @@ pub struct SchemesConfig {
     /// Default the best validated one, a departure (the paper's: the last).
     pub test_checkpoint: TestCheckpoint,
     /// Our addition: the learned schemes' tier-1 actions pass the separation shield
-    /// (`schemes::shield`) in training and test; false: the paper's (ξ4·b_SD only).
+    /// (`schemes::shield`) in the stages of `shield_stages`. Default on, a departure; false:
+    /// the paper's (ξ4·b_SD only).
     pub separation_shield: bool,
     /// Who yields under the shield (`schemes.shield_rule`).
     pub shield_rule: ShieldRule,
+    /// Where the shield applies (`schemes.shield_stages`).
+    pub shield_stages: ShieldStages,
 }
 
 impl SchemesConfig {
-    /// The shield's rule where `schemes.separation_shield` is on, else `None`.
-    pub fn shield(&self) -> Option<ShieldRule> {
+    /// The shield's rule in training and validation where it applies there, else `None`.
+    pub fn shield_in_training(&self) -> Option<ShieldRule> {
+        match self.shield_stages {
+            ShieldStages::All => self.shield_at_test(),
+            ShieldStages::Test => None,
+        }
+    }
+
+    /// The shield's rule in `eval`'s test stage where `schemes.separation_shield` is on,
+    /// else `None`.
+    pub fn shield_at_test(&self) -> Option<ShieldRule> {
         self.separation_shield.then_some(self.shield_rule)
     }
+}
+
+/// Where the separation shield applies (`schemes.shield_stages`, our addition).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ShieldStages {
+    /// Training, validation and `eval`'s test stage: the replay stores the flown replacement.
+    All,
+    /// `eval`'s test stage only: training and validation fly the learners' own actions, so
+    /// a run trains and validates the same with the shield on or off.
+    Test,
 }
 
 /// Who yields under the separation shield (`schemes.shield_rule`, our addition).
@@ -712,8 +735,9 @@ impl Default for SchemesConfig {
             test_tier1: TestTier1::Mean,
             test_tier2: TestTier2::Learned,
             test_checkpoint: TestCheckpoint::Best,
-            separation_shield: false,
-            shield_rule: ShieldRule::Ordered,
+            separation_shield: true,
+            shield_rule: ShieldRule::Mutual,
+            shield_stages: ShieldStages::Test,
         }
     }
 }

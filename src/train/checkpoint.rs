@@ -594,6 +594,6 @@ pub fn load_controller(run: &TrainedRun, cfg: &Config) -> Result<LearnedControll
         learners.tier2,
         cfg.schemes.test_tier1,
         cfg.schemes.test_tier2,
-        cfg.schemes.shield(),
+        cfg.schemes.shield_at_test(),
     )
 }

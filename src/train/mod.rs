@@ -539,7 +539,7 @@ impl Controller for Learning {
             }
         }
         self.mask.tier1(env, actions);
-        if let Some(rule) = self.cfg.schemes.shield() {
+        if let Some(rule) = self.cfg.schemes.shield_in_training() {
             crate::schemes::shield::separate(env, actions, &mut sc.replaced, rule);
             for (u, r) in sc.replaced.iter().enumerate() {
                 if let Some(s) = r {

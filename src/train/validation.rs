@@ -156,7 +156,7 @@ impl Trainer {
             copy.tier2,
             cfg.schemes.test_tier1,
             cfg.schemes.test_tier2,
-            cfg.schemes.shield(),
+            cfg.schemes.shield_in_training(),
         )?;
         let mut env = Env::new(cfg);
         let n = cfg.train.validate_episodes;

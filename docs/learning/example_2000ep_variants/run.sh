@@ -2,7 +2,7 @@
 # Network example, 2000 episodes, docs/learning.md §4's settings (the defaults then; today's
 # defaults differ in ξ1 = 2e3, so §4's ξ1 = 2e4 is set where a variant keeps it, in
 # sac.n_step = 3, so every variant sets sac.n_step = 1 unless it sets its own, and since §25
-# in nine more keys, pinned to their values before it by ../pinned_defaults.sh) plus one
+# in twelve more keys, pinned to their values before it by ../pinned_defaults.sh) plus one
 # change per variant. Usage: run.sh VARIANT SEED... (one --threads 1 run per seed, nice 19).
 # Re-run to resume. Binary: $MAHDRL, default runs/study_var/mahdrl (a copy, so rebuilding does
 # not disturb it).
@@ -199,6 +199,7 @@ fi
 # sac.n_step = 1 (the default until §13) and the defaults before §25 unless the variant sets
 # them: a later --set wins.
 source "$(dirname "$0")/../pinned_defaults.sh"
+pinned_defaults "$M"
 SETS=(--set sac.n_step=1 "${DEFAULTS_BEFORE_S25[@]}" "${SETS[@]}")
 for s in "$@"; do
   out=/work/main/runs/study_var/$variant${EPISODES:+_${EPISODES}ep}/seed$s

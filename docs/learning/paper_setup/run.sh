@@ -30,6 +30,7 @@ case $base in
   *) echo "unknown variant $variant" >&2; exit 2 ;;
 esac
 source "$(dirname "$0")/../pinned_defaults.sh"
+pinned_defaults "$M"
 SETS=("${DEFAULTS_BEFORE_S25[@]}" "${SETS[@]}")
 if [ "$base" != "$variant" ]; then
   SETS+=(--set train.validate_every=10 --set train.validate_episodes=20 --set 'schemes.test_checkpoint="best"')
