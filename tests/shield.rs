@@ -6,25 +6,29 @@
 
 mod common;
 
-use common::{args, col, csv, ok, p, EVAL_HEADER};
+use common::{args, col, csv, ok, p, without_elapsed, EVAL_HEADER};
+
+/// 2 UAVs in a 30 m × 30 m area with d_min = 5 m: near-random flights come that close
+/// every few slots.
+const CLOSE: [&str; 7] = [
+    "scenario.slots=40",
+    "scenario.area_m=[30.0,30.0]",
+    "sac.hidden=[16,16]",
+    "dqn.hidden=[16,16]",
+    "sac.batch=8",
+    "dqn.batch=8",
+    "uav.safe_distance_m=5",
+];
 
 #[test]
 fn the_shield_removes_most_safety_violations_of_a_sampled_test_stage() {
     let tmp = tempfile::tempdir().unwrap();
     let run = tmp.path().join("run");
-    // 2 UAVs in a 30 m × 30 m area with d_min = 5 m: near-random flights come that close
-    // every few slots.
-    let sets = [
-        "scenario.slots=40",
-        "scenario.area_m=[30.0,30.0]",
-        "sac.hidden=[16,16]",
-        "dqn.hidden=[16,16]",
-        "sac.batch=8",
-        "dqn.batch=8",
-        "uav.safe_distance_m=5",
+    let mut sets = CLOSE.to_vec();
+    sets.extend([
         "schemes.separation_shield=true",
         "schemes.shield_stages=\"all\"",
-    ];
+    ]);
     ok(&args(
         Some(1),
         "train",
@@ -80,36 +84,19 @@ fn the_shield_removes_most_safety_violations_of_a_sampled_test_stage() {
     );
 }
 
-/// train.csv without `elapsed_s` (the 12th column), the one wall-clock quantity.
-fn train_rows(run: &std::path::Path) -> Vec<String> {
-    common::read(&run.join("train.csv"))
-        .lines()
-        .map(|l| {
-            let mut f: Vec<&str> = l.split(',').collect();
-            f.remove(11);
-            f.join(",")
-        })
-        .collect()
-}
-
 #[test]
 fn a_shield_at_test_only_leaves_training_and_validation_unchanged() {
     let tmp = tempfile::tempdir().unwrap();
-    // The setting above, validated after every episode on 3 episodes.
-    let base = [
-        "scenario.slots=40",
-        "scenario.area_m=[30.0,30.0]",
-        "sac.hidden=[16,16]",
-        "dqn.hidden=[16,16]",
-        "sac.batch=8",
-        "dqn.batch=8",
-        "uav.safe_distance_m=5",
-        "train.validate_every=1",
-        "train.validate_episodes=3",
-    ];
+    // CLOSE, validated after every episode on 3 episodes.
+    let validated = ["train.validate_every=1", "train.validate_episodes=3"];
     let train = |name: &str, extra: &[&str]| {
         let run = tmp.path().join(name);
-        let sets: Vec<&str> = base.iter().chain(extra).copied().collect();
+        let sets: Vec<&str> = CLOSE
+            .iter()
+            .chain(&validated)
+            .chain(extra)
+            .copied()
+            .collect();
         ok(&args(
             Some(1),
             "train",
@@ -133,11 +120,17 @@ fn a_shield_at_test_only_leaves_training_and_validation_unchanged() {
             "schemes.shield_stages=\"all\"",
         ],
     );
-    assert_eq!(train_rows(&off), train_rows(&test));
+    assert_eq!(
+        without_elapsed(&off.join("train.csv")),
+        without_elapsed(&test.join("train.csv"))
+    );
     let validate = |run: &std::path::Path| common::read(&run.join("validate.csv"));
     assert_eq!(validate(&off), validate(&test));
     // In training the shield turns the near-random flights, so the run differs.
-    assert_ne!(train_rows(&off), train_rows(&all));
+    assert_ne!(
+        without_elapsed(&off.join("train.csv")),
+        without_elapsed(&all.join("train.csv"))
+    );
     // eval's test stage of the "test" run applies the shield: fewer violations than the
     // same policy unshielded (its own config.toml, the shield switched off by --set).
     // Measured (AVX2): 0 against 2.8 an episode.

@@ -3,7 +3,7 @@
 
 mod common;
 
-use common::{args, bytes, col, csv, fails, ok, p, read, EVAL_HEADER, TINY};
+use common::{args, bytes, col, csv, fails, ok, p, read, without_elapsed, EVAL_HEADER, TINY};
 use std::path::Path;
 
 const VALIDATE_HEADER: &str = "episode,c_total,wn_min_data,wn_cmin_met,uav_min_end_battery_j,uav_battery_ok,safety_violations,constraints_met,score,best";
@@ -49,18 +49,6 @@ fn eval(run: &Path, sets: &[&str], seed: u64, episodes: usize, out: &Path) -> Ve
         .map(String::from),
     );
     a
-}
-
-/// train.csv's lines without `elapsed_s` (the 12th column), the one wall-clock quantity.
-fn without_elapsed(path: &Path) -> Vec<String> {
-    read(path)
-        .lines()
-        .map(|l| {
-            let mut f: Vec<&str> = l.split(',').collect();
-            f.remove(11);
-            f.join(",")
-        })
-        .collect()
 }
 
 /// No validation and the last policy tested: the paper's (the defaults validate).

@@ -142,6 +142,18 @@ pub fn one_error_line<S: std::fmt::Debug>(args: &[S], o: &Output) -> String {
     errors[0].to_string()
 }
 
+/// A `train.csv`'s lines without `elapsed_s` (the 12th column), the one wall-clock quantity.
+pub fn without_elapsed(path: &Path) -> Vec<String> {
+    read(path)
+        .lines()
+        .map(|l| {
+            let mut f: Vec<&str> = l.split(',').collect();
+            f.remove(11);
+            f.join(",")
+        })
+        .collect()
+}
+
 pub fn read(path: &Path) -> String {
     std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
 }

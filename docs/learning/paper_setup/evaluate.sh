@@ -1,6 +1,7 @@
 #!/bin/bash
-# Tests every run of run.sh (docs/learning.md §22, and §23's cart_pot300_logwdc3_val, whose
-# test stage plays its best validated policy) on the 10 episodes of
+# Tests every run of run.sh (docs/learning.md §22, §23's cart_pot300_logwdc3_val and §24–§25's
+# cart_pot300_logwdc3_offsets_slot_val, whose test stage plays the best validated policy,
+# the latter also with today's defaults, configs/paper.toml) on the 10 episodes of
 # --seed 77, deterministic test stage, with greedy and random on the same episodes, into
 # runs/paper/…/seed<S>_eval (an unfinished run at its newest checkpoint, into …_eval_ep<N>);
 # then the gate table (0.8 × greedy's mean C_total, and the share of test episodes that meet
@@ -11,7 +12,7 @@ M=${MAHDRL:-target/release/mahdrl}
 D=docs/learning/paper_setup
 G=docs/learning/example_2000ep_variants/gate.py
 labels=()
-for variant in defaults cart_pot300_logwdc3 cart_pot300_logwdc3_val; do
+for variant in defaults cart_pot300_logwdc3 cart_pot300_logwdc3_val cart_pot300_logwdc3_offsets_slot_val; do
  dir=runs/paper/$variant; [ $variant = defaults ] && dir=runs/paper
  for s in 1 2 3 4 5 6; do
   r=$dir/seed$s
@@ -29,6 +30,15 @@ for variant in defaults cart_pot300_logwdc3 cart_pot300_logwdc3_val; do
   first=$ev
  done
 done
+# §25: the offsets run is what today's defaults train (the shield keys aside, which act at test
+# only); tested as a user would, with configs/paper.toml (the mutual shield at test).
+r=runs/paper/cart_pot300_logwdc3_offsets_slot_val/seed1
+if [ "$(tail -1 $r/train.csv 2>/dev/null | cut -d, -f2)" = "${EPISODES:-2000}" ]; then
+  [ -f ${r}_eval_defaults/episodes.csv ] || $M --threads 1 eval --config configs/paper.toml \
+    --checkpoint $r --schemes mahdrl --seed 77 --episodes 10 --out ${r}_eval_defaults --force > /dev/null
+  cp ${r}_eval_defaults/eval.csv $D/defaults_s25_seed1_eval_seed77.csv
+  labels+=("defaults_s25_seed1=${r}_eval_defaults")
+fi
 [ ${#labels[@]} -gt 0 ] || exit 0
 target=$(python3 -c "
 import csv; r=[float(x['c_total']) for x in csv.DictReader(open('$first/episodes.csv')) if x['scheme']=='greedy']
