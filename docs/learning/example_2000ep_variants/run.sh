@@ -104,6 +104,9 @@
 #                      overwritten; the default 131072 holds the last ≈ 437 episodes)
 #   cart_pot300_logwdc3_offsets_slot  cart_pot300_logwdc3 with observe.wn_offsets and
 #                      observe.slot_index (the vector to every WN and t/T observed, no clone)
+#   cart_pot300_logwdc3_offsets_slot_warm100  cart_pot300_logwdc3_offsets_slot (today's defaults)
+#                      with train.random_steps = 30000: 100 episodes of uniform warm-up flights
+#                      before the first gradient step
 #   <variant>_shield   any variant above with schemes.separation_shield = true (a UAV that would
 #                      come within d_min of a lower-index one is turned or stopped)
 #   layout<N>_<variant>  any variant above (but cart) on another WN layout, scenario.seed = N
@@ -180,6 +183,7 @@ case $base in
   demo50_bc100_cart_pot300_logwdc3_decay500_sd20) SETS=(--set 'reward.xi=[2000,3,1e-6,20]' --set sac.n_step=3 --set reward.potential_weight=300 --set 'reward.wdc_form="log"' --set 'sac.speed_map="cartesian"' --set train.random_steps=15000 --set 'train.warm_up_policy="greedy"' --set sac.bc_weight=100 --set observe.wn_offsets=true --set observe.slot_index=true --set sac.buffer=600000 --set sac.bc_decay_episodes=500) ;;
   cart_pot300_logwdc3_keep) SETS=(--set 'reward.xi=[2000,3,1e-6,1]' --set sac.n_step=3 --set reward.potential_weight=300 --set 'reward.wdc_form="log"' --set 'sac.speed_map="cartesian"' --set sac.buffer=600000) ;;
   cart_pot300_logwdc3_offsets_slot) SETS=(--set 'reward.xi=[2000,3,1e-6,1]' --set sac.n_step=3 --set reward.potential_weight=300 --set 'reward.wdc_form="log"' --set 'sac.speed_map="cartesian"' --set observe.wn_offsets=true --set observe.slot_index=true) ;;
+  cart_pot300_logwdc3_offsets_slot_warm100) SETS=(--set 'reward.xi=[2000,3,1e-6,1]' --set sac.n_step=3 --set reward.potential_weight=300 --set 'reward.wdc_form="log"' --set 'sac.speed_map="cartesian"' --set observe.wn_offsets=true --set observe.slot_index=true --set train.random_steps=30000) ;;
   cart_pot500_logwdc3) SETS=(--set 'reward.xi=[2000,3,1e-6,1]' --set sac.n_step=3 --set reward.potential_weight=500 --set 'reward.wdc_form="log"' --set 'sac.speed_map="cartesian"') ;;
   layout2_cart) SETS=(--set 'reward.xi=[2000,0.01,1e-6,1]' --set sac.n_step=3 --set scenario.seed=2 --set 'sac.speed_map="cartesian"') ;;
   layout3_cart) SETS=(--set 'reward.xi=[2000,0.01,1e-6,1]' --set sac.n_step=3 --set scenario.seed=3 --set 'sac.speed_map="cartesian"') ;;

@@ -36,8 +36,21 @@ r=runs/paper/cart_pot300_logwdc3_offsets_slot_val/seed1
 if [ "$(tail -1 $r/train.csv 2>/dev/null | cut -d, -f2)" = "${EPISODES:-2000}" ]; then
   [ -f ${r}_eval_defaults/episodes.csv ] || $M --threads 1 eval --config configs/paper.toml \
     --checkpoint $r --schemes mahdrl --seed 77 --episodes 10 --out ${r}_eval_defaults --force > /dev/null
+  [ -f ${r}_eval_defaults_last/episodes.csv ] || $M --threads 1 eval --config configs/paper.toml \
+    --set 'schemes.test_checkpoint="last"' --checkpoint $r --schemes mahdrl --seed 77 \
+    --episodes 10 --out ${r}_eval_defaults_last --force > /dev/null
   cp ${r}_eval_defaults/eval.csv $D/defaults_s25_seed1_eval_seed77.csv
-  labels+=("defaults_s25_seed1=${r}_eval_defaults")
+  cp ${r}_eval_defaults_last/eval.csv $D/defaults_s25_seed1_eval_last_seed77.csv
+  labels+=("defaults_s25_seed1=${r}_eval_defaults" "defaults_s25_seed1_last=${r}_eval_defaults_last")
+  # each WN's mean test data, best validated and last policy
+  python3 - $r > $D/defaults_s25_seed1_wn_data_seed77.csv <<'PY'
+import sys, pandas as pd
+print("policy," + ",".join(f"wn{w}" for w in range(1, 11)))
+for policy, ev in (("best", "_eval_defaults"), ("last", "_eval_defaults_last")):
+    t = pd.read_csv(sys.argv[1] + ev + "/wn_trace.csv")
+    t = t[t.scheme == "mahdrl"].groupby(["episode", "wn"]).data.sum().groupby("wn").mean()
+    print(policy + "," + ",".join(f"{t[w]:.1f}" for w in range(1, 11)))
+PY
 fi
 [ ${#labels[@]} -gt 0 ] || exit 0
 target=$(python3 -c "
