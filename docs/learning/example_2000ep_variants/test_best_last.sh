@@ -15,6 +15,12 @@ test_once() {
   [ -f $o/episodes.csv ] || $M --threads 1 eval --config $r/config.toml "$@" --checkpoint $r \
     --schemes $schemes --seed 77 --episodes 10 --out $o --force > /dev/null
 }
+# test_mshield RUN_DIR OUT POLICY: test_once of RUN_DIR's POLICY ("best" or "last") with the
+# mutual separation shield at test (what the defaults test with since docs/learning.md §25).
+test_mshield() {
+  test_once $1 $2 mahdrl --set "schemes.test_checkpoint=\"$3\"" \
+    --set schemes.separation_shield=true --set 'schemes.shield_rule="mutual"' 2> /dev/null
+}
 test_best_last() {
   local D=$1 run s r best=() last=(); shift
   . docs/learning/example_2000ep_variants/finished.sh

@@ -24,8 +24,7 @@ for policy in best last; do
       r=runs/study_var/$run/seed$s
       finished $r 2> /dev/null || continue
       o=${r}_eval_${policy}_mshield
-      test_once $r $o mahdrl --set "schemes.test_checkpoint=\"$policy\"" \
-        --set schemes.separation_shield=true --set 'schemes.shield_rule="mutual"' 2> /dev/null
+      test_mshield $r $o $policy
       labels+=("${run}_seed$s=$o")
     done
   done
