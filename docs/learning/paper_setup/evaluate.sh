@@ -52,6 +52,18 @@ for policy, ev in (("best", "_eval_defaults"), ("last", "_eval_defaults_last")):
     print(policy + "," + ",".join(f"{t[w]:.1f}" for w in range(1, 11)))
 PY
 fi
+# §25: the defaults themselves (no --set), runs/paper_defaults/<run>, where finished.
+. docs/learning/example_2000ep_variants/finished.sh
+for name in seed2 4000ep_seed1; do
+  r=runs/paper_defaults/$name
+  finished $r 2> /dev/null || continue
+  [ -f ${r}_eval/episodes.csv ] || $M --threads 1 eval --config configs/paper.toml --checkpoint $r \
+    --schemes mahdrl --seed 77 --episodes 10 --out ${r}_eval --force > /dev/null
+  cp $r/train.csv $D/s25_defaults_${name}_train.csv
+  cp $r/validate.csv $D/s25_defaults_${name}_validate.csv
+  cp ${r}_eval/eval.csv $D/s25_defaults_${name}_eval_seed77.csv
+  labels+=("s25_defaults_$name=${r}_eval")
+done
 [ ${#labels[@]} -gt 0 ] || exit 0
 target=$(python3 -c "
 import csv; r=[float(x['c_total']) for x in csv.DictReader(open('$first/episodes.csv')) if x['scheme']=='greedy']
