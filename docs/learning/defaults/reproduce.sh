@@ -13,10 +13,11 @@
 M=${MAHDRL:-target/release/mahdrl}
 D=docs/learning/defaults
 S24=docs/learning/isolated_wn/cart_pot300_logwdc3_offsets_slot_val
+. docs/learning/example_2000ep_variants/finished.sh
 mkdir -p runs/defaults
 for s in "$@"; do
   r=runs/defaults/seed$s
-  if [ "$(tail -1 $r/train.csv 2>/dev/null | cut -d, -f2)" = 2000 ]; then continue; fi
+  finished $r 2> /dev/null && continue
   if [ -f $r/train.csv ]; then a=--resume; else a=--force; fi
   nohup nice -n 19 $M --threads 1 train --config configs/example.toml --seed $s --out $r $a \
     >> $r.log 2>&1 &
@@ -25,8 +26,7 @@ done
 rows=()
 for s in 1 2 3 4 5 6; do
   r=runs/defaults/seed$s
-  [ "$(tail -1 $r/train.csv 2>/dev/null | cut -d, -f2)" = 2000 ] && [ -f $r/validate.csv ] || continue
-  [ -f $r/best/best.json ] || continue
+  finished $r 2> /dev/null && [ -f $r/validate.csv ] && [ -f $r/best/best.json ] || continue
   [ -f ${r}_eval/episodes.csv ] || $M --threads 1 eval --config configs/example.toml \
     --checkpoint $r --schemes mahdrl,greedy --seed 77 --episodes 10 --out ${r}_eval --force > /dev/null
   rows+=("$s")

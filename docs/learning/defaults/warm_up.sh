@@ -10,19 +10,14 @@ M=${MAHDRL:-runs/bin/mahdrl_v8}
 D=docs/learning/defaults
 G=docs/learning/example_2000ep_variants/gate.py
 . docs/learning/example_2000ep_variants/test_best_last.sh
-. docs/learning/example_2000ep_variants/finished.sh
-run=cart_pot300_logwdc3_offsets_slot_warm100_val
 for policy in best last; do
-  labels=()
-  for s in 1 2 3 4 5 6; do
-    r=runs/study_var/$run/seed$s
-    finished $r 2> /dev/null || continue
-    o=${r}_eval_${policy}_mshield
-    test_mshield $r $o $policy
-    labels+=("${run}_seed$s=$o")
-    cp $r/train.csv $D/${run}_seed${s}_train.csv
-    cp $r/validate.csv $D/${run}_seed${s}_validate.csv
-    cp $o/eval.csv $D/${run}_seed${s}_eval_${policy}_mshield_seed77.csv
+  test_mshield_runs $policy cart_pot300_logwdc3_offsets_slot_warm100_val
+  for l in "${labels[@]}"; do
+    name=${l%%=*} o=${l#*=}
+    r=${o%_eval_*}
+    cp $r/train.csv $D/${name}_train.csv
+    cp $r/validate.csv $D/${name}_validate.csv
+    cp $o/eval.csv $D/${name}_eval_${policy}_mshield_seed77.csv
   done
   [ ${#labels[@]} -gt 0 ] && python3 $G 4 2123 "${labels[@]}" > $D/gate_warm100_${policy}_seed77.csv
 done

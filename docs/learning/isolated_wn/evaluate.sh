@@ -18,16 +18,7 @@ rm -f $D/cart_pot300_logwdc3_val_seed*_train.csv   # in validated/
 # The mutual shield at test time only (the policies trained without it): best and last.
 . docs/learning/example_2000ep_variants/finished.sh
 for policy in best last; do
-  labels=()
-  for run in cart_pot300_logwdc3_val cart_pot300_logwdc3_offsets_slot_val; do
-    for s in 1 2 3 4 5 6; do
-      r=runs/study_var/$run/seed$s
-      finished $r 2> /dev/null || continue
-      o=${r}_eval_${policy}_mshield
-      test_mshield $r $o $policy
-      labels+=("${run}_seed$s=$o")
-    done
-  done
+  test_mshield_runs $policy cart_pot300_logwdc3_val cart_pot300_logwdc3_offsets_slot_val
   python3 docs/learning/example_2000ep_variants/gate.py 4 2123 "${labels[@]}" \
     > $D/gate_${policy}_mshield_at_test_seed77.csv
 done
