@@ -32,8 +32,9 @@ for variant in defaults cart_pot300_logwdc3 cart_pot300_logwdc3_val cart_pot300_
 done
 # §25: the offsets run is what today's defaults train (the shield keys aside, which act at test
 # only); tested as a user would, with configs/paper.toml (the mutual shield at test).
+. docs/learning/example_2000ep_variants/finished.sh
 r=runs/paper/cart_pot300_logwdc3_offsets_slot_val/seed1
-if [ "$(tail -1 $r/train.csv 2>/dev/null | cut -d, -f2)" = "${EPISODES:-2000}" ]; then
+if finished $r 2> /dev/null; then
   [ -f ${r}_eval_defaults/episodes.csv ] || $M --threads 1 eval --config configs/paper.toml \
     --checkpoint $r --schemes mahdrl --seed 77 --episodes 10 --out ${r}_eval_defaults --force > /dev/null
   [ -f ${r}_eval_defaults_last/episodes.csv ] || $M --threads 1 eval --config configs/paper.toml \
@@ -53,7 +54,6 @@ for policy, ev in (("best", "_eval_defaults"), ("last", "_eval_defaults_last")):
 PY
 fi
 # §25: the defaults themselves (no --set), runs/paper_defaults/<run>, where finished.
-. docs/learning/example_2000ep_variants/finished.sh
 for name in seed2 4000ep_seed1; do
   r=runs/paper_defaults/$name
   finished $r 2> /dev/null || continue
