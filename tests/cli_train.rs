@@ -504,6 +504,14 @@ fn potential_shaping_shows_in_train_csv() {
         msg.contains("reward.potential_weight = -1 must be finite and >= 0"),
         "{msg}"
     );
+    let msg = train_tiny_refused(
+        &tmp.path().join("form"),
+        &["reward.potential_form=\"discounted\""],
+    );
+    assert!(
+        msg.contains("potential_form") && msg.contains("invariant") && msg.contains("difference"),
+        "{msg}"
+    );
 }
 
 /// `reward.cmin_dual_lr = 2`, `reward.reserve_dual_lr = 0.5` from ξ_C = 1, ξ_R = 3: episode 1

@@ -816,6 +816,16 @@ fn potential_shaping_through_env() {
         c.sac.gamma = 0.9;
     });
     close(gamma[0].0.b_pot, 0.05, 0.0, 1e-12);
+    // `reward.potential_form = "difference"`: b_POT = Φ' − Φ = −0.5 + 0.5 = 0 while hovering,
+    // whatever γ: the invariant form's (1 − γ)·|Φ| = 0.005 is gone.
+    let difference = hover_three_slots(3000.0, |c| {
+        c.reward.potential_weight = 4.0;
+        c.reward.potential_form = mahdrl::config::PotentialForm::Difference;
+    });
+    for t in 0..3 {
+        assert_eq!(difference[t].0.b_pot, 0.0, "slot {}", t + 1);
+        close(difference[t].1, paper[t].1, 0.0, 1e-12);
+    }
 
     // Flying east at 10 m/s from (10, 30) towards the WN at (30, 30): q = (20, 30), (30, 30),
     // (40, 30) after slots 1–3, distances 20, 10, 0, 10 → Φ = −d/D = −0.353553, −0.176777,
@@ -838,6 +848,19 @@ fn potential_shaping_through_env() {
         let rec = env.end_slot();
         close(rec.parts[0].b_pot, *want, 0.0, 1e-6);
         assert_eq!(env.uav_positions()[0], [20.0 + 10.0 * t as f64, 30.0]);
+    }
+    // The same flight with the difference form: Φ' − Φ = 0.176777, 0.176777, −0.176777.
+    c.reward.potential_form = mahdrl::config::PotentialForm::Difference;
+    let mut env = Env::new(&c);
+    env.reset(3);
+    for want in [0.176777, 0.176777, -0.176777] {
+        env.begin_slot(&[Tier1Action {
+            heading: 0.0,
+            speed: 10.0,
+            wet: false,
+        }]);
+        env.subslot(&prefs_of(&[&[]], 1));
+        close(env.end_slot().parts[0].b_pot, want, 0.0, 1e-6);
     }
 }
 

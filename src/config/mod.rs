@@ -20,10 +20,10 @@ use overrides::{apply_override, key_catalog};
 pub use errors::ConfigError;
 pub use sections::{
     Airframe, Backend, ChannelConfig, CminForm, DqnConfig, HarvesterConfig, HarvesterModel,
-    NextObs, ObserveConfig, PowerConfig, RewardConfig, RewardNorm, SacConfig, ScenarioConfig,
-    SchemesConfig, ShieldRule, ShieldStages, SpeedMap, TargetActions, TestCheckpoint, TestTier1,
-    TestTier2, TrainConfig, TxEnergy, UavConfig, ValidateScore, WarmUpPolicy, WdcForm, WetRatio,
-    WnConfig, DEFAULT_EFFICIENCY_CURVE,
+    NextObs, ObserveConfig, PotentialForm, PowerConfig, RewardConfig, RewardNorm, SacConfig,
+    ScenarioConfig, SchemesConfig, ShieldRule, ShieldStages, SpeedMap, TargetActions,
+    TestCheckpoint, TestTier1, TestTier2, TrainConfig, TxEnergy, UavConfig, ValidateScore,
+    WarmUpPolicy, WdcForm, WetRatio, WnConfig, DEFAULT_EFFICIENCY_CURVE,
 };
 pub use validate::{check_run_seeds, MAX_SEED};
 

@@ -289,6 +289,18 @@ pub enum WdcForm {
     Log,
 }
 
+/// Which discount b_POT's difference of potentials takes (`reward.potential_form`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PotentialForm {
+    /// `γ·Φ(s[t+1]) − Φ(s[t])` with γ = `sac.gamma`: the optimal policies unchanged (Ng,
+    /// Harada & Russell 1999), so the pull fades as the critics learn the potential.
+    Invariant,
+    /// `Φ(s[t+1]) − Φ(s[t])`: the invariant form minus `(1 − γ)·|Φ(s[t+1])|`, a lasting
+    /// penalty for being far from the WNs still short of C_min, which ends once they meet it.
+    Difference,
+}
+
 /// Which form b_CMIN takes (`reward.cmin_form`); both have the same optimal policies, as they
 /// differ by W·t/T, which no action changes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -332,6 +344,8 @@ pub struct RewardConfig {
     /// Our addition: κ, the per-slot weight of b_POT, potential-based shaping towards the WNs
     /// still short of C_min. Default 300, a departure (0: none, the paper's reward).
     pub potential_weight: f64,
+    /// Our addition: the discount in b_POT (default `invariant`).
+    pub potential_form: PotentialForm,
     pub hoe: bool,
     /// Our addition (MODEL.md §12's last row): which denominator the WET share uses.
     pub wet_ratio: WetRatio,
@@ -351,6 +365,7 @@ impl Default for RewardConfig {
             reserve_dual_lr: 0.0,
             dual_max: 0.0,
             potential_weight: 300.0,
+            potential_form: PotentialForm::Invariant,
             hoe: true,
             wet_ratio: WetRatio::Harvested,
             wdc_form: WdcForm::Log,

@@ -14,7 +14,7 @@ pub mod reward;
 pub mod schedule;
 pub mod uav;
 
-use crate::config::{CminForm, Config, TxEnergy, WdcForm, WetRatio};
+use crate::config::{CminForm, Config, PotentialForm, TxEnergy, WdcForm, WetRatio};
 use channel::Channel;
 use harvester::Harvester;
 use observe::InputScale;
@@ -63,7 +63,8 @@ pub struct Params {
     /// ξ_B, ξ_C, ξ_R, κ: the weights of b_BAT, b_CMIN, b_RES (`reward.*_penalty`) and b_POT
     /// (`reward.potential_weight`).
     pub constraints: ConstraintWeights,
-    /// γ of b_POT: the tier-1 learner's discount (`sac.gamma`).
+    /// γ of b_POT: the tier-1 learner's discount (`sac.gamma`), or 1 where
+    /// `reward.potential_form = "difference"`.
     pub potential_gamma: f64,
     /// `θ·min_V P_pro(V)`: the least propulsion energy of a slot, b_RES's reserve per slot.
     pub reserve_per_slot_j: f64,
@@ -120,7 +121,10 @@ impl Params {
                 reserve: c.reward.reserve_penalty,
                 potential: c.reward.potential_weight,
             },
-            potential_gamma: c.sac.gamma,
+            potential_gamma: match c.reward.potential_form {
+                PotentialForm::Invariant => c.sac.gamma,
+                PotentialForm::Difference => 1.0,
+            },
             reserve_per_slot_j: s.slot_s
                 * propulsion.power_w(propulsion.min_power_speed(c.uav.v_max)),
             hoe: c.reward.hoe,
