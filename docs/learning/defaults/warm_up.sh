@@ -1,50 +1,7 @@
 #!/bin/bash
 # docs/learning.md §25: run.sh's cart_pot300_logwdc3_offsets_slot_warm100_val (today's
 # defaults with train.random_steps = 30000, 100 episodes of uniform warm-up flights) tested as
-# the defaults test: the best validated and the last policy on the 10 episodes of --seed 77,
-# the mutual shield at test. Writes, beside this script, each finished run's train.csv,
-# validate.csv and both eval.csv, gate_warm100_{best,last}_seed77.csv and
-# paired_warm100_seed77.csv (each seed against §24's run, tested the same way, with WN 3's
-# mean test data). Binary: $MAHDRL (default runs/bin/mahdrl_v8). From the repository root.
-M=${MAHDRL:-runs/bin/mahdrl_v8}
-D=docs/learning/defaults
-G=docs/learning/example_2000ep_variants/gate.py
-. docs/learning/example_2000ep_variants/test_best_last.sh
-for policy in best last; do
-  test_mshield_runs $policy cart_pot300_logwdc3_offsets_slot_warm100_val
-  for l in "${labels[@]}"; do
-    name=${l%%=*} o=${l#*=}
-    r=${o%_eval_*}
-    cp $r/train.csv $D/${name}_train.csv
-    cp $r/validate.csv $D/${name}_validate.csv
-    cp $o/eval.csv $D/${name}_eval_${policy}_mshield_seed77.csv
-  done
-  [ ${#labels[@]} -gt 0 ] && python3 $G 4 2123 "${labels[@]}" > $D/gate_warm100_${policy}_seed77.csv
-done
-python3 - <<'PY'
-import pandas as pd
-D = "docs/learning/defaults"
-ref = pd.read_csv("docs/learning/isolated_wn/gate_best_mshield_at_test_seed77.csv").set_index("run")
-new = pd.read_csv(f"{D}/gate_warm100_best_seed77.csv")
-rows = []
-for _, r in new.iterrows():
-    s = int(r.run.rsplit("seed", 1)[1])
-    base = ref.loc[f"cart_pot300_logwdc3_offsets_slot_val_seed{s}"]
-    def wn3(path):
-        t = pd.read_csv(f"{path}/wn_trace.csv")
-        t = t[(t.scheme == "mahdrl") & (t.wn == 3)]
-        return t.groupby("episode").data.sum().mean()
-    rows.append({
-        "seed": s,
-        "c_total_warm100": r.c_total_mean, "c_total_s24": base.c_total_mean,
-        "c_total_paired": r.c_total_mean - base.c_total_mean,
-        "wn_cmin_met_warm100": r.wn_cmin_met_mean, "wn_cmin_met_s24": base.wn_cmin_met_mean,
-        "constraints_met_rate_warm100": r.constraints_met_rate,
-        "constraints_met_rate_s24": base.constraints_met_rate,
-        "wn3_data_warm100": wn3(f"runs/study_var/cart_pot300_logwdc3_offsets_slot_warm100_val/seed{s}_eval_best_mshield"),
-        "wn3_data_s24": wn3(f"runs/study_var/cart_pot300_logwdc3_offsets_slot_val/seed{s}_eval_best_mshield"),
-    })
-d = pd.DataFrame(rows)
-d.to_csv(f"{D}/paired_warm100_seed77.csv", index=False, float_format="%.2f")
-print(d.round(1).to_string(index=False))
-PY
+# the defaults test (against_defaults.sh): writes gate_warm100_{best,last}_seed77.csv,
+# paired_warm100_seed77.csv and each run's files beside this script. Binary: $MAHDRL
+# (default runs/bin/mahdrl_v8). From the repository root.
+exec bash "$(dirname "$0")/against_defaults.sh" cart_pot300_logwdc3_offsets_slot_warm100_val warm100
