@@ -110,6 +110,7 @@
 #   cart_pot300_logwdc3_offsets_slot_diff  cart_pot300_logwdc3_offsets_slot (today's defaults)
 #                      with reward.potential_form = "difference": b_POT = Φ(s[t+1]) − Φ(s[t]),
 #                      a lasting pull towards the WNs still short of C_min
+#   cart_pot100_logwdc3_offsets_slot_diff  the previous with κ = 100 (the lasting pull a third)
 #   <variant>_shield   any variant above with schemes.separation_shield = true (a UAV that would
 #                      come within d_min of a lower-index one is turned or stopped)
 #   layout<N>_<variant>  any variant above (but cart) on another WN layout, scenario.seed = N
@@ -188,6 +189,7 @@ case $base in
   cart_pot300_logwdc3_offsets_slot) SETS=(--set 'reward.xi=[2000,3,1e-6,1]' --set sac.n_step=3 --set reward.potential_weight=300 --set 'reward.wdc_form="log"' --set 'sac.speed_map="cartesian"' --set observe.wn_offsets=true --set observe.slot_index=true) ;;
   cart_pot300_logwdc3_offsets_slot_warm100) SETS=(--set 'reward.xi=[2000,3,1e-6,1]' --set sac.n_step=3 --set reward.potential_weight=300 --set 'reward.wdc_form="log"' --set 'sac.speed_map="cartesian"' --set observe.wn_offsets=true --set observe.slot_index=true --set train.random_steps=30000) ;;
   cart_pot300_logwdc3_offsets_slot_diff) SETS=(--set 'reward.xi=[2000,3,1e-6,1]' --set sac.n_step=3 --set reward.potential_weight=300 --set 'reward.wdc_form="log"' --set 'sac.speed_map="cartesian"' --set observe.wn_offsets=true --set observe.slot_index=true --set 'reward.potential_form="difference"') ;;
+  cart_pot100_logwdc3_offsets_slot_diff) SETS=(--set 'reward.xi=[2000,3,1e-6,1]' --set sac.n_step=3 --set reward.potential_weight=100 --set 'reward.wdc_form="log"' --set 'sac.speed_map="cartesian"' --set observe.wn_offsets=true --set observe.slot_index=true --set 'reward.potential_form="difference"') ;;
   cart_pot500_logwdc3) SETS=(--set 'reward.xi=[2000,3,1e-6,1]' --set sac.n_step=3 --set reward.potential_weight=500 --set 'reward.wdc_form="log"' --set 'sac.speed_map="cartesian"') ;;
   layout2_cart) SETS=(--set 'reward.xi=[2000,0.01,1e-6,1]' --set sac.n_step=3 --set scenario.seed=2 --set 'sac.speed_map="cartesian"') ;;
   layout3_cart) SETS=(--set 'reward.xi=[2000,0.01,1e-6,1]' --set sac.n_step=3 --set scenario.seed=3 --set 'sac.speed_map="cartesian"') ;;
