@@ -775,3 +775,68 @@ fn checkpoint_files_are_checksummed_and_damage_is_refused() {
     assert!(e.contains(&note), "{e}");
     assert!(eval_out.join("eval.csv").exists());
 }
+
+/// A run's config.toml that lacks a key (as one written before the key existed) is not
+/// resumed with that key's default, which need not be what the run was trained with:
+/// `--resume` is refused, naming the file and every missing key, and nothing is touched. So
+/// is a stored configuration that differs from the one given. With the keys put back, the
+/// run resumes and ends as the uninterrupted run.
+#[test]
+fn resume_refuses_a_config_toml_that_lacks_keys() {
+    let tmp = tempfile::tempdir().unwrap();
+    let sets: Vec<&str> = SLOW
+        .iter()
+        .copied()
+        .chain(["train.checkpoint_every=1"])
+        .collect();
+    let n = 12;
+    let a = tmp.path().join("a");
+    ok(&train(&sets, n, &a, &[]));
+    let run = tmp.path().join("run");
+    stop_after_rows(&train(&sets, n, &run, &[]), &run, 2, "USR1", n);
+    // The checkpoint's config.toml is what --resume compares; its SHA-256 in state.json is
+    // rewritten, as an older mahdrl would have written it.
+    let ckpt = run
+        .join("checkpoints")
+        .join(read(&run.join("checkpoints/LATEST")));
+    let stored = ckpt.join("config.toml");
+    let full = read(&stored);
+    let lacking: String = full
+        .lines()
+        .filter(|l| !l.starts_with("potential_form =") && !l.starts_with("shield_stages ="))
+        .map(|l| format!("{l}\n"))
+        .collect();
+    assert_eq!(lacking.lines().count() + 2, full.lines().count());
+    let write_config = |text: &str| {
+        std::fs::write(&stored, text).unwrap();
+        let mut st = state(&ckpt);
+        st["sha256"]["config.toml"] = sha256_hex(text.as_bytes()).into();
+        std::fs::write(ckpt.join("state.json"), st.to_string()).unwrap();
+    };
+    write_config(&lacking);
+    let before = bytes(&run.join("train.csv"));
+    let err = fails(&train(&sets, n, &run, &["--resume"]));
+    assert!(
+        err.starts_with(&format!(
+            "error: {}: lacks reward.potential_form, schemes.shield_stages (written by an older mahdrl",
+            p(&stored)
+        )),
+        "{err}"
+    );
+    assert_eq!(bytes(&run.join("train.csv")), before);
+
+    write_config(&full);
+    let mut other = sets.clone();
+    other.push("reward.potential_weight=7");
+    let err = fails(&train(&other, n, &run, &["--resume"]));
+    assert!(
+        err.contains("the configuration differs from the one the run was started with (reward.potential_weight)"),
+        "{err}"
+    );
+    assert_eq!(bytes(&run.join("train.csv")), before);
+    ok(&train(&sets, n, &run, &["--resume"]));
+    assert_eq!(
+        without_elapsed(&run.join("train.csv")),
+        without_elapsed(&a.join("train.csv"))
+    );
+}

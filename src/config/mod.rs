@@ -164,6 +164,30 @@ impl Config {
         Ok(config)
     }
 
+    /// The `section.key`s that `text` (a TOML configuration that parses) leaves out and that
+    /// this configuration nevertheless serializes: the keys it took from the defaults. A
+    /// run's `config.toml` written by an older mahdrl lacks the keys added since, whose
+    /// defaults need not be the values the run was trained with.
+    pub fn keys_defaulted_in(&self, text: &str) -> Vec<String> {
+        let given: toml::Table = text.parse().unwrap_or_default();
+        let full = toml::Table::try_from(self).unwrap_or_default();
+        let empty = toml::Table::new();
+        let mut out = Vec::new();
+        for (section, v) in &full {
+            let keys = v.as_table().unwrap_or(&empty);
+            let have = given
+                .get(section)
+                .and_then(|v| v.as_table())
+                .unwrap_or(&empty);
+            out.extend(
+                keys.keys()
+                    .filter(|k| !have.contains_key(*k))
+                    .map(|k| format!("{section}.{k}")),
+            );
+        }
+        out
+    }
+
     /// The `section.key`s whose values differ between two configurations, in file order
     /// (`ignore` lists keys not to compare).
     pub fn differing_keys(&self, other: &Config, ignore: &[&str]) -> Vec<String> {

@@ -239,7 +239,16 @@ impl Trainer {
         let stored_path = dir.join("config.toml");
         let stored = std::fs::read_to_string(&stored_path)
             .with_context(|| format!("{}: cannot read", stored_path.display()))?;
-        let stored = Config::from_toml_str(&stored, &stored_path.display().to_string())?;
+        let stored_text = stored;
+        let stored = Config::from_toml_str(&stored_text, &stored_path.display().to_string())?;
+        let missing = stored.keys_defaulted_in(&stored_text);
+        if !missing.is_empty() {
+            bail!(
+                "{}: lacks {} (written by an older mahdrl, whose defaults may differ from today's); add each with the value the run was started with (README, \"Departures from the paper\", gives every default that changed) and resume again",
+                stored_path.display(),
+                missing.join(", ")
+            );
+        }
         let changed = stored.differing_keys(
             &mask.scheme.adjust_config(cfg),
             &[
