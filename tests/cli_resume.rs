@@ -21,6 +21,11 @@ const TINY: &[&str] = common::TINY.split_at(9).0;
 /// without its checkpoint period and T̄ grid.
 const SLOW: &[&str] = common::SLOW.split_at(8).0;
 
+/// SLOW followed by `extra`.
+fn slow_with<'a>(extra: &[&'a str]) -> Vec<&'a str> {
+    SLOW.iter().copied().chain(extra.iter().copied()).collect()
+}
+
 // ---------------------------------------------------------------- helpers
 
 /// `--threads 1 CMD --config example.toml --set <sets>… <extra>…`
@@ -208,11 +213,7 @@ fn stop_after_rows(cmd: &[String], run: &Path, rows: usize, signal: &str, n: usi
 fn resume_falls_back_to_the_newest_intact_checkpoint() {
     let tmp = tempfile::tempdir().unwrap();
     let (a, b) = (tmp.path().join("a"), tmp.path().join("b"));
-    let sets: Vec<&str> = SLOW
-        .iter()
-        .copied()
-        .chain(["train.checkpoint_every=1"])
-        .collect();
+    let sets = slow_with(&["train.checkpoint_every=1"]);
     let n = 12;
     ok(&train(&sets, n, &a, &[]));
     let want = without_elapsed(&a.join("train.csv"));
@@ -346,11 +347,7 @@ fn a_signal_saves_a_checkpoint_and_resume_is_exact() {
     let tmp = tempfile::tempdir().unwrap();
     // No periodic checkpoint before the end: the only one of an interrupted run is the
     // one the signal made.
-    let sets: Vec<&str> = SLOW
-        .iter()
-        .copied()
-        .chain(["train.checkpoint_every=1000"])
-        .collect();
+    let sets = slow_with(&["train.checkpoint_every=1000"]);
     let n = 30;
     let a = tmp.path().join("a");
     ok(&train(&sets, n, &a, &[]));
@@ -439,16 +436,12 @@ fn a_signal_saves_a_checkpoint_and_resume_is_exact() {
 #[test]
 fn a_resumed_run_validates_as_the_uninterrupted_one() {
     let tmp = tempfile::tempdir().unwrap();
-    let sets: Vec<&str> = SLOW
-        .iter()
-        .copied()
-        .chain([
-            "train.checkpoint_every=1000",
-            "train.validate_every=2",
-            "train.validate_episodes=1",
-            "train.validate_score=\"c_total\"",
-        ])
-        .collect();
+    let sets = slow_with(&[
+        "train.checkpoint_every=1000",
+        "train.validate_every=2",
+        "train.validate_episodes=1",
+        "train.validate_score=\"c_total\"",
+    ]);
     let n = 12;
     let a = tmp.path().join("a");
     ok(&train(&sets, n, &a, &[]));
@@ -610,26 +603,22 @@ fn a_signal_stops_simulate_and_eval_leaving_only_partial_files() {
 #[test]
 fn a_run_with_every_dqn_stabiliser_resumes_exactly() {
     let tmp = tempfile::tempdir().unwrap();
-    let sets: Vec<&str> = SLOW
-        .iter()
-        .copied()
-        .chain([
-            "train.checkpoint_every=1000",
-            "dqn.huber_delta=1.0",
-            "dqn.grad_clip_norm=10.0",
-            "dqn.double=true",
-            "dqn.target_actions=\"known_inodes\"",
-            "dqn.next_obs=\"next_subslot\"",
-            // warm-up over episodes 1, 2 and half of 3 (200-slot episodes): the resumed
-            // run continues it from its own slot count
-            "train.random_steps=500",
-            "sac.alpha_min=0.5",
-            "reward.cmin_penalty=1",
-            "reward.cmin_dual_lr=2",
-            "reward.reserve_penalty=3",
-            "reward.reserve_dual_lr=0.5",
-        ])
-        .collect();
+    let sets = slow_with(&[
+        "train.checkpoint_every=1000",
+        "dqn.huber_delta=1.0",
+        "dqn.grad_clip_norm=10.0",
+        "dqn.double=true",
+        "dqn.target_actions=\"known_inodes\"",
+        "dqn.next_obs=\"next_subslot\"",
+        // warm-up over episodes 1, 2 and half of 3 (200-slot episodes): the resumed
+        // run continues it from its own slot count
+        "train.random_steps=500",
+        "sac.alpha_min=0.5",
+        "reward.cmin_penalty=1",
+        "reward.cmin_dual_lr=2",
+        "reward.reserve_penalty=3",
+        "reward.reserve_dual_lr=0.5",
+    ]);
     let n = 12;
     let a = tmp.path().join("a");
     ok(&train(&sets, n, &a, &[]));
@@ -784,11 +773,7 @@ fn checkpoint_files_are_checksummed_and_damage_is_refused() {
 #[test]
 fn resume_refuses_a_config_toml_that_lacks_keys() {
     let tmp = tempfile::tempdir().unwrap();
-    let sets: Vec<&str> = SLOW
-        .iter()
-        .copied()
-        .chain(["train.checkpoint_every=1"])
-        .collect();
+    let sets = slow_with(&["train.checkpoint_every=1"]);
     let n = 12;
     let a = tmp.path().join("a");
     ok(&train(&sets, n, &a, &[]));

@@ -30,16 +30,5 @@ for l in 2 3; do
   python3 docs/learning/example_2000ep_variants/gate.py 4 $(python3 -c "print(0.9*$greedy)") \
     "${labels[@]}" "greedy=${labels[0]#*=}@greedy" > $D/gate_${TAG}_layout${l}_seed77.csv
 done
-python3 - "$VARIANT" > $D/wn_data_${TAG}_layouts_seed77.csv <<'PY'
-import os, sys
-import pandas as pd
-print("layout,seed,wn1,wn2,wn3,wn4")
-for layout in (2, 3):
-    for s in range(1, 7):
-        f = f"runs/study_var/layout{layout}_{sys.argv[1]}/seed{s}_eval_best_mshield/wn_trace.csv"
-        if not os.path.exists(f):
-            continue
-        t = pd.read_csv(f)
-        per_wn = t[t.scheme == "mahdrl"].groupby(["episode", "wn"]).data.sum().groupby("wn").mean()
-        print(layout, s, *(f"{per_wn.get(w, 0.0):.2f}" for w in range(1, 5)), sep=",")
-PY
+python3 docs/learning/example_2000ep_variants/wn_data_layouts.py $VARIANT _eval_best_mshield \
+  > $D/wn_data_${TAG}_layouts_seed77.csv

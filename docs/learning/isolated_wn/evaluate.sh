@@ -48,19 +48,8 @@ for l in 2 3; do
     "${labels[@]}" "greedy=${labels[0]#*=}@greedy" > $D/gate_layout${l}_seed77.csv
 done
 # Each WN's mean test data on the layouts (best validated policy).
-python3 - <<'PY' > $D/wn_data_layouts_seed77.csv
-import os
-import pandas as pd
-print("layout,seed,wn1,wn2,wn3,wn4")
-for layout in (2, 3):
-    for s in range(1, 7):
-        f = f"runs/study_var/layout{layout}_cart_pot300_logwdc3_offsets_slot_val/seed{s}_eval_best/wn_trace.csv"
-        if not os.path.exists(f):
-            continue
-        t = pd.read_csv(f)
-        per_wn = t[t.scheme == "mahdrl"].groupby(["episode", "wn"]).data.sum().groupby("wn").mean()
-        print(layout, s, *(f"{per_wn.get(w, 0.0):.2f}" for w in range(1, 5)), sep=",")
-PY
+python3 docs/learning/example_2000ep_variants/wn_data_layouts.py cart_pot300_logwdc3_offsets_slot_val \
+  _eval_best > $D/wn_data_layouts_seed77.csv
 cat $D/gate_*_seed77.csv
 python3 docs/learning/validated/summarise.py $D cart_pot300_logwdc3_val $RUNS
 python3 $D/paired.py
