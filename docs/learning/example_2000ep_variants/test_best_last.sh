@@ -69,3 +69,12 @@ for arg in sys.argv[1:]:
     print(label, policy, *(f"{per_wn.get(w, 0.0):.2f}" for w in range(1, 5)), sep=",")
 PY
 }
+# gate_vs_greedy OUT LABEL=DIR...: gate.py at 0.9 × the mean greedy C_total of the first
+# LABEL's test (it must have played greedy beside mahdrl), greedy's own row last, into OUT:
+# the gate on the layouts the learners were not tuned on.
+gate_vs_greedy() {
+  local out=$1 greedy; shift
+  greedy=$(python3 -c "import pandas as p; e=p.read_csv('${1#*=}/episodes.csv'); print(e[e.scheme=='greedy'].c_total.mean())")
+  python3 docs/learning/example_2000ep_variants/gate.py 4 $(python3 -c "print(0.9*$greedy)") \
+    "$@" "greedy=${1#*=}@greedy" > $out
+}

@@ -43,9 +43,7 @@ for l in 2 3; do
     cp $r/validate.csv $D/${run}_seed${s}_validate.csv
   done
   [ ${#labels[@]} -gt 0 ] || continue
-  greedy=$(python3 -c "import pandas as p; e=p.read_csv('${labels[0]#*=}/episodes.csv'); print(e[e.scheme=='greedy'].c_total.mean())")
-  python3 docs/learning/example_2000ep_variants/gate.py 4 $(python3 -c "print(0.9*$greedy)") \
-    "${labels[@]}" "greedy=${labels[0]#*=}@greedy" > $D/gate_layout${l}_seed77.csv
+  gate_vs_greedy $D/gate_layout${l}_seed77.csv "${labels[@]}"
 done
 # Each WN's mean test data on the layouts (best validated policy).
 python3 docs/learning/example_2000ep_variants/wn_data_layouts.py cart_pot300_logwdc3_offsets_slot_val \
