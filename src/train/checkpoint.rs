@@ -237,9 +237,8 @@ impl Trainer {
             );
         }
         let stored_path = dir.join("config.toml");
-        let stored = std::fs::read_to_string(&stored_path)
+        let stored_text = std::fs::read_to_string(&stored_path)
             .with_context(|| format!("{}: cannot read", stored_path.display()))?;
-        let stored_text = stored;
         let stored = Config::from_toml_str(&stored_text, &stored_path.display().to_string())?;
         let missing = stored.keys_defaulted_in(&stored_text);
         if !missing.is_empty() {
