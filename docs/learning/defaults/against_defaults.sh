@@ -4,9 +4,9 @@
 # episodes of --seed 77, the mutual shield at test. Writes, beside this script, each finished
 # run's train.csv, validate.csv and both eval.csv, gate_TAG_{best,last}_seed77.csv and
 # paired_TAG_seed77.csv (each seed against §24's run, the defaults' training, tested the same
-# way, with WN 3's mean test data). Binary: $MAHDRL (default runs/bin/mahdrl_v8). From the
-# repository root.
-M=${MAHDRL:-runs/bin/mahdrl_v8}
+# way, with WN 3's mean test data). Binary: $MAHDRL (default runs/bin/mahdrl_v10, which reads
+# reward.potential_form). From the repository root.
+M=${MAHDRL:-runs/bin/mahdrl_v10}
 VARIANT=$1 TAG=$2
 D=docs/learning/defaults
 G=docs/learning/example_2000ep_variants/gate.py
