@@ -512,6 +512,22 @@ fn potential_shaping_shows_in_train_csv() {
         msg.contains("potential_form") && msg.contains("invariant") && msg.contains("difference"),
         "{msg}"
     );
+    let msg = train_tiny_refused(
+        &tmp.path().join("owed"),
+        &["reward.potential_owed=\"half\""],
+    );
+    assert!(
+        msg.contains("potential_owed") && msg.contains("share") && msg.contains("full"),
+        "{msg}"
+    );
+    let msg = train_tiny_refused(
+        &tmp.path().join("lasting"),
+        &["reward.potential_lasting_weight=-2"],
+    );
+    assert!(
+        msg.contains("reward.potential_lasting_weight = -2 must be finite and >= 0"),
+        "{msg}"
+    );
 }
 
 /// `reward.cmin_dual_lr = 2`, `reward.reserve_dual_lr = 0.5` from ξ_C = 1, ξ_R = 3: episode 1

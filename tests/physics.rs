@@ -604,6 +604,9 @@ fn weighted_reward() {
     assert_eq!(parts.weighted_terms(&xi, &all)[7], 1.0);
 }
 
+const SHARE: mahdrl::config::PotentialOwed = mahdrl::config::PotentialOwed::Share;
+const FULL: mahdrl::config::PotentialOwed = mahdrl::config::PotentialOwed::Full;
+
 /// Φ = −Σ_w max(0, 1 − C_w/C_min)·min_u d(u, w)/D and b_POT = γ·Φ' − Φ by hand.
 #[test]
 fn coverage_potential_by_hand() {
@@ -614,28 +617,50 @@ fn coverage_potential_by_hand() {
     let uavs = [[0.0, 0.0], [60.0, 40.0]];
     let sent = [0.0, 50.0, 100.0];
     near(
-        coverage_potential(&uavs, &wns, &sent, 100.0, [60.0, 80.0]),
+        coverage_potential(&uavs, &wns, &sent, 100.0, [60.0, 80.0], SHARE),
         -0.15,
     );
     // UAV 2 moved to (60, 0): WN 2's nearest is min(50, √(30² + 40²) = 50) = 50 → −0.25.
     near(
-        coverage_potential(&[[0.0, 0.0], [60.0, 0.0]], &wns, &sent, 100.0, [60.0, 80.0]),
+        coverage_potential(
+            &[[0.0, 0.0], [60.0, 0.0]],
+            &wns,
+            &sent,
+            100.0,
+            [60.0, 80.0],
+            SHARE,
+        ),
         -0.25,
     );
+    // `reward.potential_owed = "full"`: WN 2, at 50 of 100, weighs 1 instead of 0.5, and so
+    // it does at 99.9; WN 3 at C_min still weighs 0: Φ = −(1·0 + 1·30)/100 = −0.3.
+    for sent_2 in [50.0, 99.9] {
+        near(
+            coverage_potential(
+                &uavs,
+                &wns,
+                &[0.0, sent_2, 100.0],
+                100.0,
+                [60.0, 80.0],
+                FULL,
+            ),
+            -0.3,
+        );
+    }
     // More than C_min sent owes nothing (not a negative debt); C_min = 0: nothing is owed.
     let surplus = [0.0, 150.0, 400.0];
     near(
-        coverage_potential(&uavs, &wns, &surplus, 100.0, [60.0, 80.0]),
+        coverage_potential(&uavs, &wns, &surplus, 100.0, [60.0, 80.0], SHARE),
         0.0,
     );
     assert_eq!(
-        coverage_potential(&uavs, &wns, &sent, 0.0, [60.0, 80.0]),
+        coverage_potential(&uavs, &wns, &sent, 0.0, [60.0, 80.0], SHARE),
         0.0
     );
     // One UAV at the far corner (60, 80): WN 1 owes 1 at the full diagonal, 100 m; WN 2
     // owes 0.5 at √(30² + 40²) = 50 m: Φ = −1 − 0.5·50/100 = −1.25.
     near(
-        coverage_potential(&[[60.0, 80.0]], &wns, &sent, 100.0, [60.0, 80.0]),
+        coverage_potential(&[[60.0, 80.0]], &wns, &sent, 100.0, [60.0, 80.0], SHARE),
         -1.25,
     );
     // b_POT = 0.99·(−0.15) − (−0.3) = 0.1515; the shaping telescopes: over Φ0 → Φ1 → Φ2,
@@ -827,6 +852,17 @@ fn potential_shaping_through_env() {
         close(difference[t].1, paper[t].1, 0.0, 1e-12);
     }
 
+    // `reward.potential_lasting_weight = κ_L = 2` beside κ = 4: the reward adds
+    // 4·0.005 + 2·0 = 0.02, as κ alone; b_POT's weight is κ + κ_L = 6, so b_POT = 0.02/6.
+    let lasting = hover_three_slots(3000.0, |c| {
+        c.reward.potential_weight = 4.0;
+        c.reward.potential_lasting_weight = 2.0;
+    });
+    for t in 0..3 {
+        close(lasting[t].0.b_pot, 0.02 / 6.0, 0.0, 1e-12);
+        close(lasting[t].1, paper[t].1 + 0.02, 0.0, 1e-12);
+    }
+
     // Flying east at 10 m/s from (10, 30) towards the WN at (30, 30): q = (20, 30), (30, 30),
     // (40, 30) after slots 1–3, distances 20, 10, 0, 10 → Φ = −d/D = −0.353553, −0.176777,
     // 0, −0.176777. b_POT = 0.99·(−0.176777) + 0.353553 = 0.178544; 0 + 0.176777 = 0.176777;
@@ -861,6 +897,22 @@ fn potential_shaping_through_env() {
         }]);
         env.subslot(&prefs_of(&[&[]], 1));
         close(env.end_slot().parts[0].b_pot, want, 0.0, 1e-6);
+    }
+    // Both at once: κ = 1 of the invariant form and κ_L = 1 of the lasting one. The weighted
+    // shaping 2·b_POT is the sum of the two flights' b_POT: 0.178544 + 0.176777 = 0.355321,
+    // 0.176777 + 0.176777 = 0.353554, −0.175009 − 0.176777 = −0.351786.
+    c.reward.potential_form = mahdrl::config::PotentialForm::Invariant;
+    c.reward.potential_lasting_weight = 1.0;
+    let mut env = Env::new(&c);
+    env.reset(3);
+    for want in [0.355321, 0.353554, -0.351786] {
+        env.begin_slot(&[Tier1Action {
+            heading: 0.0,
+            speed: 10.0,
+            wet: false,
+        }]);
+        env.subslot(&prefs_of(&[&[]], 1));
+        close(2.0 * env.end_slot().parts[0].b_pot, want, 0.0, 2e-6);
     }
 }
 

@@ -3,9 +3,9 @@
 # run.sh, paper_setup/run.sh) put them before their variant's own, so that every variant
 # trains what it trained then: a later --set wins, so a variant that sets a key overrides its
 # pin. A binary that predates §25 (it does not know schemes.shield_stages) has these values
-# as its defaults and gets no pins. Since §26 the shaping's default form is "difference", so a
-# binary that knows reward.potential_form also gets the form before it, "invariant", which
-# variants that set κ > 0 without a form trained with. Sourced, not run: pinned_defaults
+# as its defaults and gets no pins. A binary that knows reward.potential_form (§26) also gets
+# "invariant", the form that variants setting κ > 0 without a form trained with, so that they
+# keep training with it whatever the default becomes. Sourced, not run: pinned_defaults
 # BINARY sets DEFAULTS_BEFORE_S25.
 pinned_defaults() {
   DEFAULTS_BEFORE_S25=()

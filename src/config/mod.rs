@@ -20,8 +20,8 @@ use overrides::{apply_override, key_catalog};
 pub use errors::ConfigError;
 pub use sections::{
     Airframe, Backend, ChannelConfig, CminForm, DqnConfig, HarvesterConfig, HarvesterModel,
-    NextObs, ObserveConfig, PotentialForm, PowerConfig, RewardConfig, RewardNorm, SacConfig,
-    ScenarioConfig, SchemesConfig, ShieldRule, ShieldStages, SpeedMap, TargetActions,
+    NextObs, ObserveConfig, PotentialForm, PotentialOwed, PowerConfig, RewardConfig, RewardNorm,
+    SacConfig, ScenarioConfig, SchemesConfig, ShieldRule, ShieldStages, SpeedMap, TargetActions,
     TestCheckpoint, TestTier1, TestTier2, TrainConfig, TxEnergy, UavConfig, ValidateScore,
     WarmUpPolicy, WdcForm, WetRatio, WnConfig, DEFAULT_EFFICIENCY_CURVE,
 };

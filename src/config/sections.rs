@@ -301,6 +301,17 @@ pub enum PotentialForm {
     Difference,
 }
 
+/// How much of Φ's weight a WN short of C_min carries (`reward.potential_owed`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PotentialOwed {
+    /// `max(0, 1 − C_w^cum/C_min)`, the share of C_min still owed: the pull fades as the WN
+    /// nears C_min.
+    Share,
+    /// 1 while `C_w^cum < C_min`, else 0: the whole pull until the WN has sent C_min.
+    Full,
+}
+
 /// Which form b_CMIN takes (`reward.cmin_form`); both have the same optimal policies, as they
 /// differ by W·t/T, which no action changes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -346,6 +357,11 @@ pub struct RewardConfig {
     pub potential_weight: f64,
     /// Our addition: the discount in b_POT (default `invariant`).
     pub potential_form: PotentialForm,
+    /// Our addition: κ_L, the weight of a second, lasting shaping term `κ_L·(Φ(s') − Φ(s))`
+    /// added to κ's (default 0: none).
+    pub potential_lasting_weight: f64,
+    /// Our addition: each WN's weight in Φ (default `share`).
+    pub potential_owed: PotentialOwed,
     pub hoe: bool,
     /// Our addition (MODEL.md §12's last row): which denominator the WET share uses.
     pub wet_ratio: WetRatio,
@@ -366,6 +382,8 @@ impl Default for RewardConfig {
             dual_max: 0.0,
             potential_weight: 300.0,
             potential_form: PotentialForm::Invariant,
+            potential_lasting_weight: 0.0,
+            potential_owed: PotentialOwed::Share,
             hoe: true,
             wet_ratio: WetRatio::Harvested,
             wdc_form: WdcForm::Log,

@@ -364,6 +364,10 @@ impl Config {
             ("reward.cmin_penalty", self.reward.cmin_penalty),
             ("reward.reserve_penalty", self.reward.reserve_penalty),
             ("reward.potential_weight", self.reward.potential_weight),
+            (
+                "reward.potential_lasting_weight",
+                self.reward.potential_lasting_weight,
+            ),
         ] {
             finite_non_negative(key, v, "none")?;
         }

@@ -14,7 +14,7 @@ pub mod reward;
 pub mod schedule;
 pub mod uav;
 
-use crate::config::{CminForm, Config, PotentialForm, TxEnergy, WdcForm, WetRatio};
+use crate::config::{CminForm, Config, PotentialForm, PotentialOwed, TxEnergy, WdcForm, WetRatio};
 use channel::Channel;
 use harvester::Harvester;
 use observe::InputScale;
@@ -63,9 +63,13 @@ pub struct Params {
     /// ξ_B, ξ_C, ξ_R, κ: the weights of b_BAT, b_CMIN, b_RES (`reward.*_penalty`) and b_POT
     /// (`reward.potential_weight`).
     pub constraints: ConstraintWeights,
-    /// γ of b_POT: the tier-1 learner's discount (`sac.gamma`), or 1 where
-    /// `reward.potential_form = "difference"`.
+    /// γ_Φ of b_POT = γ_Φ·Φ(s[t+1]) − Φ(s[t]): the tier-1 learner's discount (`sac.gamma`),
+    /// or 1 where `reward.potential_form = "difference"`; with a lasting weight κ_L
+    /// (`reward.potential_lasting_weight`) b_POT's weight is κ + κ_L and
+    /// γ_Φ = (κ·γ + κ_L)/(κ + κ_L), so that (κ + κ_L)·b_POT = κ·(γΦ' − Φ) + κ_L·(Φ' − Φ).
     pub potential_gamma: f64,
+    /// Each WN's weight in Φ (`reward.potential_owed`).
+    pub potential_owed: PotentialOwed,
     /// `θ·min_V P_pro(V)`: the least propulsion energy of a slot, b_RES's reserve per slot.
     pub reserve_per_slot_j: f64,
     pub hoe: bool,
@@ -85,6 +89,20 @@ impl Params {
         let tau_tx = match c.power.tx_energy {
             TxEnergy::Slot => s.slot_s,
             TxEnergy::Subslot => s.slot_s / s.subslots as f64,
+        };
+        let form_gamma = match c.reward.potential_form {
+            PotentialForm::Invariant => c.sac.gamma,
+            PotentialForm::Difference => 1.0,
+        };
+        let (kappa, lasting) = (c.reward.potential_weight, c.reward.potential_lasting_weight);
+        // κ_L = 0 keeps κ and γ as they are, to the bit.
+        let (potential_weight, potential_gamma) = if lasting == 0.0 {
+            (kappa, form_gamma)
+        } else {
+            (
+                kappa + lasting,
+                (kappa * form_gamma + lasting) / (kappa + lasting),
+            )
         };
         Self {
             uavs: s.uavs,
@@ -119,12 +137,10 @@ impl Params {
                 battery: c.reward.battery_penalty,
                 cmin: c.reward.cmin_penalty,
                 reserve: c.reward.reserve_penalty,
-                potential: c.reward.potential_weight,
+                potential: potential_weight,
             },
-            potential_gamma: match c.reward.potential_form {
-                PotentialForm::Invariant => c.sac.gamma,
-                PotentialForm::Difference => 1.0,
-            },
+            potential_gamma,
+            potential_owed: c.reward.potential_owed,
             reserve_per_slot_j: s.slot_s
                 * propulsion.power_w(propulsion.min_power_speed(c.uav.v_max)),
             hoe: c.reward.hoe,
@@ -356,6 +372,7 @@ impl Env {
             &self.data_acc,
             self.p.c_min,
             self.p.area_m,
+            self.p.potential_owed,
         )
     }
 

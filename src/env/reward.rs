@@ -1,7 +1,7 @@
 //! Tier-1 reward parts and tier-2 reward (MODEL.md §8, `equ: reward for charge`,
 //! `equ: reward for information`, `equ: dqn reward`).
 
-use crate::config::WetRatio;
+use crate::config::{PotentialOwed, WetRatio};
 
 /// Unweighted parts of UAV u's tier-1 reward for one slot.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -128,14 +128,16 @@ pub fn b_res(
 }
 
 /// `Φ(s) = −Σ_w max(0, 1 − C_w^cum/C_min) · min_u ‖q_u − w_w‖ / D`, with D the area's
-/// diagonal: each WN still short of C_min, weighted by the share of C_min it still owes, at
-/// its distance (horizontal) from the nearest UAV. −W ≤ Φ ≤ 0; 0 when C_min = 0.
+/// diagonal: each WN still short of C_min, weighted by the share of C_min it still owes
+/// ([`PotentialOwed::Full`]: by 1 until it has sent C_min), at its distance (horizontal)
+/// from the nearest UAV. −W ≤ Φ ≤ 0; 0 when C_min = 0.
 pub fn coverage_potential(
     uav_xy: &[[f64; 2]],
     wn_xy: &[[f64; 2]],
     data_acc: &[f64],
     c_min: f64,
     area_m: [f64; 2],
+    owed_form: PotentialOwed,
 ) -> f64 {
     if c_min <= 0.0 {
         return 0.0;
@@ -143,7 +145,11 @@ pub fn coverage_potential(
     let diagonal_m = area_m[0].hypot(area_m[1]);
     let mut phi = 0.0;
     for (w, p) in wn_xy.iter().enumerate() {
-        let owed = (1.0 - data_acc[w] / c_min).max(0.0);
+        let owed = match owed_form {
+            PotentialOwed::Share => (1.0 - data_acc[w] / c_min).max(0.0),
+            PotentialOwed::Full if data_acc[w] < c_min => 1.0,
+            PotentialOwed::Full => 0.0,
+        };
         if owed > 0.0 {
             let nearest_m = uav_xy
                 .iter()

@@ -111,6 +111,11 @@
 #                      with reward.potential_form = "difference": b_POT = Φ(s[t+1]) − Φ(s[t]),
 #                      a lasting pull towards the WNs still short of C_min
 #   cart_pot100_logwdc3_offsets_slot_diff  the previous with κ = 100 (the lasting pull a third)
+#   cart_pot300_logwdc3_offsets_slot_last100_full  cart_pot300_logwdc3_offsets_slot (today's
+#                      defaults) with reward.potential_lasting_weight = 100 (the invariant
+#                      shaping at κ = 300 plus κ_L·(Φ(s') − Φ(s)) at κ_L = 100, the difference
+#                      form's lasting pull at κ = 100) and reward.potential_owed = "full" (each
+#                      WN short of C_min weighs 1 in Φ, so the pull does not fade near C_min)
 #   <variant>_shield   any variant above with schemes.separation_shield = true (a UAV that would
 #                      come within d_min of a lower-index one is turned or stopped)
 #   layout<N>_<variant>  any variant above (but cart) on another WN layout, scenario.seed = N
@@ -190,6 +195,7 @@ case $base in
   cart_pot300_logwdc3_offsets_slot_warm100) SETS=(--set 'reward.xi=[2000,3,1e-6,1]' --set sac.n_step=3 --set reward.potential_weight=300 --set 'reward.wdc_form="log"' --set 'sac.speed_map="cartesian"' --set observe.wn_offsets=true --set observe.slot_index=true --set train.random_steps=30000) ;;
   cart_pot300_logwdc3_offsets_slot_diff) SETS=(--set 'reward.xi=[2000,3,1e-6,1]' --set sac.n_step=3 --set reward.potential_weight=300 --set 'reward.wdc_form="log"' --set 'sac.speed_map="cartesian"' --set observe.wn_offsets=true --set observe.slot_index=true --set 'reward.potential_form="difference"') ;;
   cart_pot100_logwdc3_offsets_slot_diff) SETS=(--set 'reward.xi=[2000,3,1e-6,1]' --set sac.n_step=3 --set reward.potential_weight=100 --set 'reward.wdc_form="log"' --set 'sac.speed_map="cartesian"' --set observe.wn_offsets=true --set observe.slot_index=true --set 'reward.potential_form="difference"') ;;
+  cart_pot300_logwdc3_offsets_slot_last100_full) SETS=(--set 'reward.xi=[2000,3,1e-6,1]' --set sac.n_step=3 --set reward.potential_weight=300 --set 'reward.wdc_form="log"' --set 'sac.speed_map="cartesian"' --set observe.wn_offsets=true --set observe.slot_index=true --set reward.potential_lasting_weight=100 --set 'reward.potential_owed="full"') ;;
   cart_pot500_logwdc3) SETS=(--set 'reward.xi=[2000,3,1e-6,1]' --set sac.n_step=3 --set reward.potential_weight=500 --set 'reward.wdc_form="log"' --set 'sac.speed_map="cartesian"') ;;
   layout2_cart) SETS=(--set 'reward.xi=[2000,0.01,1e-6,1]' --set sac.n_step=3 --set scenario.seed=2 --set 'sac.speed_map="cartesian"') ;;
   layout3_cart) SETS=(--set 'reward.xi=[2000,0.01,1e-6,1]' --set sac.n_step=3 --set scenario.seed=3 --set 'sac.speed_map="cartesian"') ;;
