@@ -23,20 +23,28 @@ for policy in best last; do
   [ ${#labels[@]} -gt 0 ] && python3 $G 4 2123 "${labels[@]}" > $D/gate_${TAG}_${policy}_seed77.csv
 done
 python3 - "$VARIANT" "$TAG" <<'PY'
+import os
 import sys
 import pandas as pd
 variant, tag = sys.argv[1:]
 D = "docs/learning/defaults"
 ref = pd.read_csv("docs/learning/isolated_wn/gate_best_mshield_at_test_seed77.csv").set_index("run")
 new = pd.read_csv(f"{D}/gate_{tag}_best_seed77.csv")
+def wn3(path):
+    t = pd.read_csv(f"{path}/wn_trace.csv")
+    t = t[(t.scheme == "mahdrl") & (t.wn == 3)]
+    return t.groupby("episode").data.sum().mean()
+def wn3_s24(s):
+    # §24's test, or (runs/ lost) the value §26 recorded from it
+    path = f"runs/study_var/cart_pot300_logwdc3_offsets_slot_val/seed{s}_eval_best_mshield"
+    if os.path.exists(f"{path}/wn_trace.csv"):
+        return wn3(path)
+    old = pd.read_csv(f"{D}/paired_diff100_seed77.csv").set_index("seed")
+    return old.loc[s, "wn3_data_s24"]
 rows = []
 for _, r in new.iterrows():
     s = int(r.run.rsplit("seed", 1)[1])
     base = ref.loc[f"cart_pot300_logwdc3_offsets_slot_val_seed{s}"]
-    def wn3(path):
-        t = pd.read_csv(f"{path}/wn_trace.csv")
-        t = t[(t.scheme == "mahdrl") & (t.wn == 3)]
-        return t.groupby("episode").data.sum().mean()
     rows.append({
         "seed": s,
         f"c_total_{tag}": r.c_total_mean, "c_total_s24": base.c_total_mean,
@@ -45,7 +53,7 @@ for _, r in new.iterrows():
         f"constraints_met_rate_{tag}": r.constraints_met_rate,
         "constraints_met_rate_s24": base.constraints_met_rate,
         f"wn3_data_{tag}": wn3(f"runs/study_var/{variant}/seed{s}_eval_best_mshield"),
-        "wn3_data_s24": wn3(f"runs/study_var/cart_pot300_logwdc3_offsets_slot_val/seed{s}_eval_best_mshield"),
+        "wn3_data_s24": wn3_s24(s),
     })
 d = pd.DataFrame(rows)
 d.to_csv(f"{D}/paired_{tag}_seed77.csv", index=False, float_format="%.2f")
