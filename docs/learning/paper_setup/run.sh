@@ -13,6 +13,9 @@
 #                        sac.speed_map = "cartesian"
 #   cart_pot300_logwdc3_offsets_slot  cart_pot300_logwdc3 with observe.wn_offsets and
 #                        observe.slot_index (the vector to every WN and t/T observed)
+#   cart_pot300_logwdc3_offsets_slot_last100_full  the previous with
+#                        reward.potential_lasting_weight = 100 and reward.potential_owed = "full"
+#                        (docs/learning.md §27)
 #   <variant>_val        the variant with a validation every 10 episodes on 20 episodes
 #                        (train.validate_every = 10, train.validate_episodes = 20, seeds
 #                        2000001–2000020) and schemes.test_checkpoint = "best" (docs/learning.md
@@ -27,6 +30,7 @@ case $base in
   defaults) SETS=(); dir=runs/paper ;;
   cart_pot300_logwdc3) SETS=(--set 'reward.xi=[2000,3,1e-6,1]' --set reward.potential_weight=300 --set 'reward.wdc_form="log"' --set 'sac.speed_map="cartesian"'); dir=runs/paper/$variant ;;
   cart_pot300_logwdc3_offsets_slot) SETS=(--set 'reward.xi=[2000,3,1e-6,1]' --set reward.potential_weight=300 --set 'reward.wdc_form="log"' --set 'sac.speed_map="cartesian"' --set observe.wn_offsets=true --set observe.slot_index=true); dir=runs/paper/$variant ;;
+  cart_pot300_logwdc3_offsets_slot_last100_full) SETS=(--set 'reward.xi=[2000,3,1e-6,1]' --set reward.potential_weight=300 --set 'reward.wdc_form="log"' --set 'sac.speed_map="cartesian"' --set observe.wn_offsets=true --set observe.slot_index=true --set reward.potential_lasting_weight=100 --set 'reward.potential_owed="full"'); dir=runs/paper/$variant ;;
   *) echo "unknown variant $variant" >&2; exit 2 ;;
 esac
 source "$(dirname "$0")/../pinned_defaults.sh"
