@@ -23,11 +23,12 @@ const FILES: [&str; 6] = [
 /// with 10 slots (shorter than the default phase-split grid, which only phase-division
 /// checks) and the paper's reward (ξ, the cumulative b_WDC, no shaping), which the
 /// hand-computed rewards use.
-const TINY: [&str; 4] = [
+const TINY: [&str; 5] = [
     "scenario.slots=10",
     "reward.xi=[20.0,0.01,1e-6,1.0]",
     "reward.wdc_form=\"cumulative\"",
     "reward.potential_weight=0",
+    "reward.potential_lasting_weight=0",
 ];
 const TINY_U: usize = 2;
 const TINY_W: usize = 4;
@@ -291,7 +292,8 @@ fn hand_computed_trace_one_uav_above_one_wn() {
         &cfg_path,
         "[scenario]\nuavs = 1\nwns = 1\narea_m = [20.0, 20.0]\nslots = 5\nsubslots = 4\n\
          wn_positions = [[10.0, 10.0]]\nuav_start = [[10.0, 10.0]]\nwn_battery0_j = [2e-3]\n\
-         [reward]\nxi = [20.0, 0.01, 1e-6, 1.0]\nwdc_form = \"cumulative\"\npotential_weight = 0.0\n",
+         [reward]\nxi = [20.0, 0.01, 1e-6, 1.0]\nwdc_form = \"cumulative\"\npotential_weight = 0.0\n\
+         potential_lasting_weight = 0.0\n",
     )
     .unwrap();
     let trace = tmp.path().join("trace");

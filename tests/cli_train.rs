@@ -481,12 +481,20 @@ fn cmin_and_reserve_penalties_show_in_train_csv() {
 /// `reward.potential_weight = κ = 5`: each slot's b_POT = γ·Φ' − Φ with −W ≤ Φ ≤ 0 (every WN
 /// owes at most all of C_min, at most the area's diagonal away), so r_pot lies in
 /// [−5·γ·W, 5·W]; the UAVs move, so it is not 0. The shaping is part of the reward that
-/// SAC learns from: return_sac = T·Σ r, r_pot included. A negative κ is refused.
+/// SAC learns from: return_sac = T·Σ r, r_pot included (κ_L = 0 here: κ's term alone). A
+/// negative κ is refused.
 #[test]
 fn potential_shaping_shows_in_train_csv() {
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().join("shaped");
-    train_tiny(&out, &["reward.potential_weight=5"], &["--episodes", "2"]);
+    train_tiny(
+        &out,
+        &[
+            "reward.potential_weight=5",
+            "reward.potential_lasting_weight=0",
+        ],
+        &["--episodes", "2"],
+    );
     let (h, rows) = csv(&out.join("train.csv"));
     let w = TINY_W as f64;
     for r in &rows {

@@ -720,6 +720,10 @@ fn departures(c: &Config) -> Vec<(&'static str, String)> {
             "reward.potential_weight",
             format!("{:?}", c.reward.potential_weight),
         ),
+        (
+            "reward.potential_lasting_weight",
+            format!("{:?}", c.reward.potential_lasting_weight),
+        ),
         ("sac.speed_map", format!("{:?}", c.sac.speed_map)),
         ("observe.slot_index", format!("{:?}", c.observe.slot_index)),
         ("observe.wn_offsets", format!("{:?}", c.observe.wn_offsets)),
@@ -754,6 +758,7 @@ fn paper_literal_restores_every_departure_and_nothing_else() {
         "All",
         "Cumulative",
         "0.0",
+        "0.0",
         "Affine",
         "false",
         "false",
@@ -787,6 +792,7 @@ fn paper_literal_restores_every_departure_and_nothing_else() {
     back.dqn.target_actions = d.dqn.target_actions;
     back.reward.wdc_form = d.reward.wdc_form;
     back.reward.potential_weight = d.reward.potential_weight;
+    back.reward.potential_lasting_weight = d.reward.potential_lasting_weight;
     back.sac.speed_map = d.sac.speed_map;
     back.observe = d.observe;
     back.train.validate_every = d.train.validate_every;

@@ -27,4 +27,8 @@ pinned_defaults() {
   if grep -qa potential_form "$1"; then
     DEFAULTS_BEFORE_S25+=(--set 'reward.potential_form="invariant"')
   fi
+  # §27 made the lasting term (κ_L = 100) and the full owed the defaults: the values before.
+  if grep -qa potential_owed "$1"; then
+    DEFAULTS_BEFORE_S25+=(--set reward.potential_lasting_weight=0 --set 'reward.potential_owed="share"')
+  fi
 }

@@ -358,9 +358,9 @@ pub struct RewardConfig {
     /// Our addition: the discount in b_POT (default `invariant`).
     pub potential_form: PotentialForm,
     /// Our addition: κ_L, the weight of a second, lasting shaping term `κ_L·(Φ(s') − Φ(s))`
-    /// added to κ's (default 0: none).
+    /// added to κ's. Default 100, a departure (0: none, the paper's reward).
     pub potential_lasting_weight: f64,
-    /// Our addition: each WN's weight in Φ (default `share`).
+    /// Our addition: each WN's weight in Φ. Default `full` (no effect while κ = κ_L = 0).
     pub potential_owed: PotentialOwed,
     pub hoe: bool,
     /// Our addition (MODEL.md §12's last row): which denominator the WET share uses.
@@ -382,8 +382,8 @@ impl Default for RewardConfig {
             dual_max: 0.0,
             potential_weight: 300.0,
             potential_form: PotentialForm::Invariant,
-            potential_lasting_weight: 0.0,
-            potential_owed: PotentialOwed::Share,
+            potential_lasting_weight: 100.0,
+            potential_owed: PotentialOwed::Full,
             hoe: true,
             wet_ratio: WetRatio::Harvested,
             wdc_form: WdcForm::Log,

@@ -895,6 +895,7 @@ mod tests {
         let doubled = run(&[
             "reward.xi=[4e3,6.0,2e-6,2.0]",
             "reward.potential_weight=600",
+            "reward.potential_lasting_weight=200",
         ]);
         let scaled = run(&["sac.reward_scale=2"]);
         let plain = run(&[]);

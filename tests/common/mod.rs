@@ -41,6 +41,7 @@ pub fn model_config() -> Config {
     c.reward.wdc_form = WdcForm::Cumulative;
     c.reward.xi[1] = 0.01;
     c.reward.potential_weight = 0.0;
+    c.reward.potential_lasting_weight = 0.0;
     c
 }
 
