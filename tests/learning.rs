@@ -89,15 +89,16 @@ fn trained_mahdrl_clearly_beats_random_for_every_seed() {
             &format!("train --seed {seed}"),
         );
         let (learned, random) = evaluate(&train, &dir.path().join(format!("eval{seed}")));
-        // Measured on an AVX2 machine over training seeds 1–11: 277 ± 23 (95 % interval),
-        // lowest 226, against random 58.1 bits/Hz per episode (docs/learning.md §24–§25).
+        // Measured on an AVX2 machine over training seeds 1–11: 320 ± 29 (95 % interval),
+        // lowest 260, against random 58.1 bits/Hz per episode (docs/learning.md §27).
         assert!(
             learned > 1.5 * random && learned > random + 40.0,
             "seed {seed}: trained MAHDRL C_total {learned:.1} does not clearly beat random {random:.1}"
         );
-        // The training curve rises: the last 100 episodes beat the first 100 (measured over
-        // seeds 1–11: from 62–190 to 243–336, by 70–199 and 1.40–4.2 ×; the WNs' offsets
-        // in the observation make the first 100 episodes already learn).
+        // The training curve rises: the last 100 episodes beat the first 25 (measured over
+        // seeds 1–11: from 15–171 to 263–369, by 129–281 and 1.79–19 ×). The first 25, not
+        // the first 100: with the WNs' offsets observed and the shaping's lasting pull some
+        // seeds learn within 100 episodes (seed 11: 249 over the first 100, 294 at the end).
         let train_csv = std::fs::read_to_string(train.join("train.csv")).unwrap();
         let c: Vec<f64> = train_csv
             .lines()
@@ -105,11 +106,11 @@ fn trained_mahdrl_clearly_beats_random_for_every_seed() {
             .map(|l| l.split(',').nth(2).unwrap().parse().unwrap())
             .collect();
         assert_eq!(c.len(), 800);
-        let first: f64 = c[..100].iter().sum::<f64>() / 100.0;
+        let first: f64 = c[..25].iter().sum::<f64>() / 25.0;
         let last: f64 = c[700..].iter().sum::<f64>() / 100.0;
         assert!(
-            last > 1.2 * first && last > first + 40.0,
-            "seed {seed}: training curve flat: first 100 mean {first:.1}, last 100 mean {last:.1}"
+            last > 1.3 * first && last > first + 40.0,
+            "seed {seed}: training curve flat: first 25 mean {first:.1}, last 100 mean {last:.1}"
         );
     }
 }
