@@ -1,10 +1,10 @@
 #!/bin/bash
-# docs/learning.md §25–§26: against_defaults.sh VARIANT TAG tests run.sh's VARIANT (a
+# docs/learning.md §25–§27: against_defaults.sh VARIANT TAG tests run.sh's VARIANT (a
 # `_val` variant) as the defaults test: the best validated and the last policy on the 10
-# episodes of --seed 77, the mutual shield at test. Writes, beside this script, each finished
-# run's train.csv, validate.csv and both eval.csv, gate_TAG_{best,last}_seed77.csv and
-# paired_TAG_seed77.csv (each seed against §24's run, the defaults' training, tested the same
-# way, with WN 3's mean test data). Binary: $MAHDRL (default runs/bin/mahdrl_v10, which reads
+# episodes of --seed 77, the mutual shield at test, for seeds 1–6 (or $SEEDS). Writes, beside
+# this script, each finished run's train.csv, validate.csv and both eval.csv,
+# gate_TAG_{best,last}_seed77.csv and paired_TAG_seed77.csv (each of seeds 1–6 against §24's
+# run, the defaults' training, tested the same way, with WN 3's mean test data). Binary: $MAHDRL (default runs/bin/mahdrl_v10, which reads
 # reward.potential_form). From the repository root.
 M=${MAHDRL:-runs/bin/mahdrl_v10}
 VARIANT=$1 TAG=$2
@@ -44,6 +44,8 @@ def wn3_s24(s):
 rows = []
 for _, r in new.iterrows():
     s = int(r.run.rsplit("seed", 1)[1])
+    if f"cart_pot300_logwdc3_offsets_slot_val_seed{s}" not in ref.index:
+        continue  # no §24 run of this seed to pair with
     base = ref.loc[f"cart_pot300_logwdc3_offsets_slot_val_seed{s}"]
     rows.append({
         "seed": s,

@@ -22,14 +22,14 @@ test_mshield() {
     --set schemes.separation_shield=true --set 'schemes.shield_rule="mutual"' 2> /dev/null
 }
 # test_mshield_runs POLICY RUN...: test_mshield of POLICY for every finished
-# runs/study_var/<RUN>/seed<S> (S = 1–6) into …/seed<S>_eval_<POLICY>_mshield; sets
+# runs/study_var/<RUN>/seed<S> (S = 1–6, or $SEEDS) into …/seed<S>_eval_<POLICY>_mshield; sets
 # labels=(<RUN>_seed<S>=<that folder> …) for gate.py.
 test_mshield_runs() {
   local policy=$1 run s r; shift
   . docs/learning/example_2000ep_variants/finished.sh
   labels=()
   for run in "$@"; do
-    for s in 1 2 3 4 5 6; do
+    for s in ${SEEDS:-1 2 3 4 5 6}; do
       r=runs/study_var/$run/seed$s
       finished $r 2> /dev/null || continue
       test_mshield $r ${r}_eval_${policy}_mshield $policy
