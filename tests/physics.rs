@@ -871,48 +871,45 @@ fn potential_shaping_through_env() {
     c.schemes.phase_split_grid = vec![1];
     c.reward.potential_weight = 1.0;
     c.validate().unwrap();
-    let mut env = Env::new(&c);
-    env.reset(3);
+    // Three slots east at 10 m/s: each slot's b_POT and the UAV's position after it.
+    let fly_east = |c: &mahdrl::config::Config| -> Vec<(f64, [f64; 2])> {
+        let mut env = Env::new(c);
+        env.reset(3);
+        (0..3)
+            .map(|_| {
+                env.begin_slot(&[Tier1Action {
+                    heading: 0.0,
+                    speed: 10.0,
+                    wet: false,
+                }]);
+                env.subslot(&prefs_of(&[&[]], 1));
+                (env.end_slot().parts[0].b_pot, env.uav_positions()[0])
+            })
+            .collect()
+    };
     let want = [0.178544, 0.176777, -0.175009];
-    for (t, want) in want.iter().enumerate() {
-        env.begin_slot(&[Tier1Action {
-            heading: 0.0,
-            speed: 10.0,
-            wet: false,
-        }]);
-        env.subslot(&prefs_of(&[&[]], 1));
-        let rec = env.end_slot();
-        close(rec.parts[0].b_pot, *want, 0.0, 1e-6);
-        assert_eq!(env.uav_positions()[0], [20.0 + 10.0 * t as f64, 30.0]);
+    for (t, ((b_pot, xy), want)) in fly_east(&c).into_iter().zip(want).enumerate() {
+        close(b_pot, want, 0.0, 1e-6);
+        assert_eq!(xy, [20.0 + 10.0 * t as f64, 30.0]);
     }
     // The same flight with the difference form: Φ' − Φ = 0.176777, 0.176777, −0.176777.
     c.reward.potential_form = mahdrl::config::PotentialForm::Difference;
-    let mut env = Env::new(&c);
-    env.reset(3);
-    for want in [0.176777, 0.176777, -0.176777] {
-        env.begin_slot(&[Tier1Action {
-            heading: 0.0,
-            speed: 10.0,
-            wet: false,
-        }]);
-        env.subslot(&prefs_of(&[&[]], 1));
-        close(env.end_slot().parts[0].b_pot, want, 0.0, 1e-6);
+    for ((b_pot, _), want) in fly_east(&c)
+        .into_iter()
+        .zip([0.176777, 0.176777, -0.176777])
+    {
+        close(b_pot, want, 0.0, 1e-6);
     }
     // Both at once: κ = 1 of the invariant form and κ_L = 1 of the lasting one. The weighted
     // shaping 2·b_POT is the sum of the two flights' b_POT: 0.178544 + 0.176777 = 0.355321,
     // 0.176777 + 0.176777 = 0.353554, −0.175009 − 0.176777 = −0.351786.
     c.reward.potential_form = mahdrl::config::PotentialForm::Invariant;
     c.reward.potential_lasting_weight = 1.0;
-    let mut env = Env::new(&c);
-    env.reset(3);
-    for want in [0.355321, 0.353554, -0.351786] {
-        env.begin_slot(&[Tier1Action {
-            heading: 0.0,
-            speed: 10.0,
-            wet: false,
-        }]);
-        env.subslot(&prefs_of(&[&[]], 1));
-        close(2.0 * env.end_slot().parts[0].b_pot, want, 0.0, 2e-6);
+    for ((b_pot, _), want) in fly_east(&c)
+        .into_iter()
+        .zip([0.355321, 0.353554, -0.351786])
+    {
+        close(2.0 * b_pot, want, 0.0, 2e-6);
     }
 }
 

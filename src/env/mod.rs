@@ -60,8 +60,8 @@ pub struct Params {
     pub speed_map: crate::config::SpeedMap,
     pub safe_distance_m: f64,
     pub xi: [f64; 4],
-    /// ξ_B, ξ_C, ξ_R, κ: the weights of b_BAT, b_CMIN, b_RES (`reward.*_penalty`) and b_POT
-    /// (`reward.potential_weight`).
+    /// ξ_B, ξ_C, ξ_R, κ + κ_L: the weights of b_BAT, b_CMIN, b_RES (`reward.*_penalty`) and
+    /// b_POT (`reward.potential_weight` plus `reward.potential_lasting_weight`).
     pub constraints: ConstraintWeights,
     /// γ_Φ of b_POT = γ_Φ·Φ(s[t+1]) − Φ(s[t]): the tier-1 learner's discount (`sac.gamma`),
     /// or 1 where `reward.potential_form = "difference"`; with a lasting weight κ_L
@@ -263,7 +263,7 @@ pub struct Env {
     assoc: Vec<Option<usize>>,
     next_xy: Vec<[f64; 2]>,
     delta_scratch: Vec<f64>,
-    /// Φ(s[t]) of b_POT at the current slot (0 while `reward.potential_weight` = 0).
+    /// Φ(s[t]) of b_POT at the current slot (0 while b_POT's weight κ + κ_L is 0).
     potential: f64,
     record: SlotRecord,
     c_total: f64,

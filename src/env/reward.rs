@@ -19,8 +19,8 @@ pub struct RewardParts {
     /// Our addition: `b_RES`, minus the UAV's shortfall below the energy it needs to end above
     /// B_U^min at its most economical speed, in units of B_U^max − B_U^min ([`b_res`]).
     pub b_res: f64,
-    /// Our addition: `b_POT = γ·Φ(s[t+1]) − Φ(s[t])`, potential-based shaping towards the WNs
-    /// still short of C_min ([`coverage_potential`]); the same for every UAV.
+    /// Our addition: `b_POT = γ_Φ·Φ(s[t+1]) − Φ(s[t])`, shaping towards the WNs still short of
+    /// C_min ([`coverage_potential`]; γ_Φ as `Params::potential_gamma`); the same for every UAV.
     pub b_pot: f64,
 }
 
